@@ -1,0 +1,3 @@
+from exertion.cli import main
+
+main()

@@ -1,0 +1,125 @@
+"""The ``exertion`` command line.
+
+Errors print one clear line (no traceback): exit 2 for bad input the user
+can fix, 1 for other failures.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from exertion import __version__
+from exertion.errors import ExertionError
+
+
+def _fmt_s(s: float | None) -> str:
+    if s is None:
+        return "-"
+    m, sec = divmod(float(s), 60)
+    return f"{int(m)}:{sec:05.2f}"
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", prog_name="exertion")
+def cli():
+    """Key, export and learn the facial expression of physical effort.
+
+    A session is a folder with a session.toml (participant, media, heart-rate
+    log, exercises, sync) and annotations/<annotator>.json files.
+    """
+
+
+@cli.command()
+@click.argument("session", type=click.Path(file_okay=False))
+def check(session):
+    """Validate a session folder; name every problem (exit 2 if any)."""
+    from exertion.errors import SessionError
+    from exertion.io.inspect import check_session
+
+    try:
+        s, problems = check_session(session)
+    except SessionError as e:
+        s, problems = None, e.problems
+    if problems:
+        for p in problems:
+            click.echo(p, err=True)
+        sys.exit(2)
+    n = len(s.annotators())
+    click.echo(f"{session}: ok ({n} annotator{'s' if n != 1 else ''})")
+
+
+@cli.command()
+@click.argument("session", type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the facts as JSON.")
+def info(session, as_json):
+    """Participant, media, heart-rate log, sync and annotators of a session."""
+    from exertion.io.inspect import session_info
+
+    i = session_info(session)
+    if as_json:
+        click.echo(json.dumps(i, indent=2))
+        return
+    p = i["participant"]
+    click.echo(f"session      {i['session']}" + (f"  ({i['title']})" if i["title"] else ""))
+    click.echo(f"participant  {p['id']}: {p['sex']}, {p['age']:g} y, {p['height_cm']:g} cm, "
+               f"{p['weight_kg']:g} kg, training level {p['training_level']:g}")
+    m = i["media"]
+    if m:
+        click.echo(f"video        {m['video']}: {_fmt_s(m['duration_s'])} at {m['fps']:g} fps, "
+                   f"{m['frames']} frames, {m['size'][0]}x{m['size'][1]}, "
+                   f"{'with' if m['audio'] else 'no'} audio")
+    else:
+        click.echo("video        none")
+    h = i["heart_rate"]
+    if h:
+        t0, t1 = h["span_log_s"]
+        line = (f"heart rate   {h['log']} ({h['format']}): {h['samples']} samples, "
+                f"log {_fmt_s(t0)}-{_fmt_s(t1)}")
+        if "span_video_s" in h:
+            v0, v1 = h["span_video_s"]
+            line += f", video {_fmt_s(v0)}-{_fmt_s(v1)}"
+        click.echo(line)
+    else:
+        click.echo("heart rate   none")
+    s = i["sync"]
+    if s["hr_offset_s"] is None:
+        click.echo("sync         not synced")
+    else:
+        conf = f", confidence {s['confidence']:.2f}" if s["confidence"] is not None else ""
+        click.echo(f"sync         beep at {s['hr_offset_s']:.4f} s ({s['method']}{conf})")
+    for e in i["exercises"]:
+        load = f", {e['load_kg']:g} kg {e['where'] or ''}".rstrip() if e["load_kg"] else ""
+        click.echo(f"exercise     {_fmt_s(e['start_s'])}-{_fmt_s(e['end_s'])} {e['name']} "
+                   f"({e['kind']}{load})")
+    click.echo(f"channels     {', '.join(i['channels'])}")
+    if not i["annotators"]:
+        click.echo("annotators   none yet")
+    for name, a in i["annotators"].items():
+        per = ", ".join(f"{k} {v}" for k, v in a["by_channel"].items())
+        click.echo(f"annotator    {name}: {a['keys']} keys ({per})")
+
+
+def main(argv=None):
+    try:
+        cli.main(args=argv, prog_name="exertion", standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(1)
+    except click.ClickException as e:
+        e.show()
+        sys.exit(e.exit_code)
+    except ExertionError as e:
+        for line in str(e).splitlines() or [type(e).__name__]:
+            click.echo(f"error: {line}", err=True)
+        sys.exit(e.exit_code)
+    except KeyboardInterrupt:
+        sys.exit(130)
+    except SystemExit:
+        raise
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""The Editor: the one path by which an annotation changes.
+
+On-screen controls, keyboard, MIDI faders and replayed journals all call
+the same methods. Each edit is turned into changes, handed to the
+``before_apply`` hook (the write-ahead journal lives there, outside the
+core), applied, recorded for undo, and announced to subscribers (views).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from exertion import edits
+from exertion.annotation import Annotation
+from exertion.edits import Change
+from exertion.history import History
+from exertion.thinning import DEFAULT_TOLERANCE
+
+Hook = Callable[[str, list[Change], object], None]
+
+
+class Editor:
+    def __init__(self, annotation: Annotation, before_apply: Hook | None = None,
+                 history_limit: int = 1000):
+        self.annotation = annotation
+        self.history = History(limit=history_limit)
+        self.before_apply = before_apply
+        self.revision = 0
+        self._subscribers: list[Callable[[list[Change]], None]] = []
+
+    # -- observers -------------------------------------------------------
+    def subscribe(self, callback: Callable[[list[Change]], None]) -> None:
+        self._subscribers.append(callback)
+
+    def unsubscribe(self, callback) -> None:
+        self._subscribers.remove(callback)
+
+    # -- the core operations ---------------------------------------------
+    def do(self, changes: list[Change], gesture=None, label: str = "") -> bool:
+        changes = [c for c in changes if not c.empty]
+        if not changes:
+            return False
+        if self.before_apply:
+            self.before_apply("do", changes, gesture)
+        self._apply(changes)
+        self.history.record(changes, gesture, label)
+        return True
+
+    def undo(self) -> bool:
+        if not self.history.can_undo:
+            return False
+        step = self.history.undo_steps[-1]
+        changes = [c.inverse() for c in reversed(step.changes)]
+        if self.before_apply:
+            self.before_apply("undo", changes, None)
+        self.history.pop_undo()
+        self._apply(changes)
+        return True
+
+    def redo(self) -> bool:
+        if not self.history.can_redo:
+            return False
+        changes = list(self.history.redo_steps[-1].changes)
+        if self.before_apply:
+            self.before_apply("redo", changes, None)
+        self.history.pop_redo()
+        self._apply(changes)
+        return True
+
+    def end_gesture(self) -> None:
+        self.history.end_gesture()
+
+    def replay(self, op: str, changes: list[Change], gesture=None) -> None:
+        """Re-apply a journaled operation: its recorded changes are the truth;
+        the undo stack is rebuilt as far as it reaches."""
+        self._apply(changes)
+        if op == "do":
+            self.history.record(changes, gesture)
+        elif op == "undo" and self.history.can_undo:
+            self.history.pop_undo()
+        elif op == "redo" and self.history.can_redo:
+            self.history.pop_redo()
+
+    def _apply(self, changes: list[Change]) -> None:
+        for c in changes:
+            c.apply(self.annotation)
+        self.annotation.touch()
+        self.revision += 1
+        for cb in list(self._subscribers):
+            cb(changes)
+
+    # -- edits by name ---------------------------------------------------
+    def set_key(self, channel: str, t: float, value: float, gesture=None) -> bool:
+        return self.do(edits.set_key(self.annotation, channel, t, value), gesture, "set key")
+
+    def write_run(self, channel: str, times, values, gesture=None) -> bool:
+        return self.do(edits.write_keys(self.annotation, channel, times, values, replace_span=True),
+                       gesture, "write keys")
+
+    def delete_keys(self, t0: float, t1: float, channels=None, gesture=None) -> bool:
+        return self.do(edits.delete_keys(self.annotation, t0, t1, channels), gesture,
+                       "delete keys")
+
+    def delete_key_at(self, channel: str, t: float, gesture=None) -> bool:
+        return self.do(edits.delete_key_at(self.annotation, channel, t), gesture, "delete key")
+
+    def move_keys(self, channel: str, times, dt=0.0, dv=0.0, gesture=None) -> bool:
+        return self.do(edits.move_keys(self.annotation, channel, times, dt, dv), gesture,
+                       "move keys")
+
+    def set_interpolation(self, channel: str, mode, gesture=None) -> bool:
+        return self.do(edits.set_interpolation(self.annotation, channel, mode), gesture,
+                       "interpolation")
+
+    def thin(self, channel: str, t0: float, t1: float, tolerance: float = DEFAULT_TOLERANCE,
+             gesture=None) -> bool:
+        return self.do(edits.thin_span(self.annotation, channel, t0, t1, tolerance), gesture,
+                       "thin keys")

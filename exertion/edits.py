@@ -1,0 +1,205 @@
+"""Edits on an Annotation, as reversible changes.
+
+Every edit is computed against the current state into a list of
+``Change`` values: a ``KeyChange`` (keys removed, keys added, one channel)
+or an ``InterpolationChange``. A change is plain data: it applies, inverts
+exactly, and serialises to JSON, which is what the undo stack and the
+write-ahead journal store.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from exertion.annotation import Annotation
+from exertion.interpolation import Interpolation
+from exertion.thinning import thin_mask
+
+def _empty() -> np.ndarray:
+    return np.zeros(0)
+
+
+@dataclass(frozen=True)
+class KeyChange:
+    channel: str
+    removed_t: np.ndarray = field(default_factory=_empty)
+    removed_v: np.ndarray = field(default_factory=_empty)
+    added_t: np.ndarray = field(default_factory=_empty)
+    added_v: np.ndarray = field(default_factory=_empty)
+
+    def apply(self, annotation: Annotation) -> None:
+        track = annotation.track(self.channel)
+        track._remove(self.removed_t)
+        track._insert(self.added_t, self.added_v)
+
+    def inverse(self) -> "KeyChange":
+        return KeyChange(self.channel, self.added_t, self.added_v, self.removed_t, self.removed_v)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.removed_t) == 0 and len(self.added_t) == 0
+
+    def to_json(self) -> dict:
+        return {"kind": "keys", "channel": self.channel,
+                "removed": [self.removed_t.tolist(), self.removed_v.tolist()],
+                "added": [self.added_t.tolist(), self.added_v.tolist()]}
+
+
+@dataclass(frozen=True)
+class InterpolationChange:
+    channel: str
+    before: Interpolation
+    after: Interpolation
+
+    def apply(self, annotation: Annotation) -> None:
+        annotation.track(self.channel).interpolation = self.after
+
+    def inverse(self) -> "InterpolationChange":
+        return InterpolationChange(self.channel, self.after, self.before)
+
+    @property
+    def empty(self) -> bool:
+        return self.before == self.after
+
+    def to_json(self) -> dict:
+        return {"kind": "interpolation", "channel": self.channel,
+                "before": self.before.value, "after": self.after.value}
+
+
+Change = KeyChange | InterpolationChange
+
+
+def change_from_json(data: dict) -> Change:
+    kind = data["kind"]
+    if kind == "keys":
+        (rt, rv), (at, av) = data["removed"], data["added"]
+        return KeyChange(data["channel"], _arr(rt), _arr(rv), _arr(at), _arr(av))
+    if kind == "interpolation":
+        return InterpolationChange(data["channel"], Interpolation(data["before"]),
+                                   Interpolation(data["after"]))
+    raise ValueError(f"unknown change kind {kind!r}")
+
+
+def _arr(x) -> np.ndarray:
+    return np.asarray(x, dtype=np.float64).reshape(-1)
+
+
+# -- edits: each returns the changes that perform it ----------------------
+
+def write_keys(annotation: Annotation, channel: str, times, values,
+               replace_span: bool = False) -> list[Change]:
+    """Set (or replace) keys at the given times.
+
+    With ``replace_span`` every existing key between the first and the last
+    written time goes too: a fader run written while playing replaces the
+    curve over the span it covers, as a DAW's automation write does.
+    """
+    track = annotation.track(channel)
+    ch = annotation.channel(channel)
+    t = np.atleast_1d(track.snap(np.asarray(times, dtype=np.float64)))
+    v = np.atleast_1d(ch.clip(np.asarray(values, dtype=np.float64)))
+    if t.shape != v.shape:
+        raise ValueError("times and values differ in length")
+    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(v)):
+        raise ValueError("key times and values must be finite numbers")
+    # One key per time: the last written value for a time wins.
+    order = np.argsort(t, kind="stable")
+    t, v = t[order], v[order]
+    if len(t) > 1:
+        last = np.append(np.diff(t) > 1e-6, True)
+        t, v = t[last], v[last]
+    if replace_span and len(t):
+        idx = track.between(t[0], t[-1])
+    else:
+        idx = track.find(t)
+        idx = idx[idx >= 0]
+    old_t, old_v = track.times[idx].copy(), track.values[idx].copy()
+    # Keys that already hold the value written need no change.
+    same = np.zeros(len(t), bool)
+    if len(old_t):
+        j = track.find(t)
+        hit = j >= 0
+        same[hit] = track.values[j[hit]] == v[hit]
+        keep_old = np.isin(old_t, t[same])
+        old_t, old_v = old_t[~keep_old], old_v[~keep_old]
+    change = KeyChange(channel, old_t, old_v, t[~same], v[~same])
+    return [] if change.empty else [change]
+
+
+def set_key(annotation: Annotation, channel: str, t: float, value: float) -> list[Change]:
+    return write_keys(annotation, channel, [t], [value])
+
+
+def delete_keys(annotation: Annotation, t0: float, t1: float,
+                channels: list[str] | None = None) -> list[Change]:
+    """Delete the keys with t0 <= time <= t1 on the given (default: all) channels."""
+    out: list[Change] = []
+    for ch in channels or [c.id for c in annotation.channels]:
+        track = annotation.track(ch)
+        idx = track.between(min(t0, t1), max(t0, t1))
+        if len(idx):
+            out.append(KeyChange(ch, track.times[idx].copy(), track.values[idx].copy()))
+    return out
+
+
+def delete_key_at(annotation: Annotation, channel: str, t: float) -> list[Change]:
+    track = annotation.track(channel)
+    i = track.find(t)[0]
+    if i < 0:
+        return []
+    return [KeyChange(channel, track.times[[i]].copy(), track.values[[i]].copy())]
+
+
+def move_keys(annotation: Annotation, channel: str, times, dt: float = 0.0,
+              dv: float = 0.0) -> list[Change]:
+    """Move the keys at ``times`` by dt seconds and dv in value.
+
+    Moved keys are snapped to frames and clipped to the channel range; a
+    moved key landing on a key that is not moved replaces it.
+    """
+    track = annotation.track(channel)
+    idx = track.find(times)
+    idx = np.unique(idx[idx >= 0])
+    if len(idx) == 0:
+        return []
+    src_t, src_v = track.times[idx].copy(), track.values[idx].copy()
+    new_t = track.snap(src_t + dt)
+    new_v = annotation.channel(channel).clip(src_v + dv)
+    if len(np.unique(new_t)) != len(new_t):
+        raise ValueError("moving these keys would put two of them on one frame")
+    hit = track.find(new_t)
+    landing = np.setdiff1d(hit[hit >= 0], idx)
+    rem_t = np.concatenate([src_t, track.times[landing]])
+    rem_v = np.concatenate([src_v, track.values[landing]])
+    change = KeyChange(channel, rem_t, rem_v, new_t, new_v)
+    if np.array_equal(src_t, new_t) and np.array_equal(src_v, new_v):
+        return []
+    return [change]
+
+
+def set_interpolation(annotation: Annotation, channel: str, mode) -> list[Change]:
+    mode = Interpolation.parse(mode) if isinstance(mode, str) else Interpolation(mode)
+    before = annotation.track(channel).interpolation
+    change = InterpolationChange(channel, before, mode)
+    return [] if change.empty else [change]
+
+
+def thin_span(annotation: Annotation, channel: str, t0: float, t1: float,
+              tolerance: float = 0.01) -> list[Change]:
+    """Remove keys between t0 and t1 that the curve does not need.
+
+    The thinned curve (in the track's own interpolation) stays within
+    ``tolerance`` of the curve through all the keys that were there.
+    """
+    track = annotation.track(channel)
+    idx = track.between(t0, t1)
+    if len(idx) < 3:
+        return []
+    keep = thin_mask(track.times, track.values, tolerance, track.interpolation,
+                     lo=int(idx[0]), hi=int(idx[-1]))
+    drop = np.flatnonzero(~keep)
+    if len(drop) == 0:
+        return []
+    return [KeyChange(channel, track.times[drop].copy(), track.values[drop].copy())]

@@ -1,0 +1,150 @@
+"""The write-ahead edit journal: ``annotations/<annotator>.journal``.
+
+Every edit is appended (and handed to the kernel with one ``write``) before
+it is applied, so a killed process loses at most the edit it was writing.
+Lines are ``<crc32 hex> <json>``; the first line is a header naming the
+generation of the saved annotation the journal continues. A torn or
+damaged line ends the replay there (and is reported).
+
+Durability: each entry reaches the kernel at once (survives a crash or
+kill of the program); it is fsynced when ``fsync_interval_s`` has passed
+since the last fsync (bounds what a power cut can take).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from exertion.edits import Change, change_from_json
+from exertion.io.atomic import atomic_write_bytes
+
+JOURNAL_VERSION = 1
+
+
+def _line(obj: dict) -> bytes:
+    body = json.dumps(obj, separators=(",", ":")).encode("utf-8")
+    return b"%08x " % zlib.crc32(body) + body + b"\n"
+
+
+@dataclass
+class Entry:
+    seq: int
+    op: str
+    changes: list[Change]
+    gesture: object = None
+
+
+@dataclass
+class JournalContents:
+    generation: int | None
+    entries: list[Entry] = field(default_factory=list)
+    damaged: str | None = None
+
+
+def read_journal(path: str | Path) -> JournalContents:
+    """Entries of a journal up to its first torn or damaged line."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        return JournalContents(None)
+    lines = raw.split(b"\n")
+    complete = lines[:-1]  # the piece after the last newline is torn (or empty)
+    out = JournalContents(None)
+    if lines[-1]:
+        out.damaged = f"line {len(lines)} is incomplete (cut off while writing)"
+    for n, line in enumerate(complete, start=1):
+        obj = _parse(line)
+        if obj is None:
+            out.damaged = f"line {n} is damaged; {len(complete) - n} later lines ignored"
+            break
+        if n == 1:
+            if obj.get("journal") != "exertion" or not isinstance(obj.get("generation"), int):
+                out.damaged = "line 1 is not an exertion journal header"
+                break
+            out.generation = obj["generation"]
+            continue
+        try:
+            changes = [change_from_json(c) for c in obj["changes"]]
+            out.entries.append(Entry(int(obj["seq"]), str(obj["op"]), changes,
+                                     obj.get("gesture")))
+        except (KeyError, TypeError, ValueError) as e:
+            out.damaged = f"line {n} is not a valid entry ({e}); later lines ignored"
+            break
+    return out
+
+
+def _parse(line: bytes):
+    if len(line) < 10 or line[8:9] != b" ":
+        return None
+    body = line[9:]
+    try:
+        if int(line[:8], 16) != zlib.crc32(body):
+            return None
+        return json.loads(body)
+    except ValueError:
+        return None
+
+
+class JournalWriter:
+    def __init__(self, path: str | Path, fsync_interval_s: float = 0.25):
+        self.path = Path(path)
+        self.fsync_interval_s = fsync_interval_s
+        self._fd: int | None = None
+        self.generation = 0
+        self.seq = 0
+        self._last_sync = 0.0
+
+    def start(self, generation: int, annotator: str) -> None:
+        """Begin an empty journal continuing saved generation ``generation``."""
+        self.close()
+        header = _line({"journal": "exertion", "version": JOURNAL_VERSION,
+                        "annotator": annotator, "generation": generation})
+        atomic_write_bytes(self.path, header)
+        self._open(generation, 0)
+
+    def resume(self, generation: int, seq: int) -> None:
+        """Keep appending to an existing journal after replaying it."""
+        self.close()
+        self._open(generation, seq)
+
+    def _open(self, generation, seq):
+        flags = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
+        self._fd = os.open(self.path, flags)
+        self.generation = generation
+        self.seq = seq
+        self._last_sync = time.monotonic()
+
+    def append(self, op: str, changes: list[Change], gesture=None) -> None:
+        if self._fd is None:
+            raise RuntimeError("journal is not open")
+        self.seq += 1
+        entry = {"seq": self.seq, "op": op, "changes": [c.to_json() for c in changes]}
+        if gesture is not None:
+            entry["gesture"] = gesture if isinstance(gesture, (int, str)) else str(gesture)
+        data = _line(entry)
+        written = os.write(self._fd, data)
+        while written < len(data):
+            written += os.write(self._fd, data[written:])
+        now = time.monotonic()
+        if now - self._last_sync >= self.fsync_interval_s:
+            os.fsync(self._fd)
+            self._last_sync = now
+
+    def sync(self) -> None:
+        if self._fd is not None:
+            os.fsync(self._fd)
+            self._last_sync = time.monotonic()
+
+    def close(self) -> None:
+        if self._fd is not None:
+            try:
+                os.fsync(self._fd)
+            finally:
+                os.close(self._fd)
+                self._fd = None

@@ -1,0 +1,275 @@
+"""``session.toml``: read with precise errors, write atomically.
+
+Layout (format_version 1; docs/session-format.md has the whole story)::
+
+    format_version = 1
+    title = "..."
+    [participant]   id, sex, age, height_cm, weight_kg, training_level,
+                    resting_metabolism_kcal (optional)
+    [media]         video = "video.mp4"            (optional table)
+    [heart_rate]    log = "hr.sdf", format = "auto" (optional table)
+    [sync]          hr_offset_s, method = none|auto|manual, confidence
+    [[exercises]]   start_s, end_s, name, kind, load_kg, where, reps
+    [[channels]]    id, label, colour   (default: the four of system.md)
+    [motion]        bvh = "motion.bvh"  (optional table)
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+import tomlkit
+
+from exertion.channels import DEFAULT_CHANNELS, Channel, channel_for
+from exertion.errors import InputError, SessionError
+from exertion.io.atomic import atomic_write_text
+from exertion.io.checks import Checker, shown
+from exertion.session import (EXERCISE_KINDS, LOAD_PLACES, SEXES, SYNC_METHODS, Exercise,
+                              Participant, Session, Sync)
+
+SESSION_FILE = "session.toml"
+FORMAT_VERSION = 1
+HR_FORMATS = ("auto", "sdf", "table", "fit", "tcx", "hrm", "sml", "movescount")
+
+_TOP = ("format_version", "title", "participant", "media", "heart_rate", "sync", "exercises",
+        "channels", "motion")
+_PARTICIPANT = ("id", "sex", "age", "height_cm", "weight_kg", "training_level",
+                "resting_metabolism_kcal")
+_EXERCISE = ("start_s", "end_s", "name", "kind", "load_kg", "where", "reps")
+_SEX_ALIASES = {"f": "female", "m": "male", "F": "female", "M": "male",
+                "Female": "female", "Male": "male"}
+_CHANNEL_ID = re.compile(r"^[a-z][a-z0-9_]*$")
+_COLOUR = re.compile(r"^#[0-9a-fA-F]{6}$")
+
+
+def load_session(folder: str | Path, check_files: bool = True) -> Session:
+    """Read a session folder's ``session.toml``; every problem is reported."""
+    folder = Path(folder)
+    path = folder / SESSION_FILE
+    if not folder.is_dir():
+        raise InputError(f"{folder}: not a session folder (no such folder)")
+    if not path.is_file():
+        raise InputError(f"{folder}: not a session folder (no {SESSION_FILE})")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as e:
+        raise SessionError(f"{SESSION_FILE}: not UTF-8 text (byte {e.start})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SessionError(f"{SESSION_FILE}: not valid TOML: {e}") from None
+    return parse_session(data, folder, check_files)
+
+
+def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session:
+    c = Checker(SESSION_FILE)
+    version = c.number(data, "format_version", "format_version", lo=1, integer=True)
+    if version is not None and version > FORMAT_VERSION:
+        raise SessionError(f"{SESSION_FILE}: format_version {version} is newer than this "
+                           f"exertion understands ({FORMAT_VERSION}); update exertion")
+    c.unknown(data, _TOP)
+    title = c.string(data, "title", "title", required=False, default="")
+
+    participant = None
+    p = c.table(data, "participant", "participant")
+    if p is not None:
+        c.unknown(p, _PARTICIPANT, "participant")
+        values = dict(
+            id=c.string(p, "id", "participant.id"),
+            sex=c.string(p, "sex", "participant.sex", choices=SEXES, aliases=_SEX_ALIASES),
+            age=c.number(p, "age", "participant.age", 5, 110),
+            height_cm=c.number(p, "height_cm", "participant.height_cm", 50, 250),
+            weight_kg=c.number(p, "weight_kg", "participant.weight_kg", 15, 300),
+            training_level=c.number(p, "training_level", "participant.training_level", 0, 10),
+            resting_metabolism_kcal=c.number(p, "resting_metabolism_kcal",
+                                             "participant.resting_metabolism_kcal", 500, 5000,
+                                             required=False),
+        )
+        if all(v is not None for k, v in values.items() if k != "resting_metabolism_kcal"):
+            participant = Participant(**values)
+
+    def file_field(table, key, field):
+        rel = c.string(table, key, field, required=False)
+        if rel is None:
+            return None
+        p = (folder / rel)
+        if check_files and not p.is_file():
+            c.problem(field, f"file not found: {rel}")
+        return p
+
+    video = hr_log = motion = None
+    hr_format = "auto"
+    media = c.table(data, "media", "media", required=False)
+    if media is not None:
+        c.unknown(media, ("video",), "media")
+        video = file_field(media, "video", "media.video")
+    hr = c.table(data, "heart_rate", "heart_rate", required=False)
+    if hr is not None:
+        c.unknown(hr, ("log", "format"), "heart_rate")
+        hr_log = file_field(hr, "log", "heart_rate.log")
+        if hr_log is None and "log" not in hr:
+            c.problem("heart_rate.log", "missing (required in a [heart_rate] table)")
+        hr_format = c.string(hr, "format", "heart_rate.format", required=False, default="auto",
+                             choices=HR_FORMATS)
+    mo = c.table(data, "motion", "motion", required=False)
+    if mo is not None:
+        c.unknown(mo, ("bvh",), "motion")
+        motion = file_field(mo, "bvh", "motion.bvh")
+
+    sync = Sync()
+    s = c.table(data, "sync", "sync", required=False)
+    if s is not None:
+        c.unknown(s, ("hr_offset_s", "method", "confidence"), "sync")
+        method = c.string(s, "method", "sync.method", required=False, default="none",
+                          choices=SYNC_METHODS)
+        offset = c.number(s, "hr_offset_s", "sync.hr_offset_s", -86400, 86400,
+                          required=method not in (None, "none"))
+        conf = c.number(s, "confidence", "sync.confidence", 0, 1, required=False)
+        sync = Sync(offset, method or "none", conf)
+
+    exercises = _exercises(c, data.get("exercises", []))
+    channels = _channels(c, data.get("channels"))
+
+    if c.problems:
+        raise SessionError(c.problems)
+    return Session(folder=folder, participant=participant, video=video, hr_log=hr_log,
+                   hr_format=hr_format, exercises=exercises, sync=sync, channels=channels,
+                   motion=motion, format_version=version, title=title)
+
+
+def _exercises(c: Checker, items) -> list[Exercise]:
+    if not isinstance(items, list):
+        c.problem("exercises", f"expected a list of [[exercises]] tables, got {shown(items)}")
+        return []
+    out = []
+    for i, e in enumerate(items):
+        f = f"exercises[{i}]"
+        if not isinstance(e, dict):
+            c.problem(f, f"expected a table, got {shown(e)}")
+            continue
+        c.unknown(e, _EXERCISE, f)
+        start = c.number(e, "start_s", f + ".start_s", lo=0)
+        end = c.number(e, "end_s", f + ".end_s", lo=0)
+        name = c.string(e, "name", f + ".name")
+        kind = c.string(e, "kind", f + ".kind", choices=EXERCISE_KINDS)
+        load = c.number(e, "load_kg", f + ".load_kg", 0, 500, required=False, default=0.0)
+        where = c.string(e, "where", f + ".where", required=False, choices=LOAD_PLACES)
+        reps = c.number(e, "reps", f + ".reps", 0, 10000, required=False, integer=True)
+        if start is not None and end is not None and end <= start:
+            c.problem(f + ".end_s", f"must be after start_s ({start:g}), got {end:g}")
+            continue
+        if load and where is None and "where" not in e:
+            c.problem(f + ".where", "required when load_kg > 0 (one of "
+                      + ", ".join(LOAD_PLACES) + ")")
+        if None in (start, end, name, kind):
+            continue
+        out.append(Exercise(start, end, name, kind, load or 0.0, where, reps))
+    ordered = sorted(range(len(out)), key=lambda i: out[i].start_s)
+    for a, b in zip(ordered, ordered[1:]):
+        if out[b].start_s < out[a].end_s:
+            c.problem("exercises", f"{out[a].name!r} ({out[a].start_s:g}-{out[a].end_s:g} s) "
+                      f"overlaps {out[b].name!r} ({out[b].start_s:g}-{out[b].end_s:g} s)")
+    return [out[i] for i in ordered]
+
+
+def _channels(c: Checker, items) -> tuple[Channel, ...]:
+    if items is None:
+        return DEFAULT_CHANNELS
+    if not isinstance(items, list) or not items:
+        c.problem("channels", f"expected a non-empty list of [[channels]] tables, "
+                  f"got {shown(items)}")
+        return DEFAULT_CHANNELS
+    out, seen = [], set()
+    for i, ch in enumerate(items):
+        f = f"channels[{i}]"
+        if not isinstance(ch, dict):
+            c.problem(f, f"expected a table, got {shown(ch)}")
+            continue
+        c.unknown(ch, ("id", "label", "colour"), f)
+        cid = c.string(ch, "id", f + ".id")
+        if cid is None:
+            continue
+        if not _CHANNEL_ID.match(cid):
+            c.problem(f + ".id", f"expected lower-case letters, digits and _, got {cid!r}")
+            continue
+        if cid in seen:
+            c.problem(f + ".id", f"duplicate channel {cid!r}")
+            continue
+        seen.add(cid)
+        label = c.string(ch, "label", f + ".label", required=False)
+        colour = c.string(ch, "colour", f + ".colour", required=False)
+        if colour is not None and not _COLOUR.match(colour):
+            c.problem(f + ".colour", f"expected #rrggbb, got {colour!r}")
+            colour = None
+        out.append(channel_for(cid, label, colour, index=i))
+    return tuple(out) or DEFAULT_CHANNELS
+
+
+# -- writing ---------------------------------------------------------------
+
+def session_document(session: Session) -> tomlkit.TOMLDocument:
+    """A ``session.toml`` document for a Session (paths relative to its folder)."""
+    doc = tomlkit.document()
+    doc.add("format_version", FORMAT_VERSION)
+    if session.title:
+        doc.add("title", session.title)
+    p = session.participant
+    pt = tomlkit.table()
+    for k in _PARTICIPANT:
+        v = getattr(p, k)
+        if v is not None:
+            pt.add(k, v)
+    doc.add("participant", pt)
+
+    def rel(path):
+        path = Path(path)
+        try:
+            return path.relative_to(session.folder).as_posix()
+        except ValueError:
+            return str(path)
+
+    if session.video:
+        doc.add("media", {"video": rel(session.video)})
+    if session.hr_log:
+        doc.add("heart_rate", {"log": rel(session.hr_log), "format": session.hr_format})
+    sync = {"method": session.sync.method}
+    if session.sync.hr_offset_s is not None:
+        sync["hr_offset_s"] = session.sync.hr_offset_s
+    if session.sync.confidence is not None:
+        sync["confidence"] = session.sync.confidence
+    doc.add("sync", sync)
+    if session.motion:
+        doc.add("motion", {"bvh": rel(session.motion)})
+    if session.exercises:
+        aot = tomlkit.aot()
+        for e in session.exercises:
+            t = {k: getattr(e, k) for k in _EXERCISE if getattr(e, k) is not None}
+            aot.append(tomlkit.item(t))
+        doc.add("exercises", aot)
+    if tuple(session.channels) != DEFAULT_CHANNELS:
+        aot = tomlkit.aot()
+        for ch in session.channels:
+            aot.append(tomlkit.item({"id": ch.id, "label": ch.label, "colour": ch.colour}))
+        doc.add("channels", aot)
+    return doc
+
+
+def write_session(session: Session) -> Path:
+    path = Path(session.folder) / SESSION_FILE
+    atomic_write_text(path, tomlkit.dumps(session_document(session)))
+    return path
+
+
+def update_session_file(folder: str | Path, table: str, values: dict) -> None:
+    """Set fields of one table in ``session.toml``, keeping the user's
+    comments and layout, atomically."""
+    path = Path(folder) / SESSION_FILE
+    doc = tomlkit.parse(path.read_text(encoding="utf-8"))
+    if table not in doc:
+        doc.add(table, tomlkit.table())
+    for k, v in values.items():
+        if v is None:
+            doc[table].pop(k, None)
+        else:
+            doc[table][k] = v
+    atomic_write_text(path, tomlkit.dumps(doc))

@@ -1,0 +1,95 @@
+"""A Session: one recording of one participant, as a folder describes it.
+
+Plain data: what ``session.toml`` says, with paths resolved against the
+session folder. Reading, validating and writing it is ``exertion.io``'s job.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from exertion.channels import DEFAULT_CHANNELS, Channel
+
+SEXES = ("female", "male")
+EXERCISE_KINDS = ("cardio", "strength")
+LOAD_PLACES = ("left_hand", "right_hand", "both_hands", "back", "machine")
+SYNC_METHODS = ("none", "auto", "manual")
+
+
+@dataclass
+class Participant:
+    id: str
+    sex: str
+    age: float
+    height_cm: float
+    weight_kg: float
+    training_level: float
+    resting_metabolism_kcal: float | None = None
+
+    @property
+    def bmi(self) -> float:
+        return self.weight_kg / (self.height_cm / 100.0) ** 2
+
+
+@dataclass
+class Exercise:
+    start_s: float
+    end_s: float
+    name: str
+    kind: str
+    load_kg: float = 0.0
+    where: str | None = None
+    reps: int | None = None
+
+    def contains(self, t: float) -> bool:
+        return self.start_s <= t < self.end_s
+
+
+@dataclass
+class Sync:
+    """Offset from the video clock to the heart-rate log clock:
+    ``log_time = video_time - hr_offset_s`` (the beep's video time)."""
+
+    hr_offset_s: float | None = None
+    method: str = "none"
+    confidence: float | None = None
+
+    def video_to_log(self, t):
+        return t - self.hr_offset_s
+
+    def log_to_video(self, t):
+        return t + self.hr_offset_s
+
+
+@dataclass
+class Session:
+    folder: Path
+    participant: Participant
+    video: Path | None = None
+    hr_log: Path | None = None
+    hr_format: str = "auto"
+    exercises: list[Exercise] = field(default_factory=list)
+    sync: Sync = field(default_factory=Sync)
+    channels: tuple[Channel, ...] = DEFAULT_CHANNELS
+    motion: Path | None = None
+    format_version: int = 1
+    title: str = ""
+
+    @property
+    def annotations_dir(self) -> Path:
+        return self.folder / "annotations"
+
+    def annotation_path(self, annotator: str) -> Path:
+        return self.annotations_dir / f"{annotator}.json"
+
+    def annotators(self) -> list[str]:
+        if not self.annotations_dir.is_dir():
+            return []
+        return sorted(p.stem for p in self.annotations_dir.glob("*.json"))
+
+    def exercise_at(self, t: float) -> Exercise | None:
+        for e in self.exercises:
+            if e.contains(t):
+                return e
+        return None

@@ -1,0 +1,4 @@
+"""The model trainer: biomechanics, metabolic model, expression models.
+
+May import the core and ``exertion.io``; never Qt.
+"""

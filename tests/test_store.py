@@ -1,0 +1,136 @@
+import json
+import os
+import socket
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from exertion.errors import LockedError
+from exertion.io.journal import read_journal
+from exertion.io.session_file import load_session
+from exertion.io.store import AnnotationStore
+from helpers import make_session
+
+
+@pytest.fixture
+def session(tmp_path):
+    return load_session(make_session(tmp_path / "s"))
+
+
+def _keys(store, ch="brows"):
+    tr = store.annotation.tracks[ch]
+    return list(zip(tr.times.tolist(), tr.values.tolist()))
+
+
+def test_new_annotator_file_is_created_and_saved(session):
+    with AnnotationStore.open(session, "alice", frame_rate=30) as store:
+        assert session.annotation_path("alice").exists()
+        store.editor.set_key("brows", 1.0, 0.5)
+        assert store.dirty
+    assert session.annotators() == ["alice"]
+    with AnnotationStore.open(session, "alice", frame_rate=30) as store:
+        assert _keys(store) == [(1.0, 0.5)]
+        assert store.recovery.messages() == []
+
+
+def test_edits_are_journaled_before_save_and_replayed_after_a_crash(session):
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9)
+    store.editor.set_key("brows", 1.0, 0.5)
+    store.editor.write_run("mouth_open", [2.0, 2.1, 2.2], [0.1, 0.2, 0.3])
+    store.editor.undo()
+    store.editor.set_key("brows", 1.5, 0.9)
+    contents = read_journal(store.journal_path)
+    assert [e.op for e in contents.entries] == ["do", "do", "undo", "do"]
+    expected = _keys(store)
+    # simulate a crash: nothing saved, lock and fd dropped without cleanup
+    store.journal.close()
+    store.lock._file.close()
+    again = AnnotationStore.open(session, "alice", frame_rate=30)
+    assert _keys(again) == expected == [(1.0, 0.5), (1.5, 0.9)]
+    assert len(again.annotation.tracks["mouth_open"]) == 0
+    assert again.recovery.messages()[0] == "recovered 4 unsaved edits from the journal"
+    # the replay rebuilt the undo stack: the recovered edits can be undone
+    assert again.editor.undo() and _keys(again) == [(1.0, 0.5)]
+    again.close()
+
+
+def test_torn_last_journal_line_is_ignored_and_reported(session):
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9)
+    store.editor.set_key("brows", 1.0, 0.5)
+    store.editor.set_key("brows", 2.0, 0.6)
+    store.journal.close()
+    store.lock._file.close()
+    raw = store.journal_path.read_bytes()
+    store.journal_path.write_bytes(raw[:-7])  # cut the last entry mid-way
+    again = AnnotationStore.open(session, "alice", frame_rate=30)
+    assert _keys(again) == [(1.0, 0.5)]
+    assert "journal: line 3 is incomplete (cut off while writing)" in again.recovery.messages()
+    again.close()
+
+
+def test_a_journal_older_than_the_save_is_not_replayed_twice(session):
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9)
+    store.editor.set_key("brows", 1.0, 0.5)
+    stale = store.journal_path.read_bytes()
+    store.save()
+    store.journal.close()
+    store.lock._file.close()
+    # crash between writing the save and restarting the journal
+    store.journal_path.write_bytes(stale)
+    again = AnnotationStore.open(session, "alice", frame_rate=30)
+    assert _keys(again) == [(1.0, 0.5)] and again.recovery.replayed == 0
+    again.close()
+
+
+def test_autosave_writes_the_file(session):
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=0.0)
+    store.editor.set_key("brows", 1.0, 0.5)
+    data = json.loads(session.annotation_path("alice").read_text())
+    assert data["channels"][3]["times"] == [1.0]
+    assert not store.dirty
+    store.close()
+
+
+def test_second_instance_is_refused_with_the_holders_pid_and_host(session):
+    first = AnnotationStore.open(session, "alice")
+    with pytest.raises(LockedError) as e:
+        AnnotationStore.open(session, "alice")
+    msg = str(e.value)
+    assert f"pid {os.getpid()} on host {socket.gethostname()}" in msg
+    assert "annotations/alice.json is open in another exertion" in msg
+    AnnotationStore.open(session, "bob").close()  # other annotators are free
+    first.close()
+    AnnotationStore.open(session, "alice").close()  # released on close
+
+
+def test_a_stale_lock_from_a_killed_process_is_taken_over(session, tmp_path):
+    code = textwrap.dedent(f"""
+        import os, sys
+        from exertion.io.session_file import load_session
+        from exertion.io.store import AnnotationStore
+        s = AnnotationStore.open(load_session({str(session.folder)!r}), "alice")
+        print(os.getpid(), flush=True)
+        sys.stdin.read()
+    """)
+    child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, text=True)
+    pid = int(child.stdout.readline())
+    with pytest.raises(LockedError, match=f"pid {pid} on host"):
+        AnnotationStore.open(session, "alice")
+    child.kill()
+    child.wait()
+    store = AnnotationStore.open(session, "alice")
+    assert store.recovery.stale_lock.startswith(f"pid {pid} on host {socket.gethostname()}")
+    store.close()
+    # a clean close leaves no stale record behind
+    assert AnnotationStore.open(session, "alice").recovery.stale_lock is None
+
+
+def test_frame_rate_snaps_keys_through_the_store(session):
+    with AnnotationStore.open(session, "alice", frame_rate=25) as store:
+        store.editor.set_key("brows", 1.013, 0.5)
+        assert store.annotation.tracks["brows"].times.tolist() == [1.0]
+        assert np.isclose(store.annotation.tracks["brows"].value_at(0.5), 0.5)
