@@ -17,7 +17,9 @@ QT_FREE = ["exertion", "exertion.channels", "exertion.track", "exertion.interpol
            "exertion.thinning", "exertion.session", "exertion.cli",
            "exertion.io.session_file", "exertion.io.annotation_file", "exertion.io.store",
            "exertion.io.journal", "exertion.io.lock", "exertion.io.inspect",
-           "exertion.io.video", "exertion.io.hr"]
+           "exertion.io.video", "exertion.io.hr", "exertion.viewer.head",
+           "exertion.viewer.procedural", "exertion.viewer.render", "exertion.viewer.gltf",
+           "exertion.viewer.load", "exertion.samples", "exertion.trainer.metabolic"]
 
 
 def test_qt_free_parts_import_without_qt():

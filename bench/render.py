@@ -1,0 +1,59 @@
+"""Avatar rendering speed: ms per frame at 512x512, pose changing every frame.
+
+Goal (issue 3): default head <= 33 ms a frame here; the ICT head reported.
+Baseline in the same run: pyrender's stock configuration (its PBR shader and
+4x multisampling) on the same head and poses.
+
+    python bench/render.py
+"""
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exertion.viewer.procedural import build_head
+from exertion.viewer.render import HeadRenderer
+
+ICT = Path(__file__).resolve().parents[2] / "shared" / "data" / "head" / "ict-face-arkit.glb"
+
+
+def frames(n=60):
+    rng = np.random.default_rng(0)
+    for _ in range(n):
+        yield dict(zip(("mouth_stretch", "mouth_open", "eye_squint", "brows"), rng.uniform(0, 1, 4)))
+
+
+def measure(head, **kw):
+    with HeadRenderer(head, 512, 512, **kw) as r:
+        r.render({})
+        times = []
+        for values in frames():
+            t = time.perf_counter()
+            r.render(values)
+            times.append(time.perf_counter() - t)
+    return np.median(times) * 1000, np.percentile(times, 95) * 1000
+
+
+def main():
+    heads = [("default head", build_head())]
+    if ICT.exists():
+        from exertion.viewer.gltf import load_gltf
+
+        heads.append(("ICT head", load_gltf(ICT)))
+    else:
+        print(f"(ICT head not found at {ICT}: skipped)")
+    print("ms per frame at 512x512, a new pose every frame (median / p95)")
+    for name, head in heads:
+        ours = measure(head)
+        stock = measure(head, samples=4, stock_shader=True)
+        goal = ""
+        if name == "default head":
+            goal = "   goal <= 33 ms: " + ("met" if ours[0] <= 33 else "MISSED")
+        print(f"  {name:13s} {head.vertex_count:6d} vertices: {ours[0]:5.1f} / {ours[1]:5.1f} ms"
+              f"   pyrender stock {stock[0]:5.1f} / {stock[1]:5.1f} ms"
+              f"   speed-up {stock[0] / ours[0]:.2f}x{goal}")
+
+
+if __name__ == "__main__":
+    main()

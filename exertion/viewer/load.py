@@ -1,0 +1,40 @@
+"""Open a head by file name (or the embedded default)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from exertion.viewer.head import Head, HeadError, load_mapping
+
+
+def open_head(path: str | Path | None = None, mapping: str | Path | None = None) -> Head:
+    if path is None:
+        from exertion.viewer.procedural import build_head
+
+        head = build_head()
+        if mapping is not None:
+            head.mapping = load_mapping(mapping, head)
+        return head
+    path = Path(path)
+    if path.suffix.lower() in (".glb", ".gltf"):
+        from exertion.viewer.gltf import load_gltf
+
+        return load_gltf(path, mapping)
+    raise HeadError(f"{path}: heads are read from glTF 2.0 files (.glb or .gltf)")
+
+
+def parse_settings(items) -> dict[str, float]:
+    """``["mouth_open=0.8", "brows=1"]`` -> {"mouth_open": 0.8, "brows": 1.0}."""
+    from exertion.errors import InputError
+
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            v = None
+        if not sep or not name or v is None or not 0.0 <= v <= 1.0:
+            raise InputError(f"--set {item}: expected CHANNEL=VALUE with a value from 0 to 1")
+        out[name.strip()] = v
+    return out

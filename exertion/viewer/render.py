@@ -1,0 +1,220 @@
+"""Offscreen rendering of a Head with pyrender (EGL on Mesa here).
+
+The scene is built once. A new pose only rewrites the vertex buffers of
+parts that have morph targets (glBufferSubData into pyrender's own
+buffers), so nothing is rebuilt per frame. The camera frames the face
+automatically from the head's bounds; a key, a fill and a rim light at
+grazing angles bring out creases.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from exertion.viewer.head import Head, vertex_normals
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+BACKGROUND = (0.17, 0.18, 0.20)
+SHADERS = Path(__file__).with_name("shaders")
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    eye, target, up = (np.asarray(x, dtype=float) for x in (eye, target, up))
+    f = target - eye
+    f /= np.linalg.norm(f)
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = s, u, -f, eye
+    return m
+
+
+class RenderError(RuntimeError):
+    pass
+
+
+def _keep_display(platform) -> None:
+    """pyrender's EGL platform terminates the EGL display when one renderer
+    is deleted, which breaks every other renderer of the process (they share
+    the display). Destroy only this renderer's context."""
+    if not hasattr(platform, "_egl_display"):
+        return
+
+    def delete_context():
+        from OpenGL.EGL import eglDestroyContext
+
+        if platform._egl_display is not None and platform._egl_context is not None:
+            eglDestroyContext(platform._egl_display, platform._egl_context)
+        platform._egl_context = None
+        platform._egl_display = None
+
+    platform.delete_context = delete_context
+
+
+_SAMPLES_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _samples(n: int):
+    """pyrender creates its multisample framebuffer with 4 samples, fixed;
+    while the first frame configures it, ask for ``n`` instead."""
+    import pyrender.renderer as R
+
+    if n == 4:
+        yield
+        return
+    with _SAMPLES_LOCK:
+        original = R.glRenderbufferStorageMultisample
+        R.glRenderbufferStorageMultisample = (
+            lambda target, _s, fmt, w, h: original(target, n, fmt, w, h))
+        try:
+            yield
+        finally:
+            R.glRenderbufferStorageMultisample = original
+
+
+class HeadRenderer:
+    """``render(channel values) -> RGB uint8 image``; not thread-safe: use
+    one renderer per thread (the GL context belongs to its thread)."""
+
+    def __init__(self, head: Head, width: int = 512, height: int = 512,
+                 background=BACKGROUND, yfov: float = 0.42, samples: int = 0,
+                 turn_deg: float = 0.0, stock_shader: bool = False):
+        """``samples``: multisample anti-aliasing (pyrender always uses 4; on a
+        software renderer that doubles the frame time, so interactive views use
+        0 and still images 4). ``stock_shader``: pyrender's PBR shader instead
+        of exertion's cheaper one (for comparison)."""
+        try:
+            import pyrender
+        except Exception as e:  # pragma: no cover - depends on the machine
+            raise RenderError(f"cannot load pyrender/OpenGL ({e})") from None
+        self.head = head
+        self.width, self.height = width, height
+        self._pyrender = pyrender
+        self.scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=[0.22] * 3)
+        self._prims = []
+        self._weights_key = None
+        for part in head.parts:
+            normals = vertex_normals(part.vertices, part.faces)
+            colours = part.colours
+            if colours is None:
+                colours = np.ones((len(part.vertices), 4), np.float32)
+                colours[:, :3] = part.base_colour[:3]
+            material = pyrender.MetallicRoughnessMaterial(
+                baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0,
+                roughnessFactor=part.roughness, doubleSided=part.double_sided)
+            prim = pyrender.Primitive(positions=part.vertices, normals=normals,
+                                      indices=part.faces, color_0=colours, material=material)
+            self.scene.add(pyrender.Mesh([prim], name=part.name))
+            self._prims.append((part, prim, np.asarray(colours, np.float32)))
+        self._frame(yfov, turn_deg)
+        try:
+            self.renderer = pyrender.OffscreenRenderer(width, height)
+        except Exception as e:
+            raise RenderError(f"cannot open an offscreen OpenGL context ({e}); on Linux "
+                              "install libegl1 libegl-mesa0 libgl1-mesa-dri and set "
+                              "PYOPENGL_PLATFORM=egl") from None
+        from pyrender.shader_program import ShaderProgramCache
+
+        _keep_display(self.renderer._platform)
+        if not stock_shader:
+            self.renderer._renderer._program_cache = ShaderProgramCache(shader_dir=str(SHADERS))
+        self._thread = threading.get_ident()
+        self.samples = samples
+        self._configured = False
+
+    def _frame(self, yfov: float, turn_deg: float = 0.0) -> None:
+        pyrender = self._pyrender
+        lo, hi = self.head.face_bounds()
+        full_lo, full_hi = self.head.bounds()
+        size = hi - lo
+        # the moving region (brows to chin) plus the forehead above it
+        centre = np.array([(lo[0] + hi[0]) / 2, lo[1] + size[1] * 0.62, (lo[2] + hi[2]) / 2])
+        half_h = size[1] * 0.92
+        half_w = size[0] * 0.85 * self.height / self.width
+        half = max(half_h, half_w)
+        depth = full_hi[2] - centre[2]
+        dist = half / np.tan(yfov / 2) + depth
+        size = full_hi - full_lo
+        a = np.radians(turn_deg)
+        eye = centre + np.array([dist * np.sin(a), size[1] * 0.03, dist * np.cos(a)])
+        cam = pyrender.PerspectiveCamera(yfov=yfov, znear=dist * 0.05, zfar=dist * 10,
+                                         aspectRatio=self.width / self.height)
+        self.scene.add(cam, pose=look_at(eye, centre))
+        r = dist
+        key = pyrender.DirectionalLight(color=[1.0, 0.97, 0.92], intensity=3.2)
+        fill = pyrender.DirectionalLight(color=[0.85, 0.9, 1.0], intensity=1.1)
+        rim = pyrender.DirectionalLight(color=[1.0, 1.0, 1.0], intensity=1.6)
+        self.scene.add(key, pose=look_at(centre + np.array([-0.7 * r, 0.9 * r, 0.8 * r]), centre))
+        self.scene.add(fill, pose=look_at(centre + np.array([0.9 * r, 0.1 * r, 0.6 * r]), centre))
+        self.scene.add(rim, pose=look_at(centre + np.array([0.3 * r, 0.8 * r, -1.0 * r]), centre))
+        self.camera_distance = dist
+
+    # -- posing -----------------------------------------------------------
+    def set_channels(self, values: dict[str, float]) -> None:
+        self.set_targets(self.head.target_weights(values))
+
+    def set_targets(self, weights: dict[str, float]) -> None:
+        key = tuple(sorted((k, round(float(v), 6)) for k, v in weights.items() if v))
+        if key == self._weights_key:
+            return
+        self._pending = weights
+        self._weights_key = key
+
+    def _upload(self) -> None:
+        from OpenGL.GL import GL_ARRAY_BUFFER, GL_DYNAMIC_DRAW, glBindBuffer, glBufferData
+
+        weights = getattr(self, "_pending", None)
+        if weights is None:
+            return
+        self._pending = None
+        for part, prim, colours in self._prims:
+            if not part.targets:
+                continue
+            v = part.deform(weights).astype(np.float32)
+            n = vertex_normals(v, part.faces).astype(np.float32)
+            if not prim._in_context():
+                prim.positions = v
+                prim.normals = n
+                continue
+            data = np.ascontiguousarray(np.hstack([v, n, colours]), dtype=np.float32)
+            glBindBuffer(GL_ARRAY_BUFFER, prim._buffers[0])
+            glBufferData(GL_ARRAY_BUFFER, data.nbytes, data, GL_DYNAMIC_DRAW)
+            glBindBuffer(GL_ARRAY_BUFFER, 0)
+
+    def render(self, channels: dict[str, float] | None = None,
+               targets: dict[str, float] | None = None) -> np.ndarray:
+        if threading.get_ident() != self._thread:
+            raise RenderError("a HeadRenderer is used only by the thread that made it")
+        if channels is not None:
+            self.set_channels(channels)
+        if targets is not None:
+            self.set_targets(targets)
+        self.renderer._platform.make_current()
+        self._upload()
+        if not self._configured:
+            with _samples(self.samples):
+                color, _ = self.renderer.render(self.scene)
+            self._configured = True
+            return color
+        color, _ = self.renderer.render(self.scene)
+        return color
+
+    def close(self) -> None:
+        r = getattr(self, "renderer", None)
+        if r is not None:
+            r.delete()
+            self.renderer = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

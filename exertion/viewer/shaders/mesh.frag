@@ -1,0 +1,51 @@
+#version 330 core
+// exertion's fragment shader for pyrender: Lambert diffuse with a slight
+// wrap (skin) and a Blinn-Phong highlight whose size follows roughness, for
+// up to MAX_DIRECTIONAL_LIGHTS directional lights. Far cheaper per pixel than
+// pyrender's PBR shader on a software renderer, with the same inputs.
+struct DirectionalLight {
+    vec3 direction;
+    vec3 color;
+    float intensity;
+};
+struct Material {
+    vec4 base_color_factor;
+    float metallic_factor;
+    float roughness_factor;
+};
+
+uniform Material material;
+uniform DirectionalLight directional_lights[MAX_DIRECTIONAL_LIGHTS];
+uniform int n_directional_lights;
+uniform vec3 cam_pos;
+uniform vec3 ambient_light;
+
+in vec3 frag_position;
+in vec3 frag_normal;
+in vec4 color_multiplier;
+
+out vec4 frag_color;
+
+const float INV_PI = 0.31830988618;
+
+void main()
+{
+    vec3 n = normalize(frag_normal);
+    vec3 v = normalize(cam_pos - frag_position);
+    if (!gl_FrontFacing) n = -n;
+    vec4 base = material.base_color_factor * color_multiplier;
+    float rough = clamp(material.roughness_factor, 0.05, 1.0);
+    float shininess = 2.0 / (rough * rough * rough * rough) ;
+    float ks = 0.06 * (1.0 - 0.7 * rough);
+    vec3 color = base.rgb * ambient_light;
+    for (int i = 0; i < n_directional_lights; i++) {
+        vec3 l = -directional_lights[i].direction;
+        vec3 radiance = directional_lights[i].color * directional_lights[i].intensity;
+        float nl = dot(n, l);
+        float diffuse = max((nl + 0.12) / 1.12, 0.0);
+        vec3 h = normalize(l + v);
+        float spec = nl > 0.0 ? pow(max(dot(n, h), 0.0), shininess) * (shininess + 8.0) / 8.0 : 0.0;
+        color += radiance * (base.rgb * diffuse * INV_PI + ks * spec * INV_PI);
+    }
+    frag_color = clamp(vec4(pow(color, vec3(1.0 / 2.2)), base.a), 0.0, 1.0);
+}

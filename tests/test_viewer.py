@@ -1,0 +1,189 @@
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from exertion.viewer.head import Head, HeadError, Part, canonical, load_mapping
+from exertion.viewer.procedural import Identity, build_head
+from exertion.viewer.render import HeadRenderer
+from conftest import shared
+
+
+@pytest.fixture(scope="module")
+def head():
+    return build_head()
+
+
+@pytest.fixture(scope="module")
+def renderer(head):
+    r = HeadRenderer(head, 256, 256)
+    yield r
+    r.close()
+
+
+def _skin(head):
+    return next(p for p in head.parts if p.name == "skin")
+
+
+def test_default_head_has_the_arkit_targets_and_mapping(head):
+    for t in ("jawOpen", "mouthStretch_L", "mouthStretch_R", "eyeSquint_L", "eyeSquint_R",
+              "browDown_L", "browDown_R"):
+        assert t in head.target_names
+    assert head.mapping["mouth_open"] == [("jawOpen", 1.0)]
+    assert {t for t, _ in head.mapping["brows"]} == {"browDown_L", "browDown_R"}
+
+
+def test_each_channel_deforms_its_own_region_the_right_way(head):
+    skin = _skin(head)
+    v0 = skin.vertices
+    y_mouth = v0[:, 1][np.argmax(v0[:, 2] * (v0[:, 1] < -0.03))]
+
+    def moved(channel):
+        v = skin.deform(head.target_weights({channel: 1.0}))
+        return v - v0, np.linalg.norm(v - v0, axis=1) > 5e-4
+
+    d, m = moved("mouth_open")
+    assert np.median(v0[m, 1]) < y_mouth and d[m, 1].mean() < -0.003  # lower face goes down
+    d, m = moved("mouth_stretch")
+    right = m & (v0[:, 0] > 0.01)
+    assert d[right, 0].mean() > 0  # the corners are pulled outward
+    assert np.abs(v0[m, 1] - y_mouth).max() < 0.06
+    d, m = moved("brows")
+    assert v0[m, 1].mean() > 0.0 and d[m, 1].mean() < 0  # above the eyes, downward
+    d, m = moved("eye_squint")
+    assert 0.0 < np.median(v0[m, 1]) + 0.03 < 0.08  # around the eyes and cheeks
+    regions = {c: moved(c)[1] for c in ("mouth_open", "mouth_stretch", "brows", "eye_squint")}
+    assert (regions["brows"] & regions["mouth_open"]).sum() == 0
+
+
+def test_the_jaw_moves_the_lower_teeth_too(head):
+    lower = next(p for p in head.parts if p.name == "teeth_lower")
+    upper = next(p for p in head.parts if p.name == "teeth_upper")
+    w = head.target_weights({"mouth_open": 1})
+    assert np.abs(lower.deform(w) - lower.vertices).max() > 0.005
+    assert np.array_equal(upper.deform(w), upper.vertices)
+
+
+def _region_change(a, b):
+    diff = np.abs(a.astype(int) - b.astype(int)).sum(axis=2) > 30
+    ys, xs = np.nonzero(diff)
+    return diff.sum(), (ys.mean() / a.shape[0] if len(ys) else None)
+
+
+def test_render_shows_each_channel_where_it_belongs(renderer):
+    rest = renderer.render({})
+    assert rest.shape == (256, 256, 3) and rest.dtype == np.uint8
+    assert rest.std() > 20  # a face, not a blank frame
+    changes = {}
+    for ch in ("mouth_open", "mouth_stretch", "eye_squint", "brows"):
+        img = renderer.render({ch: 1.0})
+        changes[ch] = _region_change(rest, img)
+        assert changes[ch][0] > 40, ch
+    assert changes["mouth_open"][1] > changes["eye_squint"][1] > changes["brows"][1] - 0.05
+    assert changes["brows"][1] < 0.5 < changes["mouth_open"][1]
+    again = renderer.render({})
+    assert np.array_equal(again, rest)
+
+
+def test_pose_updates_do_not_rebuild_the_scene(renderer):
+    renderer.render({})
+    vaos = [prim._vaid for _, prim, _ in renderer._prims]
+    nodes = len(renderer.scene.nodes)
+    for v in np.linspace(0, 1, 5):
+        renderer.render({"mouth_open": v, "brows": 1 - v})
+    assert [prim._vaid for _, prim, _ in renderer._prims] == vaos
+    assert len(renderer.scene.nodes) == nodes
+
+
+def test_a_participant_identity_looks_different(head):
+    other = build_head(Identity(skin=(0.5, 0.36, 0.28), jaw_width=1.1, face_length=0.95))
+    with HeadRenderer(head, 128, 128) as a, HeadRenderer(other, 128, 128) as b:
+        assert np.abs(a.render({}).astype(int) - b.render({}).astype(int)).mean() > 10
+
+
+def test_target_names_compare_loosely():
+    assert canonical("mouthStretchLeft") == canonical("mouthStretch_L") == canonical(
+        "blendShape1.mouthStretch_L")
+    assert canonical("browInnerUp") != canonical("browDown_R")
+
+
+def test_ict_head_loads_maps_and_renders():
+    from exertion.viewer.gltf import load_gltf
+
+    h = load_gltf(shared("head/ict-face-arkit.glb"))
+    assert h.vertex_count == 26719 and len(h.target_names) == 14
+    assert h.mapping["mouth_open"] == [("jawOpen", 1.0)]
+    assert ("cheekSquint_L", 0.5) in h.mapping["eye_squint"]
+    with HeadRenderer(h, 200, 200) as r:
+        rest, opened = r.render({}), r.render({"mouth_open": 1.0})
+    n, y = _region_change(rest, opened)
+    assert n > 200 and y > 0.5  # the mouth opens in the lower half
+
+
+def _tiny_glb(path, names):
+    """A one-triangle glTF with the given morph targets, written by pygltflib."""
+    import pygltflib as g
+
+    pos = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], np.float32)
+    idx = np.array([0, 1, 2], np.uint32)
+    deltas = [np.full((3, 3), 0.01 * (i + 1), np.float32) for i in range(len(names))]
+    blob = pos.tobytes() + idx.tobytes() + b"".join(d.tobytes() for d in deltas)
+    views = [g.BufferView(buffer=0, byteOffset=0, byteLength=36),
+             g.BufferView(buffer=0, byteOffset=36, byteLength=12)]
+    accs = [g.Accessor(bufferView=0, componentType=5126, count=3, type="VEC3",
+                       min=[0, 0, 0], max=[0.1, 0.1, 0]),
+            g.Accessor(bufferView=1, componentType=5125, count=3, type="SCALAR")]
+    for i in range(len(names)):
+        views.append(g.BufferView(buffer=0, byteOffset=48 + 36 * i, byteLength=36))
+        accs.append(g.Accessor(bufferView=2 + i, componentType=5126, count=3, type="VEC3"))
+    prim = g.Primitive(attributes=g.Attributes(POSITION=0), indices=1,
+                       targets=[{"POSITION": 2 + i} for i in range(len(names))])
+    gl = g.GLTF2(scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0, name="face")],
+                 meshes=[g.Mesh(primitives=[prim], extras={"targetNames": names})],
+                 accessors=accs, bufferViews=views, buffers=[g.Buffer(byteLength=len(blob))])
+    gl.set_binary_blob(blob)
+    gl.save_binary(str(path))
+    return path
+
+
+def test_missing_mapped_target_is_named(tmp_path):
+    from exertion.viewer.gltf import load_gltf
+
+    f = _tiny_glb(tmp_path / "h.glb", ["jawOpen", "eyeSquint_L", "eyeSquint_R", "browDown_L",
+                                       "browDown_R"])
+    with pytest.raises(HeadError, match="needs morph target mouthStretch_L"):
+        load_gltf(f)
+    mapping = tmp_path / "map.toml"
+    mapping.write_text("[channels]\nmouth_open = { jawOpen = 1.0 }\n"
+                       "mouth_stretch = { jawOpen = 0.3 }\n")
+    h = load_gltf(f, mapping)
+    assert h.mapping == {"mouth_open": [("jawOpen", 1.0)], "mouth_stretch": [("jawOpen", 0.3)]}
+    mapping.write_text("[channels]\nbrows = { browRaise = 1.0 }\n")
+    with pytest.raises(HeadError, match="no morph target 'browRaise'"):
+        load_gltf(f, mapping)
+
+
+def test_truncated_glb_is_a_clear_error(tmp_path):
+    from exertion.viewer.gltf import load_gltf
+
+    data = shared("head/ict-face-arkit.glb").read_bytes()
+    cut = tmp_path / "cut.glb"
+    cut.write_bytes(data[: len(data) // 3])
+    with pytest.raises(HeadError, match="cut.glb"):
+        load_gltf(cut)
+
+
+def test_head_command_writes_a_preview(tmp_path):
+    out = tmp_path / "p.png"
+    r = subprocess.run([sys.executable, "-m", "exertion", "head", "--set", "mouth_open=0.8",
+                        "--set", "brows=1", "--size", "128", "-o", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    img = np.asarray(Image.open(out))
+    assert img.shape == (128, 128, 3) and img.std() > 20
+    r = subprocess.run([sys.executable, "-m", "exertion", "head", "--set", "nose=1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "unknown channel 'nose'" in r.stderr
