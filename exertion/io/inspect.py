@@ -8,15 +8,21 @@ from exertion.errors import InputError, SessionError
 from exertion.io.annotation_file import read_annotation
 from exertion.io.hr import read_hr_log
 from exertion.io.session_file import load_session
-from exertion.io.video import probe
+from exertion.io.video import VideoSource
 from exertion.session import Session
+
+
+def video_info(session: Session):
+    """The session video's facts (frame-exact count from its packet index)."""
+    with VideoSource(session.video, prefetch=False, cache_mb=64) as v:
+        return v.info
 
 
 def session_frame_rate(session: Session) -> float | None:
     """The video's frame rate, which key times snap to (None without video)."""
     if session.video is None:
         return None
-    return probe(session.video).fps
+    return video_info(session).fps
 
 
 def check_session(folder: str | Path) -> tuple[Session, list[str]]:
@@ -27,7 +33,7 @@ def check_session(folder: str | Path) -> tuple[Session, list[str]]:
     fps = None
     if session.video is not None:
         try:
-            fps = probe(session.video).fps
+            fps = video_info(session).fps
         except InputError as e:
             problems.append(f"media.video: {e}")
     if session.hr_log is not None:
@@ -62,7 +68,7 @@ def session_info(folder: str | Path) -> dict:
     }
     fps = None
     if session.video is not None:
-        v = probe(session.video)
+        v = video_info(session)
         fps = v.fps
         info["media"] = {"video": session.video.name, "duration_s": round(v.duration_s, 3),
                          "fps": round(v.fps, 3), "frames": v.frame_count,
