@@ -138,6 +138,41 @@ def head(file, settings, mapping, output, size, turn):
                f"targets), {shown}")
 
 
+@cli.command()
+@click.argument("session", type=click.Path(file_okay=False))
+@click.option("--annotator", help="Your name (remembered for next time).")
+@click.option("--poses", "poses_name", help="Blind mode on a pose set (exertion poses).")
+@click.option("--screenshot", type=click.Path(dir_okay=False),
+              help="Save a screenshot of the window (with --quit-after).")
+@click.option("--quit-after", type=float, help="Close after this many seconds.")
+def annotate(session, annotator, poses_name, screenshot, quit_after):
+    """Key a session: the participant video beside the avatar.
+
+    Every change of a channel at the current time becomes a key; work is
+    journaled edit by edit and autosaved. Keys: F1 in the window. Key
+    bindings file: the keys.toml in exertion's config folder
+    (e.g. ~/.config/exertion/keys.toml): [keys] undo = "Ctrl+Z".
+    """
+    from exertion.annotator.app import run
+
+    sys.exit(run(session, annotator, poses_name, screenshot, quit_after))
+
+
+@cli.command()
+@click.option("--annotator", help="Your name (remembered for next time).")
+@click.option("--sample", default="cardio", type=click.Choice(["cardio", "strength"]),
+              show_default=True)
+@click.option("--screenshot", type=click.Path(dir_okay=False))
+@click.option("--quit-after", type=float)
+def demo(annotator, sample, screenshot, quit_after):
+    """Open a bundled sample session (copied to your data folder) to key."""
+    from exertion.annotator.app import prepare_demo, run
+
+    folder = prepare_demo(sample)
+    click.echo(f"demo session: {folder}")
+    sys.exit(run(folder, annotator, None, screenshot, quit_after))
+
+
 def main(argv=None):
     try:
         cli.main(args=argv, prog_name="exertion", standalone_mode=False)

@@ -67,8 +67,8 @@ class Editor:
         self._apply(changes)
         return True
 
-    def end_gesture(self) -> None:
-        self.history.end_gesture()
+    def end_gesture(self, gesture=None) -> None:
+        self.history.end_gesture(gesture)
 
     def replay(self, op: str, changes: list[Change], gesture=None) -> None:
         """Re-apply a journaled operation: its recorded changes are the truth;

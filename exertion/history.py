@@ -27,22 +27,31 @@ class History:
     redo_steps: list[Step] = field(default_factory=list)
 
     def record(self, changes: list[Change], gesture=None, label: str = "") -> None:
+        """Add changes as a new step, or to the open step of the same gesture.
+
+        Gestures on different channels may interleave (two faders moved at
+        once): a change joins its gesture's open step as long as no later step
+        touched the same channels, so each gesture still undoes as one step."""
         if not changes:
             return
         self.redo_steps.clear()
-        top = self.undo_steps[-1] if self.undo_steps else None
-        if gesture is not None and top is not None and top.open and top.gesture == gesture:
-            top.changes.extend(changes)
-            return
-        if top is not None:
-            top.open = False
+        if gesture is not None:
+            touched = {c.channel for c in changes}
+            for step in reversed(self.undo_steps):
+                if step.open and step.gesture == gesture:
+                    step.changes.extend(changes)
+                    return
+                if touched & {c.channel for c in step.changes}:
+                    break
         self.undo_steps.append(Step(list(changes), gesture, label, open=gesture is not None))
         if len(self.undo_steps) > self.limit:
             del self.undo_steps[0]
 
-    def end_gesture(self) -> None:
-        if self.undo_steps:
-            self.undo_steps[-1].open = False
+    def end_gesture(self, gesture=None) -> None:
+        """Close a gesture's step (or every open step)."""
+        for step in self.undo_steps:
+            if gesture is None or step.gesture == gesture:
+                step.open = False
 
     @property
     def can_undo(self) -> bool:

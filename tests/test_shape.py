@@ -19,7 +19,8 @@ QT_FREE = ["exertion", "exertion.channels", "exertion.track", "exertion.interpol
            "exertion.io.journal", "exertion.io.lock", "exertion.io.inspect",
            "exertion.io.video", "exertion.io.hr", "exertion.viewer.head",
            "exertion.viewer.procedural", "exertion.viewer.render", "exertion.viewer.gltf",
-           "exertion.viewer.load", "exertion.samples", "exertion.trainer.metabolic"]
+           "exertion.viewer.load", "exertion.samples", "exertion.trainer.metabolic",
+           "exertion.transport", "exertion.keying", "exertion.io.poses"]
 
 
 def test_qt_free_parts_import_without_qt():

@@ -88,7 +88,7 @@ def simulate(sc: Scenario) -> Truth:
     breath = 0.5 + 0.5 * np.sin(2 * np.pi * frame_t * (0.25 + 0.5 * rcn_f))
     curves = {
         "mouth_stretch": 0.65 * eff + 0.3 * fat_f,
-        "mouth_open": (0.05 + 0.75 * resp_f ** 1.5 * (0.35 + 0.65 * fat_f)) * (0.8 + 0.2 * breath),
+        "mouth_open": (0.05 + 0.95 * resp_f ** 1.2 * (0.35 + 0.65 * fat_f)) * (0.75 + 0.25 * breath),
         "eye_squint": np.maximum(0.75 * eff * squint_cap, 0.12 * (fat_f > 0.55)),
         "brows": 0.15 + 0.7 * eff - 0.45 * fat_f,
     }

@@ -49,7 +49,8 @@ CARDIO = Scenario(
     seed=101,
     start="14.03.2012 10:02.11",
     identity={"skin": (0.80, 0.62, 0.52), "jaw_width": 0.94, "face_length": 1.06,
-              "brow_height": 1.03, "eye_size": 1.05},
+              "brow_height": 1.03, "eye_size": 1.05, "hair": (0.55, 0.42, 0.25),
+              "iris": (0.30, 0.45, 0.30), "shirt": (0.10, 0.50, 0.50), "hair_line": 0.72},
 )
 
 STRENGTH = Scenario(
@@ -70,7 +71,9 @@ STRENGTH = Scenario(
     seed=202,
     start="21.03.2012 16:40.05",
     identity={"skin": (0.55, 0.40, 0.30), "jaw_width": 1.08, "face_length": 0.97,
-              "brow_height": 0.97, "eye_size": 0.95},
+              "brow_height": 0.97, "eye_size": 0.95, "hair": (0.08, 0.07, 0.06),
+              "iris": (0.28, 0.18, 0.10), "shirt": (0.62, 0.18, 0.18), "hair_line": 0.85,
+              "lips": (0.55, 0.30, 0.30)},
 )
 
 SCENARIOS = {s.name: s for s in (CARDIO, STRENGTH)}

@@ -44,6 +44,24 @@ class Part:
         self._stack = (np.stack([self.targets[k] for k in self._names])
                        if self._names else np.zeros((0, n, 3), np.float32))
 
+    def normal_deltas(self) -> np.ndarray:
+        """Per-target normal changes (computed once): normals of a pose are
+        blended linearly from them, as glTF blends morph-target normals."""
+        if getattr(self, "_nstack", None) is None:
+            n0 = vertex_normals(self.vertices, self.faces)
+            self._n0 = n0
+            self._nstack = (np.stack([vertex_normals(self.vertices + d, self.faces) - n0
+                                      for d in self._stack]) if self._names else
+                            np.zeros((0, len(self.vertices), 3), np.float32))
+        return self._nstack
+
+    def deform_normals(self, weights: dict[str, float]) -> np.ndarray:
+        stack = self.normal_deltas()
+        w = np.array([weights.get(k, 0.0) for k in self._names], dtype=np.float32)
+        nz = np.flatnonzero(w)
+        n = self._n0 if len(nz) == 0 else self._n0 + np.tensordot(w[nz], stack[nz], axes=1)
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
     def deform(self, weights: dict[str, float]) -> np.ndarray:
         """Vertices with target weights applied (targets not named stay 0)."""
         if not self._names:
@@ -53,6 +71,31 @@ class Part:
         if len(nz) == 0:
             return self.vertices
         return self.vertices + np.tensordot(w[nz], self._stack[nz], axes=1)
+
+
+def merge_parts(parts: list[Part], name: str = "merged") -> Part:
+    """One part holding several (fewer draws per frame). Vertex colours carry
+    each part's colour; their alpha carries its roughness."""
+    verts, faces, cols = [], [], []
+    names = sorted({k for p in parts for k in p.targets})
+    deltas = {k: [] for k in names}
+    offset = 0
+    for p in parts:
+        n = len(p.vertices)
+        verts.append(p.vertices)
+        faces.append(p.faces.astype(np.int64) + offset)
+        c = p.colours if p.colours is not None else np.tile(
+            np.asarray(p.base_colour, np.float32), (n, 1))
+        c = np.array(c, dtype=np.float32, copy=True)
+        c[:, 3] = p.roughness
+        cols.append(c)
+        for k in names:
+            deltas[k].append(p.targets.get(k, np.zeros((n, 3), np.float32)))
+        offset += n
+    return Part(name, np.concatenate(verts), np.concatenate(faces).astype(np.uint32),
+                np.concatenate(cols), roughness=1.0,
+                double_sided=parts[0].double_sided if parts else False,
+                targets={k: np.concatenate(v) for k, v in deltas.items()})
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

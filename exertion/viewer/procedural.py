@@ -40,6 +40,7 @@ class Identity:
     eye_size: float = 1.0
     nose: float = 1.0
     hair_line: float = 0.78   # latitude (rad) where hair starts at the front
+    shirt: tuple = (0.22, 0.30, 0.45)
 
 
 # slit rows and extents (rad)
@@ -377,7 +378,7 @@ def build_head(ident: Identity | None = None, name: str = "default head") -> Hea
     # neck
     n_a, n_h = 40, 8
     a = np.linspace(0, 2 * np.pi, n_a, endpoint=False)
-    ys = np.linspace(-0.045, -0.16, n_h)
+    ys = np.linspace(-0.045, -0.21, n_h)
     ring = np.stack([0.056 * np.sin(a), np.zeros_like(a), 0.052 * np.cos(a) - 0.018], -1)
     nv = np.concatenate([ring + np.array([0, y, 0]) for y in ys])
     nf = []
@@ -387,4 +388,11 @@ def build_head(ident: Identity | None = None, name: str = "default head") -> Hea
             p, q = r * n_a + i, r * n_a + j
             nf += [(p, p + n_a, q), (q, p + n_a, q + n_a)]
     parts.append(Part("neck", nv, np.asarray(nf, np.uint32), _colour(len(nv), ident.skin)))
+
+    # shoulders and chest in a shirt: a flattened half-ellipsoid
+    sv, sf = _sphere(1.0, 40, 16)
+    keep = sv[:, 1] > -0.2
+    sv = sv * np.array([0.21, 0.10, 0.11]) + np.array([0.0, -0.25, -0.03])
+    sv[:, 1] = np.where(keep, sv[:, 1], -0.25 - 0.10 * 0.2)
+    parts.append(Part("torso", sv, sf, _colour(len(sv), ident.shirt), roughness=0.95))
     return Head(parts, name=name, source="built-in")

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exertion.viewer.head import Head, vertex_normals
+from exertion.viewer.head import Head, merge_parts
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
@@ -101,19 +101,22 @@ class HeadRenderer:
         self.scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=[0.22] * 3)
         self._prims = []
         self._weights_key = None
-        for part in head.parts:
-            normals = vertex_normals(part.vertices, part.faces)
+        # Parts are drawn in two merged meshes (one-sided and two-sided): far
+        # fewer draw calls, and one buffer update per pose for each.
+        groups = [merge_parts([p for p in head.parts if p.double_sided == ds], name)
+                  for ds, name in ((False, "one-sided"), (True, "two-sided"))
+                  if any(p.double_sided == ds for p in head.parts)]
+        for part in groups:
+            normals = part.deform_normals({})
             colours = part.colours
-            if colours is None:
-                colours = np.ones((len(part.vertices), 4), np.float32)
-                colours[:, :3] = part.base_colour[:3]
             material = pyrender.MetallicRoughnessMaterial(
                 baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0,
-                roughnessFactor=part.roughness, doubleSided=part.double_sided)
+                roughnessFactor=1.0, doubleSided=part.double_sided)
             prim = pyrender.Primitive(positions=part.vertices, normals=normals,
                                       indices=part.faces, color_0=colours, material=material)
             self.scene.add(pyrender.Mesh([prim], name=part.name))
             self._prims.append((part, prim, np.asarray(colours, np.float32)))
+        self.stock_shader = stock_shader
         self._frame(yfov, turn_deg)
         try:
             self.renderer = pyrender.OffscreenRenderer(width, height)
@@ -147,7 +150,8 @@ class HeadRenderer:
         eye = centre + np.array([dist * np.sin(a), size[1] * 0.03, dist * np.cos(a)])
         cam = pyrender.PerspectiveCamera(yfov=yfov, znear=dist * 0.05, zfar=dist * 10,
                                          aspectRatio=self.width / self.height)
-        self.scene.add(cam, pose=look_at(eye, centre))
+        self._camera_pose = look_at(eye, centre)
+        self._camera_node = self.scene.add(cam, pose=self._camera_pose)
         r = dist
         key = pyrender.DirectionalLight(color=[1.0, 0.97, 0.92], intensity=3.2)
         fill = pyrender.DirectionalLight(color=[0.85, 0.9, 1.0], intensity=1.1)
@@ -155,7 +159,21 @@ class HeadRenderer:
         self.scene.add(key, pose=look_at(centre + np.array([-0.7 * r, 0.9 * r, 0.8 * r]), centre))
         self.scene.add(fill, pose=look_at(centre + np.array([0.9 * r, 0.1 * r, 0.6 * r]), centre))
         self.scene.add(rim, pose=look_at(centre + np.array([0.3 * r, 0.8 * r, -1.0 * r]), centre))
+        self._lights = [(key, 3.2), (fill, 1.1), (rim, 1.6)]
         self.camera_distance = dist
+
+    def set_view(self, offset=(0.0, 0.0, 0.0), roll_deg: float = 0.0,
+                 light_gain: float = 1.0) -> None:
+        """Move the camera by ``offset`` (m, camera axes) and roll it; scale
+        the lights: camera shake and changing light for generated videos."""
+        m = self._camera_pose.copy()
+        m[:3, 3] += m[:3, :3] @ np.asarray(offset, dtype=float)
+        a = np.radians(roll_deg)
+        roll = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        m[:3, :3] = m[:3, :3] @ roll
+        self.scene.set_pose(self._camera_node, m)
+        for light, base in self._lights:
+            light.intensity = base * light_gain
 
     # -- posing -----------------------------------------------------------
     def set_channels(self, values: dict[str, float]) -> None:
@@ -179,7 +197,7 @@ class HeadRenderer:
             if not part.targets:
                 continue
             v = part.deform(weights).astype(np.float32)
-            n = vertex_normals(v, part.faces).astype(np.float32)
+            n = part.deform_normals(weights).astype(np.float32)
             if not prim._in_context():
                 prim.positions = v
                 prim.normals = n
@@ -188,6 +206,11 @@ class HeadRenderer:
             glBindBuffer(GL_ARRAY_BUFFER, prim._buffers[0])
             glBufferData(GL_ARRAY_BUFFER, data.nbytes, data, GL_DYNAMIC_DRAW)
             glBindBuffer(GL_ARRAY_BUFFER, 0)
+
+    def render_with_depth(self, channels=None, targets=None):
+        """(RGB image, depth map); depth is 0 where nothing was drawn."""
+        self.render(channels, targets)
+        return self._last, self._last_depth
 
     def render(self, channels: dict[str, float] | None = None,
                targets: dict[str, float] | None = None) -> np.ndarray:
@@ -201,10 +224,11 @@ class HeadRenderer:
         self._upload()
         if not self._configured:
             with _samples(self.samples):
-                color, _ = self.renderer.render(self.scene)
+                color, depth = self.renderer.render(self.scene)
             self._configured = True
-            return color
-        color, _ = self.renderer.render(self.scene)
+        else:
+            color, depth = self.renderer.render(self.scene)
+        self._last, self._last_depth = color, depth
         return color
 
     def close(self) -> None:

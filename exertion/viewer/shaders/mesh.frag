@@ -33,8 +33,9 @@ void main()
     vec3 n = normalize(frag_normal);
     vec3 v = normalize(cam_pos - frag_position);
     if (!gl_FrontFacing) n = -n;
-    vec4 base = material.base_color_factor * color_multiplier;
-    float rough = clamp(material.roughness_factor, 0.05, 1.0);
+    // vertex colour alpha carries the roughness of the part (see merge_parts)
+    vec4 base = vec4(material.base_color_factor.rgb * color_multiplier.rgb, 1.0);
+    float rough = clamp(material.roughness_factor * color_multiplier.a, 0.05, 1.0);
     float shininess = 2.0 / (rough * rough * rough * rough) ;
     float ks = 0.06 * (1.0 - 0.7 * rough);
     vec3 color = base.rgb * ambient_light;

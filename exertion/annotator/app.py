@@ -1,0 +1,191 @@
+"""Starting the annotator: session, lock, store, video, head, window.
+
+Without a screen (no DISPLAY on Linux) the window opens offscreen, a
+screenshot is saved and the program ends, so scripts and CI can run it.
+"""
+
+from __future__ import annotations
+
+import getpass
+import os
+import re
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import platformdirs
+
+from exertion.errors import InputError
+
+APP = "exertion"
+
+
+def config_dir() -> Path:
+    return Path(platformdirs.user_config_dir(APP))
+
+
+def keys_file() -> Path:
+    return config_dir() / "keys.toml"
+
+
+def remembered_annotator() -> str | None:
+    import tomllib
+
+    f = config_dir() / "settings.toml"
+    try:
+        return tomllib.loads(f.read_text(encoding="utf-8")).get("annotator")
+    except (OSError, ValueError):
+        return None
+
+
+def remember_annotator(name: str) -> None:
+    import tomlkit
+
+    from exertion.io.atomic import atomic_write_text
+
+    d = config_dir()
+    d.mkdir(parents=True, exist_ok=True)
+    f = d / "settings.toml"
+    try:
+        doc = tomlkit.parse(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        doc = tomlkit.document()
+    doc["annotator"] = name
+    atomic_write_text(f, tomlkit.dumps(doc))
+
+
+def default_annotator() -> str:
+    name = remembered_annotator()
+    if name:
+        return name
+    try:
+        user = getpass.getuser()
+    except Exception:
+        user = "annotator"
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", user) or "annotator"
+
+
+def headless() -> bool:
+    if os.environ.get("QT_QPA_PLATFORM"):
+        return os.environ["QT_QPA_PLATFORM"] in ("offscreen", "minimal")
+    return sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def build_window(session_dir, annotator: str, poses_name: str | None = None,
+                 avatar_size: int = 384, autosave_s: float = 10.0):
+    """Open everything a keying session needs; returns (window, messages)."""
+    from exertion.annotator.bindings import load_bindings
+    from exertion.annotator.window import AnnotatorWindow
+    from exertion.io.annotation_file import check_annotator_name
+    from exertion.io.hr import read_hr_log
+    from exertion.io.session_file import load_session
+    from exertion.io.store import AnnotationStore
+    from exertion.io.video import VideoSource
+    from exertion.viewer.procedural import build_head
+
+    check_annotator_name(annotator)
+    session = load_session(session_dir)
+    if session.video is None:
+        raise InputError(f"{session_dir}: session.toml has no [media] video to key against")
+    video = VideoSource(session.video)
+    messages = []
+    hr = None
+    if session.hr_log is not None:
+        try:
+            hr = read_hr_log(session.hr_log, session.hr_format)
+        except InputError as e:
+            messages.append(f"heart-rate log not shown: {e}")
+    poses = None
+    if poses_name:
+        from exertion.io.poses import load_pose_set
+
+        poses = load_pose_set(session, poses_name)
+    try:
+        store = AnnotationStore.open(session, annotator, frame_rate=video.fps,
+                                     autosave_s=autosave_s)
+    except BaseException:
+        video.close()
+        raise
+    messages += store.recovery.messages()
+    window = AnnotatorWindow(session, store, video, build_head(), load_bindings(keys_file()),
+                             hr_log=hr, avatar_size=avatar_size, poses=poses)
+    for m in messages:
+        window.show_banner(m)
+    return window, messages
+
+
+def run(session_dir, annotator: str | None = None, poses_name: str | None = None,
+        screenshot: str | None = None, quit_after: float | None = None) -> int:
+    offscreen = headless()
+    if offscreen:
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"
+        os.environ.setdefault("QT_LOGGING_RULES", "qt.qpa.*=false")
+        screenshot = screenshot or str(Path(session_dir) / "annotator-screenshot.png")
+        quit_after = 3.0 if quit_after is None else quit_after
+    from PySide6.QtCore import QTimer, qInstallMessageHandler
+    from PySide6.QtWidgets import QApplication
+
+    if offscreen:
+        def quiet(mode, context, message):  # the offscreen plugin's notes are noise here
+            if "propagateSizeHints" not in message:
+                sys.stderr.write(message + "\n")
+        qInstallMessageHandler(quiet)
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    app.setApplicationName("exertion")
+    annotator = annotator or default_annotator()
+    window, messages = build_window(session_dir, annotator, poses_name)
+    remember_annotator(annotator)
+    window.show()
+    for m in messages:
+        print(m)
+    if quit_after is not None:
+        def finish():
+            if screenshot:
+                window.grab().save(screenshot)
+                print(f"{'no screen: ' if offscreen else ''}saved a screenshot of the "
+                      f"annotator to {screenshot}")
+            window.close()
+        deadline = time.monotonic() + quit_after
+
+        def wait_for_pictures():
+            ready = window.video_view.shown and window.avatar_view.shown
+            if ready or time.monotonic() > deadline + 10:
+                QTimer.singleShot(int(max(0.0, deadline - time.monotonic()) * 1000), finish)
+            else:
+                QTimer.singleShot(100, wait_for_pictures)
+        QTimer.singleShot(100, wait_for_pictures)
+    code = app.exec()
+    window.shutdown()
+    return code
+
+
+def demo_folder() -> Path:
+    return Path(platformdirs.user_data_dir(APP)) / "demo"
+
+
+def bundled_samples() -> Path | None:
+    here = Path(__file__).resolve().parents[2] / "sample_sessions"
+    return here if here.is_dir() else None
+
+
+def prepare_demo(name: str = "cardio") -> Path:
+    """Copy a bundled sample session to the user's data folder (once), never
+    writing into the installed package."""
+    target = demo_folder() / name
+    if (target / "session.toml").is_file():
+        return target
+    src = bundled_samples()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if src is not None and (src / name / "session.toml").is_file():
+        tmp = target.with_name(f".{name}.copying")
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(src / name, tmp, ignore=shutil.ignore_patterns("annotations"))
+        tmp.replace(target)
+    else:
+        from exertion.samples import SCENARIOS, generate
+
+        print(f"making the {name} sample session (a few minutes, once)…")
+        generate(SCENARIOS[name], target.parent)
+    return target

@@ -1,0 +1,98 @@
+"""Key bindings: actions to keys, the user's to change.
+
+Defaults need no numpad. A user file (TOML, ``[keys]`` action = "key",
+in the config folder; ``exertion annotate --help`` names it) overrides
+any of them. Keys are Qt key-sequence strings ("Shift+Left", "Ctrl+Z").
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from exertion.errors import InputError
+
+# action: (default keys, description); several keys may share an action
+DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
+    "play_pause": (("Space",), "play / pause"),
+    "shuttle_back": (("J",), "play backward; again: faster (K held: one frame back)"),
+    "pause": (("K",), "pause"),
+    "shuttle_forward": (("L",), "play forward; again: faster (K held: one frame on)"),
+    "frame_back": (("Left",), "one frame back"),
+    "frame_forward": (("Right",), "one frame on"),
+    "second_back": (("Shift+Left",), "one second back"),
+    "second_forward": (("Shift+Right",), "one second on"),
+    "jump_back": (("[",), "N frames back"),
+    "jump_forward": (("]",), "N frames on"),
+    "home": (("Home",), "to the start"),
+    "end": (("End",), "to the end"),
+    "prev_key": ((",",), "previous key (active channel)"),
+    "next_key": ((".",), "next key (active channel)"),
+    "prev_key_any": (("<", "Shift+,"), "previous key (any channel)"),
+    "next_key_any": ((">", "Shift+."), "next key (any channel)"),
+    "loop_in": (("I",), "loop from here"),
+    "loop_out": (("O",), "loop to here"),
+    "loop_clear": (("U",), "no loop"),
+    "channel_1": (("1",), "make channel 1 active"),
+    "channel_2": (("2",), "make channel 2 active"),
+    "channel_3": (("3",), "make channel 3 active"),
+    "channel_4": (("4",), "make channel 4 active"),
+    "channel_5": (("5",), "make channel 5 active"),
+    "next_channel": (("Tab",), "next channel"),
+    "active_up": (("Up",), "active channel +0.05"),
+    "active_down": (("Down",), "active channel -0.05"),
+    "active_up_fine": (("Shift+Up",), "active channel +0.01"),
+    "active_down_fine": (("Shift+Down",), "active channel -0.01"),
+    "ch1_up": (("Q",), "channel 1 +0.05"), "ch1_down": (("A",), "channel 1 -0.05"),
+    "ch2_up": (("W",), "channel 2 +0.05"), "ch2_down": (("S",), "channel 2 -0.05"),
+    "ch3_up": (("E",), "channel 3 +0.05"), "ch3_down": (("D",), "channel 3 -0.05"),
+    "ch4_up": (("R",), "channel 4 +0.05"), "ch4_down": (("F",), "channel 4 -0.05"),
+    "delete_key": (("Delete", "Backspace"), "delete the selected keys, or the active "
+                   "channel's key here"),
+    "delete_key_all": (("Shift+Delete",), "delete every channel's key here"),
+    "undo": (("Ctrl+Z",), "undo"),
+    "redo": (("Ctrl+Shift+Z", "Ctrl+Y"), "redo"),
+    "save": (("Ctrl+S",), "save now"),
+    "pass_mode": (("Ctrl+P",), "guided pass mode on / off"),
+    "help": (("F1", "?"), "this help"),
+}
+
+
+def load_bindings(path: Path | None) -> dict[str, str]:
+    """key string -> action, defaults overridden by the user's file."""
+    actions = {a: list(keys) for a, (keys, _) in DEFAULTS.items()}
+    if path is not None and path.is_file():
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise InputError(f"{path}: not valid TOML: {e}") from None
+        for action, keys in (data.get("keys") or {}).items():
+            if action not in DEFAULTS:
+                raise InputError(f"{path}: keys.{action}: unknown action (known: "
+                                 f"{', '.join(DEFAULTS)})")
+            if isinstance(keys, str):
+                keys = [keys]
+            if not isinstance(keys, list) or not all(isinstance(k, str) for k in keys):
+                raise InputError(f"{path}: keys.{action}: expected a key or a list of keys")
+            actions[action] = keys
+    table: dict[str, str] = {}
+    for action, keys in actions.items():
+        for k in keys:
+            table[normalise(k)] = action
+    return table
+
+
+def normalise(key: str) -> str:
+    parts = key.replace(" ", "").split("+") if key != "+" else ["+"]
+    mods = sorted(p.capitalize() for p in parts[:-1])
+    last = parts[-1]
+    last = last.capitalize() if len(last) > 1 else last.upper()
+    return "+".join(mods + [last])
+
+
+def help_rows(table: dict[str, str]) -> list[tuple[str, str]]:
+    by_action: dict[str, list[str]] = {}
+    for key, action in table.items():
+        by_action.setdefault(action, []).append(key)
+    return [(", ".join(sorted(by_action.get(a, []))), desc) for a, (_, desc) in DEFAULTS.items()
+            if a in by_action]

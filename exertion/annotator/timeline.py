@@ -1,0 +1,232 @@
+"""The timeline (pyqtgraph): one curve per channel in its colour with its
+keys as points, the heart-rate curve on its own axis (placed by the sync
+offset), exercise spans with names and loads, and a playhead.
+
+Click to seek, drag the playhead to scrub; wheel zooms, drag pans. Keys:
+click to select (Shift adds), drag selected keys in time and value (one
+undo step when the drag finishes), Delete removes them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtGui import QColor
+
+pg.setConfigOptions(antialias=False)
+
+
+class _Keys(pg.ScatterPlotItem):
+    """A channel's keys; dragging a selected key drags the selection."""
+
+    def __init__(self, timeline, channel):
+        super().__init__(size=8, pen=pg.mkPen("#111", width=1),
+                         brush=pg.mkBrush(channel.colour), hoverable=True)
+        self.timeline = timeline
+        self.channel = channel.id
+        self._drag = None
+
+    def mouseClickEvent(self, ev):
+        pts = self.pointsAt(ev.pos())
+        if ev.button() != Qt.MouseButton.LeftButton or len(pts) == 0:
+            ev.ignore()
+            return
+        t = float(pts[0].pos().x())
+        self.timeline.select_key(self.channel, t,
+                                 add=bool(ev.modifiers() & Qt.KeyboardModifier.ShiftModifier))
+        ev.accept()
+
+    def mouseDragEvent(self, ev):
+        if ev.button() != Qt.MouseButton.LeftButton:
+            ev.ignore()
+            return
+        if ev.isStart():
+            pts = self.pointsAt(ev.buttonDownPos())
+            if len(pts) == 0:
+                ev.ignore()
+                return
+            t = float(pts[0].pos().x())
+            if (self.channel, t) not in self.timeline.selection:
+                self.timeline.select_key(self.channel, t)
+            self._drag = ev.buttonDownPos()
+        if self._drag is None:
+            ev.ignore()
+            return
+        d = ev.pos() - self._drag
+        self.timeline.preview_move(d.x(), d.y())
+        if ev.isFinish():
+            self._drag = None
+            self.timeline.finish_move(d.x(), d.y())
+        ev.accept()
+
+
+class Timeline(pg.PlotWidget):
+    seek_requested = Signal(float)
+    move_requested = Signal(str, object, float, float)  # channel, times, dt, dv
+    selection_changed = Signal()
+
+    def __init__(self, channels, duration: float, fps: float):
+        super().__init__(background="#1b1d21")
+        self.channels = channels
+        self.duration = duration
+        self.fps = fps
+        self.selection: set[tuple[str, float]] = set()
+        p = self.getPlotItem()
+        p.showGrid(x=True, y=True, alpha=0.15)
+        p.setLabel("bottom", "time", units="s")
+        p.setLabel("left", "intensity")
+        p.setYRange(-0.02, 1.05, padding=0)
+        p.setXRange(0, min(duration, 60), padding=0)
+        p.getViewBox().setLimits(xMin=-1, xMax=duration + 1, yMin=-0.1, yMax=1.2)
+        p.getViewBox().setMouseEnabled(x=True, y=False)
+        legend = self.addLegend(offset=(10, 5))
+        legend.setBrush(pg.mkBrush(27, 29, 33, 200))
+        self.spans = []
+        self.curves = {}
+        self.keys = {}
+        self._tracks = {}
+        for ch in channels:
+            self.curves[ch.id] = p.plot([], [], pen=pg.mkPen(ch.colour, width=2), name=ch.label)
+            k = _Keys(self, ch)
+            p.addItem(k)
+            self.keys[ch.id] = k
+        self.selected_item = pg.ScatterPlotItem(size=13, pen=pg.mkPen("#fff", width=2),
+                                                brush=None)
+        p.addItem(self.selected_item)
+        # heart rate on its own axis
+        self.hr_view = pg.ViewBox()
+        p.showAxis("right")
+        p.scene().addItem(self.hr_view)
+        p.getAxis("right").linkToView(self.hr_view)
+        p.getAxis("right").setLabel("heart rate", units="bpm")
+        self.hr_view.setXLink(p)
+        self.hr_curve = pg.PlotCurveItem(pen=pg.mkPen("#e8e8e8", width=1, style=Qt.PenStyle.DashLine))
+        self.hr_view.addItem(self.hr_curve)
+        p.getViewBox().sigResized.connect(self._sync_views)
+        self.playhead = pg.InfiniteLine(0, angle=90, movable=True,
+                                        pen=pg.mkPen("#f0c000", width=2),
+                                        hoverPen=pg.mkPen("#ffe070", width=3))
+        self.playhead.setZValue(50)
+        p.addItem(self.playhead)
+        self.playhead.sigDragged.connect(lambda line: self.seek_requested.emit(
+            float(np.clip(line.value(), 0, duration))))
+        self.scene().sigMouseClicked.connect(self._clicked)
+        p.getViewBox().sigXRangeChanged.connect(lambda *_: self._redraw_curves())
+        self._preview = None
+
+    def _sync_views(self):
+        self.hr_view.setGeometry(self.getPlotItem().getViewBox().sceneBoundingRect())
+
+    # -- content -------------------------------------------------------------
+    def set_exercises(self, exercises):
+        p = self.getPlotItem()
+        for item in self.spans:
+            p.removeItem(item)
+        self.spans = []
+        for i, e in enumerate(exercises):
+            colour = QColor(("#4a6fa5", "#5a86c5")[i % 2] if e.kind == "cardio"
+                            else ("#a5744a", "#c58a5a")[i % 2])
+            colour.setAlpha(70)
+            region = pg.LinearRegionItem((e.start_s, e.end_s), movable=False,
+                                         brush=pg.mkBrush(colour), pen=pg.mkPen(None))
+            region.setZValue(-10)
+            p.addItem(region)
+            load = f" · {e.load_kg:g} kg {e.where or ''}".rstrip() if e.load_kg else ""
+            text = pg.TextItem(f"{e.name}{load}", color="#c8ccd2", anchor=(0, 0))
+            text.setPos(e.start_s, 1.05 - 0.06 * (i % 2))
+            p.addItem(text)
+            self.spans += [region, text]
+
+    def set_heart_rate(self, times_video, bpm, label: str = ""):
+        self.hr_curve.setData(np.asarray(times_video), np.asarray(bpm))
+        if len(bpm):
+            lo, hi = float(np.min(bpm)), float(np.max(bpm))
+            self.hr_view.setYRange(lo - 5, hi + 5)
+        self._sync_views()
+
+    def set_tracks(self, tracks: dict):
+        self._tracks = tracks
+        for cid, tr in tracks.items():
+            if cid in self.keys:
+                self.keys[cid].setData(tr.times, tr.values)
+        self.selection = {(c, t) for c, t in self.selection
+                          if c in tracks and tracks[c].has_key(t)}
+        self._show_selection()
+        self._redraw_curves()
+
+    def _redraw_curves(self):
+        x0, x1 = self.getPlotItem().getViewBox().viewRange()[0]
+        x0, x1 = max(x0, 0.0), min(x1, self.duration)
+        if x1 <= x0:
+            return
+        t = np.linspace(x0, x1, 1500)
+        for cid, tr in self._tracks.items():
+            if cid not in self.curves:
+                continue
+            if len(tr) == 0:
+                self.curves[cid].setData([], [])
+                continue
+            lo, hi = tr.times[0], tr.times[-1]
+            tt = t[(t >= lo) & (t <= hi)]
+            tt = np.union1d(tt, tr.times[(tr.times >= x0) & (tr.times <= x1)])
+            self.curves[cid].setData(tt, tr.sample(tt))
+
+    def set_playhead(self, t: float):
+        self.playhead.blockSignals(True)
+        self.playhead.setValue(t)
+        self.playhead.blockSignals(False)
+        vb = self.getPlotItem().getViewBox()
+        x0, x1 = vb.viewRange()[0]
+        if not (x0 <= t <= x1):  # keep the playhead in view
+            w = x1 - x0
+            vb.setXRange(t - 0.2 * w, t + 0.8 * w, padding=0)
+
+    # -- interaction ------------------------------------------------------------
+    def _clicked(self, ev):
+        if ev.isAccepted() or ev.button() != Qt.MouseButton.LeftButton:
+            return
+        vb = self.getPlotItem().getViewBox()
+        if not vb.sceneBoundingRect().contains(ev.scenePos()):
+            return
+        t = vb.mapSceneToView(ev.scenePos()).x()
+        if not ev.modifiers() & Qt.KeyboardModifier.ShiftModifier:
+            self.clear_selection()
+        self.seek_requested.emit(float(np.clip(t, 0, self.duration)))
+
+    def select_key(self, channel: str, t: float, add: bool = False):
+        if not add:
+            self.selection = set()
+        self.selection ^= {(channel, t)}
+        self._show_selection()
+        self.selection_changed.emit()
+
+    def clear_selection(self):
+        if self.selection:
+            self.selection = set()
+            self._show_selection()
+            self.selection_changed.emit()
+
+    def _show_selection(self, dt: float = 0.0, dv: float = 0.0):
+        pts = []
+        for c, t in self.selection:
+            tr = self._tracks.get(c)
+            if tr is None:
+                continue
+            pts.append((t + dt, float(np.clip(tr.value_at(t) + dv, 0, 1))))
+        self.selected_item.setData([p[0] for p in pts], [p[1] for p in pts])
+
+    def preview_move(self, dt: float, dv: float):
+        self._show_selection(dt, dv)
+
+    def finish_move(self, dt: float, dv: float):
+        by_channel: dict[str, list[float]] = {}
+        for c, t in self.selection:
+            by_channel.setdefault(c, []).append(t)
+        dt = round(dt * self.fps) / self.fps
+        moved = set()
+        for c, times in by_channel.items():
+            self.move_requested.emit(c, times, dt, dv)
+            moved |= {(c, round((t + dt) * self.fps) / self.fps) for t in times}
+        self.selection = moved
+        self._show_selection()

@@ -1,0 +1,190 @@
+"""The annotator window, for real: offscreen Qt, real video, real rendering."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+pytest.importorskip("PySide6")
+from PySide6.QtCore import Qt  # noqa: E402
+
+from conftest import SAMPLES  # noqa: E402
+
+
+@pytest.fixture
+def session_dir(tmp_path):
+    d = tmp_path / "cardio"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+    return d
+
+
+@pytest.fixture
+def window(qtbot, session_dir):
+    from exertion.annotator.app import build_window
+
+    w, _ = build_window(session_dir, "alice", avatar_size=256)
+    qtbot.addWidget(w)
+    w.show()
+    qtbot.waitUntil(lambda: w.video_view.shown and w.avatar_view.shown, timeout=20000)
+    yield w
+    w.shutdown()
+
+
+def _on_disk(session_dir, channel):
+    data = json.loads((session_dir / "annotations" / "alice.json").read_text())
+    ch = next(c for c in data["channels"] if c["id"] == channel)
+    return list(zip(ch["times"], ch["values"]))
+
+
+def test_seek_shows_that_frame(qtbot, window):
+    window.seek(10.0)
+    qtbot.waitUntil(lambda: window._shown_frame == 300, timeout=10000)
+    assert window.time_label.text().startswith("00:10.00")
+
+
+def test_slider_sets_a_key_that_reaches_the_file_and_undo_removes_it(qtbot, window,
+                                                                     session_dir):
+    window.seek(5.0)
+    window.panel.sliders["brows"].slider.setValue(600)
+    assert window.store.annotation.tracks["brows"].times.tolist() == [5.0]
+    window.act("save")
+    assert _on_disk(session_dir, "brows") == [(5.0, 0.6)]
+    assert "◆" in window.panel.sliders["brows"].key_label.text()
+    window.act("undo")
+    window.act("save")
+    assert _on_disk(session_dir, "brows") == []
+
+
+def test_keyboard_moves_the_playhead_and_keys_channels(qtbot, window):
+    window.seek(2.0)
+    qtbot.keyClick(window, Qt.Key.Key_Right)
+    assert window.transport.frame == 61
+    qtbot.keyClick(window, Qt.Key.Key_Left, Qt.KeyboardModifier.ShiftModifier)
+    assert window.transport.frame == 31
+    qtbot.keyClick(window, Qt.Key.Key_2)
+    assert window.keying.active_channel == "mouth_open"
+    for _ in range(4):
+        qtbot.keyClick(window, Qt.Key.Key_Up)
+    assert window.store.annotation.tracks["mouth_open"].values.tolist() == [pytest.approx(0.2)]
+    assert len(window.store.editor.history.undo_steps) == 1  # quick presses: one gesture
+    qtbot.keyClick(window, Qt.Key.Key_R)  # channel 4 up
+    assert window.store.annotation.tracks["brows"].values.tolist() == [pytest.approx(0.05)]
+    qtbot.keyClick(window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert len(window.store.annotation.tracks["brows"]) == 0
+
+
+def test_play_advances_time_and_writes_keys_along_a_moved_slider(qtbot, window):
+    window.seek(20.0)
+    window.act("play_pause")
+    slider = window.panel.sliders["mouth_stretch"].slider
+    for i in range(30):
+        slider.setValue(300 + 15 * i)
+        qtbot.wait(30)
+    qtbot.wait(500)  # held for 300 ms, then released and thinned
+    window.act("play_pause")
+    assert window.transport.time > 20.8
+    tr = window.store.annotation.tracks["mouth_stretch"]
+    assert 2 <= len(tr) < 30
+    assert tr.times[0] >= 20.0 and tr.times[-1] > 20.6
+    v = tr.sample(np.linspace(tr.times[0], tr.times[-1], 20))
+    assert v[-1] > v[0] + 0.3  # the ramp is in the curve
+
+
+def test_pass_mode_refuses_other_channels(qtbot, window):
+    window.act("pass_mode")
+    assert window.keying.pass_mode and window.keying.active_channel == "mouth_stretch"
+    window.seek(3.0)
+    window.panel.sliders["brows"].slider.setValue(800)
+    assert len(window.store.annotation.tracks["brows"]) == 0
+    assert not window.panel.sliders["brows"].slider.isEnabled()
+    window.panel.sliders["mouth_stretch"].slider.setValue(400)
+    assert len(window.store.annotation.tracks["mouth_stretch"]) == 1
+    assert "PASS" in window.mode_label.text()
+
+
+def test_the_avatar_region_changes_when_a_channel_moves(qtbot, window, tmp_path):
+    before = window.avatar_view.grab().toImage()
+    shown = window.avatar_view.shown
+    window.seek(1.0)
+    window.panel.sliders["mouth_open"].slider.setValue(1000)
+    qtbot.waitUntil(lambda: window.avatar_view.shown > shown, timeout=10000)
+    qtbot.wait(50)
+    after = window.avatar_view.grab().toImage()
+    w, h = before.width(), before.height()
+    diff = sum(before.pixel(x, y) != after.pixel(x, y)
+               for x in range(0, w, 4) for y in range(0, h, 4))
+    assert diff > 50
+    window.grab().save(str(tmp_path / "mouth-open.png"))
+
+
+def test_crash_recovery_is_reported_on_reopening(qtbot, session_dir):
+    from exertion.annotator.app import build_window
+    from exertion.io.session_file import load_session
+    from exertion.io.store import AnnotationStore
+
+    store = AnnotationStore.open(load_session(session_dir), "alice", frame_rate=30.0,
+                                 autosave_s=1e9)
+    store.editor.set_key("brows", 1.0, 0.5)
+    store.editor.set_key("brows", 2.0, 0.6)
+    store.journal.close()  # killed: no save, no unlock
+    store.lock._file.close()
+    w, messages = build_window(session_dir, "alice", avatar_size=128)
+    qtbot.addWidget(w)
+    try:
+        assert "recovered 2 unsaved edits from the journal" in messages
+        assert "recovered 2 unsaved edits" in w.banner.text()
+        assert w.store.annotation.tracks["brows"].times.tolist() == [1.0, 2.0]
+    finally:
+        w.shutdown()
+
+
+def test_a_second_window_on_the_same_annotator_is_refused(qtbot, window, session_dir):
+    from exertion.annotator.app import build_window
+    from exertion.errors import LockedError
+
+    with pytest.raises(LockedError, match="open in another exertion"):
+        build_window(session_dir, "alice")
+
+
+def test_demo_copies_a_sample_and_runs_without_a_screen(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
+    env["XDG_DATA_HOME"] = str(tmp_path / "data")
+    env["XDG_CONFIG_HOME"] = str(tmp_path / "config")
+    r = subprocess.run([sys.executable, "-m", "exertion", "demo", "--annotator", "dana"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    demo = tmp_path / "data" / "exertion" / "demo" / "cardio"
+    assert (demo / "session.toml").is_file() and (demo / "video.mp4").is_file()
+    assert "no screen: saved a screenshot" in r.stdout
+    assert (demo / "annotator-screenshot.png").stat().st_size > 10_000
+    assert (demo / "annotations" / "dana.json").is_file()
+    assert not (SAMPLES / "cardio" / "annotations").exists()  # the bundle is untouched
+    assert "dana" in (tmp_path / "config" / "exertion" / "settings.toml").read_text()
+
+
+def test_timeline_selects_drags_and_deletes_keys(qtbot, window):
+    ed = window.store.editor
+    ed.write_run("eye_squint", [1.0, 2.0, 3.0], [0.2, 0.4, 0.6])
+    window._refresh()
+    qtbot.wait(120)
+    window._refresh()
+    tl = window.timeline
+    tl.select_key("eye_squint", 2.0)
+    tl.select_key("eye_squint", 3.0, add=True)
+    tl.finish_move(0.5, 0.1)  # what a finished drag does: one edit
+    tr = window.store.annotation.tracks["eye_squint"]
+    assert tr.times.tolist() == pytest.approx([1.0, 2.5, 3.5])
+    assert tr.values.tolist() == pytest.approx([0.2, 0.5, 0.7])
+    assert tl.selection == {("eye_squint", 2.5), ("eye_squint", 3.5)}
+    window.act("delete_key")
+    assert tr.times.tolist() == [1.0]
+    window.act("undo")
+    assert len(tr) == 3
+    window.act("help")
+    assert window.help.isVisible() and "J" in window.help.toPlainText()

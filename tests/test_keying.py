@@ -1,0 +1,153 @@
+import numpy as np
+import pytest
+
+from exertion import Annotation
+from exertion.editor import Editor
+from exertion.keying import Keying
+from exertion.transport import Transport, format_time
+
+CH = ["mouth_stretch", "mouth_open", "eye_squint", "brows"]
+
+
+def make(**kw):
+    tr = Transport(fps=30.0, duration=60.0)
+    a = Annotation("t", frame_rate=30.0)
+    e = Editor(a)
+    return Keying(e, tr, CH, **kw), tr, a, e
+
+
+def test_time_format_and_frames():
+    assert format_time(0, 30) == "00:00.00  #0"
+    assert format_time(61 + 15 / 30, 30) == "01:01.15  #1845"
+    tr = Transport(fps=30.0, duration=10.0)
+    tr.seek(1.017)
+    assert tr.frame == 30 and tr.time == 1.0
+    tr.step_frames(-1)
+    assert tr.frame == 29
+    tr.step_seconds(1)
+    assert tr.frame == 59
+    tr.end()
+    assert tr.frame == 299
+    tr.seek(1e9)
+    assert tr.frame == 299
+
+
+def test_jkl_speed_ladder_and_play():
+    tr = Transport(fps=30.0, duration=100.0)
+    tr.seek(50)
+    tr.press_l()
+    assert tr.playing and tr.speed == 1
+    tr.press_l(); tr.press_l()
+    assert tr.speed == 4
+    tr.press_l(); tr.press_l()
+    assert tr.speed == 8  # the top of the ladder
+    tr.press_j()
+    assert tr.speed == -1
+    tr.press_j()
+    assert tr.speed == -2
+    tr.press_k()
+    assert not tr.playing
+    tr.play(2.0)
+    tr.tick(10.0)
+    tr.tick(10.5)
+    assert tr.time == pytest.approx(51.0)
+    tr.slower(); tr.slower(); tr.slower()
+    assert tr.speed == 0.25
+
+
+def test_loop_region_wraps():
+    tr = Transport(fps=30.0, duration=100.0)
+    tr.set_loop(10, 12)
+    tr.seek(11.5)
+    tr.play(1.0)
+    tr.tick(0.0)
+    tr.tick(1.0)
+    assert tr.time == pytest.approx(10.5)
+
+
+def test_paused_change_sets_a_key_and_a_gesture_is_one_step():
+    k, tr, a, e = make()
+    tr.seek(2.0)
+    for i, now in enumerate(np.arange(0, 0.5, 0.05)):
+        k.change("brows", i / 10, now)
+    assert a.tracks["brows"].times.tolist() == [2.0]
+    assert a.tracks["brows"].values.tolist() == [0.9]
+    assert len(e.history.undo_steps) == 1
+    k.change("brows", 0.2, 5.0)  # a later press: a new gesture
+    assert len(e.history.undo_steps) == 2
+    e.undo()
+    assert a.tracks["brows"].values.tolist() == [0.9]
+
+
+def test_playing_writes_keys_along_a_held_control_then_thins_them():
+    k, tr, a, e = make()
+    tr.seek(5.0)
+    tr.play(1.0)
+    now = 100.0
+    tr.tick(now)
+    for step in range(90):  # 3 s of a slider moving steadily, 60 Hz ticks... at 30 fps
+        now += 1 / 30
+        tr.tick(now)
+        k.change("mouth_open", min(1.0, step / 60), now)
+        k.tick(now)
+    written_until = tr.time
+    for _ in range(20):  # let go: 300 ms later the control is released
+        now += 1 / 30
+        tr.tick(now)
+        k.tick(now)
+    times = a.tracks["mouth_open"].times
+    assert times[0] == pytest.approx(5.0 + 1 / 30, abs=1 / 30)
+    # held for 300 ms after the last change, writing all the while
+    assert times[-1] == pytest.approx(written_until + 0.3, abs=1.5 / 30)
+    assert 2 <= len(times) < 10  # a ramp then a plateau thins to a few keys
+    vals = a.tracks["mouth_open"].sample(np.arange(5.1, written_until, 0.1))
+    assert np.all(np.diff(vals) >= -1e-9)  # the ramp survived thinning
+    assert len(e.history.undo_steps) == 1
+    e.undo()
+    assert len(a.tracks["mouth_open"]) == 0
+
+
+def test_reaction_delay_shifts_keys_written_while_playing():
+    k, tr, a, e = make(reaction_delay_s=0.2)
+    tr.seek(10.0)
+    tr.play()
+    tr.tick(0.0)
+    tr.tick(0.5)
+    k.change("brows", 0.7, 0.5)
+    assert a.tracks["brows"].times.tolist() == [pytest.approx(10.3, abs=1e-9)]
+
+
+def test_pass_mode_refuses_other_channels():
+    k, tr, a, e = make(pass_mode=True)
+    k.select("mouth_open")
+    assert not k.change("brows", 0.5, 0.0)
+    assert k.change("mouth_open", 0.5, 0.0)
+    assert a.key_counts() == {"mouth_stretch": 0, "mouth_open": 1, "eye_squint": 0, "brows": 0}
+    k.next_channel()
+    assert k.active_channel == "eye_squint"
+    assert k.progress("mouth_open") == pytest.approx(0.0)
+    tr.seek(30.0)
+    k.select("mouth_open")
+    k.change("mouth_open", 0.2, 10.0)
+    assert k.progress("mouth_open") == pytest.approx(30.0 / tr.last_time)
+
+
+def test_two_faders_at_once_are_two_undo_steps():
+    k, tr, a, e = make()
+    tr.seek(1.0)
+    for i in range(10):
+        k.change("brows", i / 10, i * 0.02)
+        k.change("mouth_open", 1 - i / 10, i * 0.02 + 0.01)
+    assert len(e.history.undo_steps) == 2
+    e.undo()
+    assert len(a.tracks["brows"]) == 1 and len(a.tracks["mouth_open"]) == 0
+
+
+def test_the_value_shown_is_the_held_control_or_the_curve():
+    k, tr, a, e = make()
+    e.write_run("brows", [0.0, 2.0], [0.0, 1.0])
+    tr.seek(1.0)
+    assert k.value("brows") == pytest.approx(0.5)
+    k.change("brows", 0.9, 0.0)
+    assert k.value("brows") == 0.9 and k.key_here("brows")
+    assert k.value("mouth_open") == 0.0  # no keys yet
