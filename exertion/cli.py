@@ -173,6 +173,74 @@ def demo(annotator, sample, screenshot, quit_after):
     sys.exit(run(folder, annotator, None, screenshot, quit_after))
 
 
+@cli.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", default="auto", show_default=True,
+              type=click.Choice(["auto", "sdf", "table", "fit", "tcx", "hrm", "sml",
+                                 "movescount"]))
+@click.option("--json", "as_json", is_flag=True)
+def hr(file, fmt, as_json):
+    """Read a heart-rate log: format, start, duration, samples, HR, fields, warnings."""
+    from exertion.io.hr import read_hr_log
+
+    log = read_hr_log(file, fmt)
+    s = log.summary()
+    if as_json:
+        click.echo(json.dumps(s, indent=2))
+        return
+    click.echo(f"{file}: {s['format']} log, start {s['start'] or 'unknown'}, "
+               f"{_fmt_s(s['duration_s'])} ({s['samples']} samples)")
+    click.echo(f"heart rate   min {s['hr_min']:.0f}  mean {s['hr_mean']:.1f}  "
+               f"max {s['hr_max']:.0f} bpm")
+    click.echo(f"fields       {', '.join(s['fields'])}")
+    for w in s["warnings"]:
+        click.echo(f"warning      {w}")
+
+
+@cli.command()
+@click.argument("session", type=click.Path(file_okay=False))
+@click.option("--beep-hz", type=float, help="The beep's frequency, if known.")
+@click.option("--window", nargs=2, type=float, metavar="START END",
+              help="Search only this span of the video (s).")
+@click.option("--pick", type=int, help="Use the Nth beep found (1 = the first).")
+@click.option("--json", "as_json", is_flag=True)
+@click.option("--plot", type=click.Path(dir_okay=False), help="PNG of the sound around the beep.")
+def sync(session, beep_hz, window, pick, as_json, plot):
+    """Find the heart-rate monitor's beep in the video's sound and store the
+    offset (sync.hr_offset_s, method auto, confidence) in session.toml."""
+    from exertion.io.audio import read_audio
+    from exertion.io.session_file import load_session, update_session_file
+    from exertion.io.sync import detect_beep
+
+    s = load_session(session)
+    if s.video is None:
+        raise click.UsageError(f"{session}: session.toml has no [media] video")
+    audio = read_audio(s.video, tuple(window) if window else None)
+    r = detect_beep(audio, beep_hz, tuple(window) if window else None,
+                    None if pick is None else pick - 1)
+    update_session_file(s.folder, "sync", {"hr_offset_s": round(r.onset_s, 6),
+                                           "method": "auto",
+                                           "confidence": round(r.confidence, 3)})
+    if plot:
+        from exertion.io.sync_plot import plot_beep
+
+        plot_beep(audio, r, plot)
+    ru = r.runner_up
+    out = {"hr_offset_s": r.onset_s, "frequency_hz": r.frequency_hz, "score_db": r.score_db,
+           "confidence": r.confidence, "beeps_found": len(r.candidates),
+           "runner_up": None if ru is None else {"time_s": ru.onset_s, "score_db": ru.score_db}}
+    if as_json:
+        click.echo(json.dumps(out, indent=2))
+        return
+    click.echo(f"beep at {r.onset_s:.4f} s ({r.frequency_hz:.0f} Hz, {r.score_db:.1f} dB over "
+               f"the noise, confidence {r.confidence:.2f}); written to session.toml")
+    if ru is not None:
+        click.echo(f"runner-up    {ru.onset_s:.3f} s, {ru.score_db:.1f} dB "
+                   f"({len(r.candidates)} candidates; --pick N chooses another)")
+    if r.confidence < 0.5:
+        click.echo("low confidence: check it (--plot) or set the offset by hand")
+
+
 def main(argv=None):
     try:
         cli.main(args=argv, prog_name="exertion", standalone_mode=False)

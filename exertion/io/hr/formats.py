@@ -66,9 +66,11 @@ def read_fit(path: str | Path) -> HeartRateLog:
                     rr += [float(v) * 1000.0 for v in vals if v is not None and v < 65]
     except fitdecode.FitHeaderError as e:
         raise HRLogError(f"{path}: not a FIT file ({e})") from None
-    except (fitdecode.FitEOFError, fitdecode.FitCRCError, fitdecode.FitError) as e:
-        raise HRLogError(f"{path}: damaged FIT file at byte {_fit_offset(e, path)}: "
-                         f"{type(e).__name__.replace('Fit', '')}: {e}") from None
+    except fitdecode.FitEOFError:
+        raise HRLogError(f"{path}: truncated FIT file: it ends at byte "
+                         f"{path.stat().st_size} in the middle of a record") from None
+    except (fitdecode.FitCRCError, fitdecode.FitError) as e:
+        raise HRLogError(f"{path}: damaged FIT file ({type(e).__name__}: {e})") from None
     start_dt = start if isinstance(start, datetime) else None
     if not times and rr:
         return _from_rr(path, "fit", start_dt, rr, warnings)
@@ -84,14 +86,6 @@ def read_fit(path: str | Path) -> HeartRateLog:
         cleaned = clean_rr(rr)
         log.warnings.append(cleaned.summary())
     return log
-
-
-def _fit_offset(e, path) -> str:
-    for attr in ("offset", "position"):
-        v = getattr(e, attr, None)
-        if isinstance(v, int):
-            return str(v)
-    return f"{Path(path).stat().st_size} (the end)"
 
 
 # -- TCX -----------------------------------------------------------------------

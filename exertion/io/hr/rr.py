@@ -1,8 +1,9 @@
 """R-R intervals: cleaning, and heart rate derived from them.
 
 Chest belts drop and split beats. Cleaning, in order:
-1. merge split beats: two consecutive short intervals whose sum is within
-   20 % of the local median become one;
+1. merge split beats: two consecutive intervals, one of them short (under
+   60 % of the local median), whose sum is within 20 % of the local median,
+   become one;
 2. drop artefacts: intervals outside 250-2000 ms (240-30 bpm) or more than
    30 % away from the local median (11 beats) are removed.
 Both counts are reported, so nothing is changed silently.
@@ -45,7 +46,7 @@ def clean_rr(rr_ms, start_s: float = 0.0) -> CleanedRR:
     merged = 0
     i = 0
     while i < len(rr):
-        if (i + 1 < len(rr) and rr[i] < 0.7 * med[i] and rr[i + 1] < 0.7 * med[i]
+        if (i + 1 < len(rr) and min(rr[i], rr[i + 1]) < 0.6 * med[i]
                 and abs(rr[i] + rr[i + 1] - med[i]) < 0.2 * med[i]):
             out_rr.append(rr[i] + rr[i + 1])
             out_t.append(t_end[i + 1])

@@ -102,6 +102,10 @@ def read_sdf(path: str | Path, text: str | None = None) -> HeartRateLog:
     t = t[keep]
     series = {COLUMNS[k][0]: Series(t, np.asarray(extra[k])[keep], COLUMNS[k][1])
               for k in COLUMNS}
+    if rr:
+        from exertion.io.hr.rr import clean_rr
+
+        warnings.append(clean_rr(rr).summary())
     return HeartRateLog(source=str(path), format="sdf", start=start,
                         hr=Series(t, np.asarray(hr)[keep], "bpm"),
                         rr_ms=np.asarray(rr) if rr else None, extra=series,
