@@ -188,3 +188,26 @@ def test_timeline_selects_drags_and_deletes_keys(qtbot, window):
     assert len(tr) == 3
     window.act("help")
     assert window.help.isVisible() and "J" in window.help.toPlainText()
+
+
+def test_sync_panel_finds_the_beep_and_nudges_the_heart_rate_curve(qtbot, window,
+                                                                   session_dir):
+    from exertion.io.session_file import load_session
+
+    panel = window.sync_panel
+    assert panel.isVisibleTo(window) and panel.state.text() == "not synced"
+    x = window.timeline.hr_curve.getData()[0]
+    assert x is None or len(x) == 0
+    panel.detect()
+    qtbot.waitUntil(lambda: panel.state.text().startswith("auto"), timeout=20000)
+    truth = json.loads((session_dir / "truth.json").read_text())["beep"]["video_time_s"]
+    assert abs(window.session.sync.hr_offset_s - truth) < 0.001
+    x0 = window.timeline.hr_curve.getData()[0][0]
+    panel.nudge(1 / 30)
+    x1 = window.timeline.hr_curve.getData()[0][0]
+    assert x1 - x0 == pytest.approx(1 / 30, abs=1e-6)
+    assert window.session.sync.method == "manual"
+    panel.save()
+    s = load_session(session_dir)
+    assert s.sync.method == "manual" and s.sync.hr_offset_s == pytest.approx(truth + 1 / 30,
+                                                                             abs=1e-3)

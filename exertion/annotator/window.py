@@ -17,6 +17,7 @@ from PySide6.QtWidgets import (QDoubleSpinBox, QFrame, QHBoxLayout, QLabel, QMai
 from exertion.annotator.bindings import help_rows, normalise
 from exertion.annotator.controls import ChannelPanel
 from exertion.annotator.images import ImageView
+from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
 from exertion.keying import Keying
@@ -118,10 +119,15 @@ class AnnotatorWindow(QMainWindow):
         bar.addStretch()
         bar.addWidget(self.jump_box)
         bar.addWidget(self.delay_box)
+        self.hr_log = hr_log
+        self.sync_panel = SyncPanel(session, video.fps)
+        self.sync_panel.changed.connect(lambda _s: self._show_heart_rate())
+        self.sync_panel.setVisible(hr_log is not None)
         bottom = QWidget()
         bl = QVBoxLayout(bottom)
         bl.setContentsMargins(0, 0, 0, 0)
         bl.addLayout(bar)
+        bl.addWidget(self.sync_panel)
         bl.addWidget(self.panel)
         main = QSplitter(Qt.Orientation.Vertical)
         main.addWidget(top)
@@ -144,12 +150,10 @@ class AnnotatorWindow(QMainWindow):
         sb.addWidget(self.status_save)
         sb.addPermanentWidget(self.status_devices)
 
-        if hr_log is not None and session.sync.hr_offset_s is not None:
-            self.timeline.set_heart_rate(session.sync.log_to_video(hr_log.hr.times),
-                                         hr_log.hr.values)
-        elif hr_log is not None:
-            self.show_banner("The heart-rate log is not synced to the video yet "
-                             "(exertion sync): its curve is hidden.")
+        self._show_heart_rate()
+        if hr_log is not None and session.sync.hr_offset_s is None:
+            self.show_banner("The heart-rate log is not synced to the video yet: "
+                             "'find the beep' below (or exertion sync) places its curve.")
 
         self.frames = FrameWorker(video, self.video_view.target_size)
         self.frames.ready.connect(self._frame_ready)
@@ -175,6 +179,13 @@ class AnnotatorWindow(QMainWindow):
         if self.poses:
             self.transport.seek(self.poses[0])
         self._refresh(force=True)
+
+    def _show_heart_rate(self):
+        s, log = self.session.sync, self.hr_log
+        if log is None or s.hr_offset_s is None:
+            self.timeline.set_heart_rate([], [])
+            return
+        self.timeline.set_heart_rate(s.log_to_video(log.hr.times), log.hr.values)
 
     @staticmethod
     def _sep():
@@ -205,6 +216,9 @@ class AnnotatorWindow(QMainWindow):
             self.keying.release(ch)
         self.frames.stop()
         self.avatar.stop()
+        if self.sync_panel._save_timer.isActive():
+            self.sync_panel._save_timer.stop()
+            self.sync_panel.save()
         self.store.close()
         self.video.close()
         self.help.close()

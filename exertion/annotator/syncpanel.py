@@ -1,0 +1,110 @@
+"""The sync panel: the heart-rate log's offset to the video, found by the
+beep or set by hand, nudged by a frame or 10 ms while the heart-rate curve
+moves on the timeline; stored in session.toml (method auto or manual)."""
+
+from __future__ import annotations
+
+import threading
+
+from PySide6.QtCore import QTimer, Signal
+from PySide6.QtWidgets import QDoubleSpinBox, QHBoxLayout, QLabel, QPushButton, QWidget
+
+from exertion.session import Sync
+
+
+class SyncPanel(QWidget):
+    changed = Signal(object)       # the new Sync
+    _detected = Signal(object, str)
+
+    def __init__(self, session, fps: float):
+        super().__init__()
+        self.session = session
+        self.fps = fps
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.addWidget(QLabel("HR sync: beep at"))
+        self.offset = QDoubleSpinBox()
+        self.offset.setRange(-86400, 86400)
+        self.offset.setDecimals(3)
+        self.offset.setSingleStep(0.01)
+        self.offset.setSuffix(" s")
+        self.offset.setKeyboardTracking(False)
+        lay.addWidget(self.offset)
+        for text, step in (("−1 frame", -1 / fps), ("−10 ms", -0.01), ("+10 ms", 0.01),
+                           ("+1 frame", 1 / fps)):
+            b = QPushButton(text)
+            b.setFocusPolicy(b.focusPolicy().NoFocus)
+            b.clicked.connect(lambda _=False, s=step: self.nudge(s))
+            lay.addWidget(b)
+        self.detect_button = QPushButton("find the beep")
+        self.detect_button.clicked.connect(self.detect)
+        lay.addWidget(self.detect_button)
+        self.state = QLabel()
+        lay.addWidget(self.state)
+        lay.addStretch()
+        self._save_timer = QTimer(self)
+        self._save_timer.setSingleShot(True)
+        self._save_timer.setInterval(400)
+        self._save_timer.timeout.connect(self.save)
+        self._writing = False
+        self.offset.valueChanged.connect(self._typed)
+        self._detected.connect(self._apply_detection)
+        self._show()
+
+    def _show(self):
+        s = self.session.sync
+        self._writing = True
+        try:
+            self.offset.setValue(s.hr_offset_s or 0.0)
+        finally:
+            self._writing = False
+        if s.hr_offset_s is None:
+            self.state.setText("not synced")
+        else:
+            conf = f", confidence {s.confidence:.2f}" if s.confidence is not None else ""
+            self.state.setText(f"{s.method}{conf}")
+
+    def _typed(self, value: float):
+        if not self._writing:
+            self.set_offset(value, "manual")
+
+    def nudge(self, step: float):
+        self.set_offset((self.session.sync.hr_offset_s or 0.0) + step, "manual")
+
+    def set_offset(self, value: float, method: str, confidence: float | None = None):
+        self.session.sync = Sync(round(value, 6), method,
+                                 confidence if method == "auto" else None)
+        self._show()
+        self.changed.emit(self.session.sync)
+        self._save_timer.start()
+
+    def save(self):
+        from exertion.io.session_file import update_session_file
+
+        s = self.session.sync
+        update_session_file(self.session.folder, "sync",
+                            {"hr_offset_s": s.hr_offset_s, "method": s.method,
+                             "confidence": s.confidence})
+
+    def detect(self):
+        self.detect_button.setEnabled(False)
+        self.state.setText("listening for the beep…")
+
+        def work():
+            from exertion.errors import InputError
+            from exertion.io.audio import read_audio
+            from exertion.io.sync import detect_beep
+
+            try:
+                r = detect_beep(read_audio(self.session.video))
+                self._detected.emit(r, "")
+            except InputError as e:
+                self._detected.emit(None, str(e))
+        threading.Thread(target=work, name="beep-search", daemon=True).start()
+
+    def _apply_detection(self, result, error: str):
+        self.detect_button.setEnabled(True)
+        if result is None:
+            self.state.setText(error.split(": ", 1)[-1])
+            return
+        self.set_offset(result.onset_s, "auto", round(result.confidence, 3))
