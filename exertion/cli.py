@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import sys
 
+import numpy as np
+
 import click
 
 from exertion import __version__
@@ -239,6 +241,182 @@ def sync(session, beep_hz, window, pick, as_json, plot):
                    f"({len(r.candidates)} candidates; --pick N chooses another)")
     if r.confidence < 0.5:
         click.echo("low confidence: check it (--plot) or set the offset by hand")
+
+
+def _pose_only(session, annotator: str) -> bool:
+    """True when every key of the annotator sits on the poses of one pose set."""
+    from exertion.io.annotation_file import read_annotation
+    from exertion.io.poses import load_pose_set
+
+    folder = session.folder / "poses"
+    if not folder.is_dir():
+        return False
+    a, _, _ = read_annotation(session.annotation_path(annotator), session.channels)
+    times = np.concatenate([tr.times for tr in a.tracks.values()]) if a.key_count else \
+        np.zeros(0)
+    for f in folder.glob("*.json"):
+        poses = np.asarray(load_pose_set(session, f.stem))
+        if len(times) and np.all(np.min(np.abs(times[:, None] - poses[None, :]), axis=1)
+                                 < 1e-3):
+            return True
+    return False
+
+
+@cli.command()
+@click.argument("sessions", nargs=-1, required=True, type=click.Path(file_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["csv", "parquet", "arff"]),
+              help="Default: from the file ending.")
+@click.option("--rate", default="hr", show_default=True,
+              help="Time steps: hr (the log's samples), video (every frame) or a rate in Hz.")
+@click.option("--annotator", help="Whose keys (default: the session's only annotator).")
+@click.option("--all-annotators", is_flag=True, help="One set of rows per annotator.")
+def export(sessions, output, fmt, rate, annotator, all_annotators):
+    """Write training tables: one row per time step per session, inside the
+    span the heart-rate log and the video share."""
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from exertion.io.annotation_file import read_annotation
+    from exertion.io.hr import read_hr_log
+    from exertion.io.inspect import video_info
+    from exertion.io.session_file import load_session
+    from exertion.io.tables import format_for, write_table
+    from exertion.trainer.tables import build_table, concat
+
+    format_for(Path(output), fmt)
+    jobs = []
+    for folder in sessions:
+        s = load_session(folder)
+        names = s.annotators()
+        if annotator:
+            if annotator not in names:
+                raise click.UsageError(f"{folder}: no annotations by {annotator!r} "
+                                       f"(annotators: {', '.join(names) or 'none'})")
+            names = [annotator]
+        elif not all_annotators and len(names) > 1:
+            # training data comes from full keyings: leave out annotators who
+            # keyed only a pose set (agreement checks)
+            full = [n for n in names if not _pose_only(s, n)]
+            if not full:
+                raise click.UsageError(
+                    f"{folder}: every annotator ({', '.join(names)}) keyed only poses: "
+                    "choose with --annotator, or --all-annotators")
+            if len(full) < len(names):
+                click.echo(f"{folder}: exporting {', '.join(full)} (pose-set keyings "
+                           f"{', '.join(n for n in names if n not in full)} left out)",
+                           err=True)
+            names = full
+        if not names:
+            raise click.UsageError(f"{folder}: no annotations to export")
+        if s.hr_log is None or s.video is None:
+            raise click.UsageError(f"{folder}: a training table needs a video and a "
+                                   "heart-rate log")
+        jobs += [(s, n) for n in names]
+    tables = []
+    cache = {}
+    for s, name in tqdm(jobs, desc="export", unit="annotation", disable=len(jobs) < 3,
+                        file=sys.stderr):
+        if s.folder not in cache:
+            cache[s.folder] = (read_hr_log(s.hr_log, s.hr_format), video_info(s))
+        log, v = cache[s.folder]
+        a, _, _ = read_annotation(s.annotation_path(name), s.channels, v.fps)
+        tables.append(build_table(s, a, log, v.fps, v.frame_count, rate))
+    written = write_table(concat(tables), output, fmt)
+    rows = sum(t.rows for t in tables)
+    click.echo(f"{output}: {rows} rows from {len(tables)} annotation"
+               f"{'s' if len(tables) != 1 else ''}"
+               + (f" (+ {written[1].name})" if len(written) > 1 else ""))
+
+
+@cli.command()
+@click.argument("session", type=click.Path(file_okay=False))
+@click.option("--count", default=18, show_default=True, type=click.IntRange(1, 1000))
+@click.option("--name", default="poses", show_default=True, help="The pose set's name.")
+def poses(session, count, name):
+    """Pick representative poses (spread over time, exercises and effort)
+    and store them in the session for blind keying (annotate --poses NAME)."""
+    from exertion.analysis.poses import pick_poses, save_pose_set
+    from exertion.io.hr import read_hr_log
+    from exertion.io.inspect import video_info
+    from exertion.io.session_file import load_session
+    from exertion.trainer import physiology as phys
+
+    s = load_session(session)
+    v = video_info(s)
+    effort = None
+    if s.hr_log is not None and s.sync.hr_offset_s is not None:
+        log = read_hr_log(s.hr_log, s.hr_format)
+        p = s.participant
+        hr_max = phys.hr_max_tanaka(p.age)
+        hr_rest = phys.hr_rest_default(p.age, p.bmi, p.sex == "male", p.training_level)
+
+        def effort(t):
+            hr = np.interp(s.sync.video_to_log(t), log.hr.times, log.hr.values)
+            return np.clip(phys.rcn_from_hr(hr, hr_rest, hr_max), 0, 1)
+        t0, t1 = log.span
+        effort.span = (max(0.0, s.sync.log_to_video(t0)),
+                       min(v.duration_s, s.sync.log_to_video(t1)))
+    chosen = pick_poses(s, v.fps, v.duration_s, count, effort)
+    path = save_pose_set(s, name, chosen, "strata by exercise, farthest points in "
+                         "(time, effort)" if effort else "strata by exercise, spread in time")
+    click.echo(f"{path}: {len(chosen)} poses")
+    for t, stratum, e in chosen:
+        click.echo(f"  {_fmt_s(t)}  {stratum}" + (f"  effort {e:.2f}" if effort else ""))
+
+
+@cli.command()
+@click.argument("session", type=click.Path(file_okay=False))
+@click.option("--poses", "pose_name", default=None, help="Pose set (default: the only one).")
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True)
+def agree(session, pose_name, output, as_json):
+    """Inter-annotator agreement on a pose set: mean |difference| (% of range),
+    ICC(2,1), ICC(3,k), Krippendorff's alpha, Bland-Altman plots, an HTML report."""
+    from pathlib import Path
+
+    from exertion.analysis.agreement import compute, curve_agreement
+    from exertion.analysis.report import write_report
+    from exertion.io.annotation_file import read_annotation
+    from exertion.io.inspect import video_info
+    from exertion.io.poses import load_pose_set
+    from exertion.io.session_file import load_session
+
+    s = load_session(session)
+    sets = sorted(p.stem for p in (s.folder / "poses").glob("*.json")) \
+        if (s.folder / "poses").is_dir() else []
+    if pose_name is None:
+        if len(sets) != 1:
+            raise click.UsageError(f"{session}: {len(sets)} pose sets "
+                                   f"({', '.join(sets) or 'none; make one with exertion poses'}"
+                                   "): choose one with --poses")
+        pose_name = sets[0]
+    times = load_pose_set(s, pose_name)
+    fps = video_info(s).fps if s.video else None
+    anns = {n: read_annotation(s.annotation_path(n), s.channels, fps)[0] for n in s.annotators()}
+    channels = [c.id for c in s.channels]
+    # the annotators who keyed the pose set (at least half of its poses)
+    keyed = {n: a for n, a in anns.items()
+             if max(int(np.sum(a.tracks[c].find(times) >= 0)) for c in channels)
+             >= len(times) / 2}
+    ag = compute(keyed, times, channels)
+    ag.curves = curve_agreement({n: a for n, a in anns.items()
+                                 if sum(len(t) for t in a.tracks.values()) > 4 * len(times)},
+                                channels, fps or 30.0)
+    summary = write_report(ag, s, pose_name, Path(output))
+    if as_json:
+        click.echo(json.dumps(summary, indent=2, default=float))
+        return
+    o = ag.rows["overall"]
+    click.echo(f"{len(ag.annotators)} annotators, {len(times)} poses: mean |difference| "
+               f"{o['mad_pct']:.1f} % of the range, ICC(2,1) {o['icc2_1']:.2f}, "
+               f"alpha {o['alpha_interval']:.2f}")
+    for ch, r in ag.rows.items():
+        if ch != "overall":
+            click.echo(f"  {ch:15s} {r['mad_pct']:5.1f} %   ICC(2,1) {r['icc2_1']:.2f}   "
+                       f"ICC(3,k) {r['icc3_k']:.2f}   alpha {r['alpha_interval']:.2f}")
+    click.echo(f"report: {Path(output) / 'report.html'}")
 
 
 def main(argv=None):

@@ -164,7 +164,8 @@ def test_demo_copies_a_sample_and_runs_without_a_screen(tmp_path):
     assert "no screen: saved a screenshot" in r.stdout
     assert (demo / "annotator-screenshot.png").stat().st_size > 10_000
     assert (demo / "annotations" / "dana.json").is_file()
-    assert not (SAMPLES / "cardio" / "annotations").exists()  # the bundle is untouched
+    assert not (SAMPLES / "cardio" / "annotations" / "dana.json").exists()  # bundle untouched
+    assert not (SAMPLES / "cardio" / "annotator-screenshot.png").exists()
     assert "dana" in (tmp_path / "config" / "exertion" / "settings.toml").read_text()
 
 
@@ -190,10 +191,22 @@ def test_timeline_selects_drags_and_deletes_keys(qtbot, window):
     assert window.help.isVisible() and "J" in window.help.toPlainText()
 
 
-def test_sync_panel_finds_the_beep_and_nudges_the_heart_rate_curve(qtbot, window,
-                                                                   session_dir):
-    from exertion.io.session_file import load_session
+def test_sync_panel_finds_the_beep_and_nudges_the_heart_rate_curve(qtbot, session_dir):
+    from exertion.annotator.app import build_window
+    from exertion.io.session_file import load_session, update_session_file
 
+    update_session_file(session_dir, "sync", {"method": "none", "hr_offset_s": None,
+                                              "confidence": None})
+    window, _ = build_window(session_dir, "alice", avatar_size=128)
+    qtbot.addWidget(window)
+    window.show()
+    try:
+        _sync_panel_checks(qtbot, window, session_dir, load_session)
+    finally:
+        window.shutdown()
+
+
+def _sync_panel_checks(qtbot, window, session_dir, load_session):
     panel = window.sync_panel
     assert panel.isVisibleTo(window) and panel.state.text() == "not synced"
     x = window.timeline.hr_curve.getData()[0]
@@ -211,3 +224,29 @@ def test_sync_panel_finds_the_beep_and_nudges_the_heart_rate_curve(qtbot, window
     s = load_session(session_dir)
     assert s.sync.method == "manual" and s.sync.hr_offset_s == pytest.approx(truth + 1 / 30,
                                                                              abs=1e-3)
+
+
+def test_blind_pose_mode_keys_only_at_the_poses(qtbot, tmp_path):
+    from exertion.annotator.app import build_window
+    from exertion.io.poses import load_pose_set
+    from exertion.io.session_file import load_session
+
+    d = tmp_path / "s"
+    shutil.copytree(SAMPLES / "cardio", d)
+    poses = load_pose_set(load_session(d), "poses18")
+    w, _ = build_window(d, "newbie", poses_name="poses18", avatar_size=128)
+    qtbot.addWidget(w)
+    try:
+        assert w.transport.time == pytest.approx(poses[0])
+        assert "BLIND" in w.mode_label.text()
+        w.act("next_key")
+        assert w.transport.time == pytest.approx(poses[1])
+        w.panel.sliders["brows"].slider.setValue(700)
+        assert w.store.annotation.tracks["brows"].times.tolist() == [pytest.approx(poses[1])]
+        w.seek(poses[1] + 0.5)
+        w.panel.sliders["brows"].slider.setValue(300)  # between poses: refused
+        assert len(w.store.annotation.tracks["brows"]) == 1
+        w.timeline.set_tracks(w.store.annotation.tracks)
+        assert len(w.timeline.keys["brows"].data) == 1  # only this annotator's own keys
+    finally:
+        w.shutdown()

@@ -20,7 +20,10 @@ QT_FREE = ["exertion", "exertion.channels", "exertion.track", "exertion.interpol
            "exertion.io.video", "exertion.io.hr", "exertion.viewer.head",
            "exertion.viewer.procedural", "exertion.viewer.render", "exertion.viewer.gltf",
            "exertion.viewer.load", "exertion.samples", "exertion.trainer.metabolic",
-           "exertion.transport", "exertion.keying", "exertion.io.poses"]
+           "exertion.transport", "exertion.keying", "exertion.io.poses", "exertion.io.sync",
+           "exertion.io.audio", "exertion.io.tables", "exertion.trainer.tables",
+           "exertion.analysis.poses", "exertion.analysis.agreement",
+           "exertion.analysis.report", "exertion.samples.annotators"]
 
 
 def test_qt_free_parts_import_without_qt():

@@ -98,6 +98,10 @@ def generate(sc: Scenario, out: Path, video: bool = True) -> Path:
                       hr_log=folder / "hr.sdf", hr_format="auto", exercises=list(sc.exercises),
                       sync=Sync(), title=sc.title)
     write_session(session)
+    if video:
+        from exertion.samples.annotators import add_annotations
+
+        add_annotations(folder, sc, truth)
     return folder
 
 

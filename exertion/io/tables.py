@@ -1,0 +1,69 @@
+"""Writing training tables: CSV with a JSON sidecar of units and
+definitions, Parquet with the same metadata embedded, ARFF for Weka."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from exertion.errors import InputError
+from exertion.io.atomic import atomic_write_bytes, atomic_write_text
+
+FORMATS = ("csv", "parquet", "arff")
+
+
+def format_for(path: Path, fmt: str | None) -> str:
+    if fmt:
+        return fmt
+    ext = path.suffix.lower().lstrip(".")
+    if ext in FORMATS:
+        return ext
+    raise InputError(f"{path}: say --format csv, parquet or arff (or use that file ending)")
+
+
+def write_table(table, path: str | Path, fmt: str | None = None) -> list[Path]:
+    import pandas as pd
+
+    path = Path(path)
+    fmt = format_for(path, fmt)
+    df = pd.DataFrame(table.columns)
+    meta = json.dumps(table.meta, indent=2, default=float)
+    if fmt == "csv":
+        buf = io.StringIO()
+        df.to_csv(buf, index=False, float_format="%.9g")
+        atomic_write_text(path, buf.getvalue())
+        side = path.with_suffix(path.suffix + ".json")
+        atomic_write_text(side, meta + "\n")
+        return [path, side]
+    if fmt == "parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        tbl = pa.Table.from_pandas(df, preserve_index=False)
+        tbl = tbl.replace_schema_metadata({**(tbl.schema.metadata or {}),
+                                           b"exertion": meta.encode()})
+        sink = pa.BufferOutputStream()
+        pq.write_table(tbl, sink)
+        atomic_write_bytes(path, sink.getvalue().to_pybytes())
+        return [path]
+    if fmt == "arff":
+        import arff
+
+        attrs, data_cols = [], []
+        for name, col in table.columns.items():
+            if col.dtype == object:
+                values = sorted({str(v) for v in col})
+                attrs.append((name, values))
+                data_cols.append([str(v) for v in col])
+            else:
+                attrs.append((name, "NUMERIC"))
+                data_cols.append([None if not np.isfinite(v) else float(v) for v in col])
+        rows = [list(r) for r in zip(*data_cols)]
+        text = arff.dumps({"relation": "exertion", "attributes": attrs, "data": rows,
+                           "description": "exertion training table\n" + meta})
+        atomic_write_text(path, text)
+        return [path]
+    raise InputError(f"unknown format {fmt!r} (csv, parquet or arff)")
