@@ -419,6 +419,53 @@ def agree(session, pose_name, output, as_json):
     click.echo(f"report: {Path(output) / 'report.html'}")
 
 
+@cli.command()
+@click.option("--monitor", is_flag=True, help="Print decoded events live (Ctrl+C stops).")
+@click.option("--port", help="Use the MIDI port whose name contains this.")
+def devices(monitor, port):
+    """MIDI systems, ports and HID devices found, the matched profile and status."""
+    import os
+    import time
+
+    from exertion.devices.manager import Devices
+    from exertion.devices.midi import _quiet_alsa
+
+    d = Devices(port=port, poll_s=0.5)
+    backend = os.environ.get("MIDO_BACKEND", "mido.backends.rtmidi (default)")
+    click.echo(f"MIDI backend   {backend}")
+    system = d.midi.system()
+    if system is not None:
+        try:
+            ins = _quiet_alsa(system.input_names)
+            outs = _quiet_alsa(system.output_names)
+            click.echo(f"MIDI inputs    {', '.join(ins) or 'none'}")
+            click.echo(f"MIDI outputs   {', '.join(outs) or 'none'}")
+        except (SystemError, OSError, RuntimeError) as e:
+            click.echo(f"MIDI           no MIDI system ({str(e).splitlines()[0]})")
+    d.midi.poll()
+    click.echo(f"MIDI surface   {d.midi.status.text}")
+    hid = d.mouse._module()
+    if hid is not None:
+        found = d.mouse.find()
+        listed = len(hid.enumerate())
+        click.echo(f"HID devices    {listed} found"
+                   + (f"; 3D mouse: {found[1]['name']} ({found[1]['layout']} reports)"
+                      if found else "; no 3D mouse among them"))
+    if not monitor:
+        return
+    click.echo("monitoring (Ctrl+C stops)…")
+    d.start()
+    try:
+        while True:
+            for e in d.drain():
+                click.echo(f"{time.strftime('%H:%M:%S')}  {e}")
+            time.sleep(0.02)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        d.stop()
+
+
 def main(argv=None):
     try:
         cli.main(args=argv, prog_name="exertion", standalone_mode=False)

@@ -23,7 +23,9 @@ QT_FREE = ["exertion", "exertion.channels", "exertion.track", "exertion.interpol
            "exertion.transport", "exertion.keying", "exertion.io.poses", "exertion.io.sync",
            "exertion.io.audio", "exertion.io.tables", "exertion.trainer.tables",
            "exertion.analysis.poses", "exertion.analysis.agreement",
-           "exertion.analysis.report", "exertion.samples.annotators"]
+           "exertion.analysis.report", "exertion.samples.annotators",
+           "exertion.devices.midi", "exertion.devices.spacemouse", "exertion.devices.manager",
+           "exertion.devices.fake", "exertion.devices.profile", "exertion.devices.takeover"]
 
 
 def test_qt_free_parts_import_without_qt():

@@ -74,7 +74,7 @@ def headless() -> bool:
 
 
 def build_window(session_dir, annotator: str, poses_name: str | None = None,
-                 avatar_size: int = 384, autosave_s: float = 10.0):
+                 avatar_size: int = 384, autosave_s: float = 10.0, devices=None):
     """Open everything a keying session needs; returns (window, messages)."""
     from exertion.annotator.bindings import load_bindings
     from exertion.annotator.window import AnnotatorWindow
@@ -110,7 +110,7 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
         raise
     messages += store.recovery.messages()
     window = AnnotatorWindow(session, store, video, build_head(), load_bindings(keys_file()),
-                             hr_log=hr, avatar_size=avatar_size, poses=poses)
+                             hr_log=hr, avatar_size=avatar_size, poses=poses, devices=devices)
     for m in messages:
         window.show_banner(m)
     return window, messages
@@ -135,7 +135,15 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setApplicationName("exertion")
     annotator = annotator or default_annotator()
-    window, messages = build_window(session_dir, annotator, poses_name)
+    from exertion.devices.manager import Devices
+
+    devices = Devices()
+    devices.start()
+    try:
+        window, messages = build_window(session_dir, annotator, poses_name, devices=devices)
+    except BaseException:
+        devices.stop()
+        raise
     remember_annotator(annotator)
     window.show()
     for m in messages:

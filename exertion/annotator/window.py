@@ -8,7 +8,7 @@ views redraw from the model on the next tick.
 from __future__ import annotations
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer
+from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
 from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import (QDoubleSpinBox, QFrame, QHBoxLayout, QLabel, QMainWindow,
                                QPushButton, QSpinBox, QSplitter, QTextBrowser, QVBoxLayout,
@@ -40,10 +40,15 @@ class _Keys(QObject):
 
 
 class AnnotatorWindow(QMainWindow):
+    # a device thread says "events are waiting": queued to the UI thread, so
+    # a fader move is applied at once rather than at the next timer tick
+    device_event = Signal()
+
     def __init__(self, session, store, video, head, bindings: dict[str, str],
                  hr_log=None, jump_frames: int = 10, reaction_delay_ms: int = 0,
-                 avatar_size: int = 512, poses: list[float] | None = None):
+                 avatar_size: int = 512, poses: list[float] | None = None, devices=None):
         super().__init__()
+        self.devices = devices
         self.session = session
         self.store = store
         self.video = video
@@ -165,6 +170,21 @@ class AnnotatorWindow(QMainWindow):
         self.avatar.start()
         store.editor.subscribe(self._edited)
 
+        from exertion.devices.takeover import Takeover
+
+        self._takeover = {c: Takeover() for c in self.channel_ids}
+        self.device_positions: dict[str, float] = {}
+        self._shuttling = False
+        self._last_leds = 0.0
+        self.device_latencies: list[float] = []
+        if devices is not None:
+            self.status_devices.setText(devices.status_text())
+            self.device_timer = QTimer(self)
+            self.device_timer.setInterval(20)
+            self.device_timer.timeout.connect(self.drain_devices)
+            self.device_timer.start()
+            self.device_event.connect(self.drain_devices, Qt.ConnectionType.QueuedConnection)
+            devices.notify = self.device_event.emit
         self._keys_filter = _Keys(self)
         # Workers run Python too: hand the interpreter lock round more often so
         # the UI thread never waits long for it.
@@ -214,6 +234,9 @@ class AnnotatorWindow(QMainWindow):
         QApplication.instance().removeEventFilter(self._keys_filter)
         for ch in list(self.keying._held):
             self.keying.release(ch)
+        if self.devices is not None:
+            self.device_timer.stop()
+            self.devices.stop()
         self.frames.stop()
         self.avatar.stop()
         if self.sync_panel._save_timer.isActive():
@@ -347,20 +370,95 @@ class AnnotatorWindow(QMainWindow):
     def _slider_moved(self, channel: str, value: float):
         self._change(channel, value, now())
 
-    def _change(self, channel: str, value: float, t: float) -> bool:
+    def _change(self, channel: str, value: float, t: float, refresh: bool = True) -> bool:
         ok = self.keying.change(channel, value, t)
         if not ok:
             why = (f"pass mode: only {self.keying.active_channel} takes input now"
                    if self.keying.pass_mode else "blind mode: keys only at the poses")
             self.statusBar().showMessage(why, 2000)
-        else:
+        elif self._pending_value_time is None:
             self._pending_value_time = t
-        self._refresh()
+        if refresh:
+            self._refresh()
         return ok
 
     def apply_device_value(self, channel: str, value: float) -> bool:
         """Devices feed the same path as the sliders."""
         return self._change(channel, value, now())
+
+    # -- devices -----------------------------------------------------------------------
+    def drain_devices(self):
+        from exertion.devices import events as ev
+
+        got = self.devices.drain()
+        if not got:
+            self._device_upkeep()
+            return
+        tr, k = self.transport, self.keying
+        for e in got:
+            if isinstance(e, ev.Status):
+                self.status_devices.setText(self.devices.status_text())
+            elif isinstance(e, ev.ChannelValue):
+                if e.index >= len(self.channel_ids):
+                    continue
+                ch = self.channel_ids[e.index]
+                if self._takeover[ch].feed(e.value, k.value(ch)):
+                    self.device_positions.pop(ch, None)
+                    if self._change(ch, e.value, now(), refresh=False):
+                        self.device_latencies.append(now() - e.time)
+                else:
+                    self.device_positions[ch] = e.value
+            elif isinstance(e, ev.Transport):
+                action = {"play": "play_pause", "stop": "pause", "rewind": "shuttle_back",
+                          "fast_forward": "shuttle_forward", "previous": "prev_key",
+                          "next": "next_key", "cycle": "loop_clear" if tr.loop else "loop_in",
+                          "marker_set": "loop_out", "record": None}[e.action]
+                if e.action == "record":
+                    for c in self.channel_ids:
+                        self._change(c, k.value(c), now())
+                elif action:
+                    self.act(action)
+            elif isinstance(e, ev.Shuttle):
+                if e.speed == 0:
+                    if self._shuttling:
+                        tr.pause()
+                    self._shuttling = False
+                else:
+                    tr.play(e.speed)
+                    self._shuttling = True
+            elif isinstance(e, ev.Jog):
+                tr.step_frames(e.frames)
+            elif isinstance(e, ev.Button):
+                ch = (self.channel_ids[e.index] if 0 <= e.index < len(self.channel_ids)
+                      else k.active_channel)
+                if e.name == "select" and not k.pass_mode:
+                    k.select(ch)
+                elif e.name == "key_here":
+                    self._change(ch, k.value(ch), now())
+                elif e.name == "delete_here":
+                    self.store.editor.delete_key_at(ch, tr.time)
+                elif e.name == "play_pause":
+                    tr.toggle()
+        self._device_upkeep()
+        # views catch up on the next UI tick (15 ms): a burst of fader
+        # messages is applied at once without redrawing after each
+
+    def _device_upkeep(self):
+        """Faders whose value moved under them (seek, undo) must pick it up again;
+        the surface's LEDs follow play state and the pass's channel."""
+        from exertion.devices.takeover import TOLERANCE
+
+        k = self.keying
+        for ch, to in self._takeover.items():
+            if to.picked and to.position is not None and ch not in k._held \
+                    and abs(k.value(ch) - to.position) > TOLERANCE:
+                to.release()
+                self.device_positions[ch] = to.position
+        t = now()
+        if t - self._last_leds > 0.1:
+            self._last_leds = t
+            self.devices.midi.show_state(self.transport.playing,
+                                         k.active if k.pass_mode else None)
 
     def _move_keys(self, channel, times, dt, dv):
         try:
@@ -370,6 +468,8 @@ class AnnotatorWindow(QMainWindow):
 
     def seek(self, t: float):
         self.transport.pause()
+        for ch in list(self.keying._held):  # a seek ends every gesture
+            self.keying.release(ch)
         self.transport.seek(t)
         self._refresh()
 

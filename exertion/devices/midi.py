@@ -1,0 +1,230 @@
+"""The MIDI fader surface (mido + python-rtmidi).
+
+mido picks its backend from ``MIDO_BACKEND`` (e.g.
+``mido.backends.rtmidi/UNIX_JACK``), so one code path serves ALSA, JACK,
+macOS and Windows. Ports are found by name substring (names differ by OS)
+and polled: a surface plugged in later, or again, opens without a restart.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+import time
+
+from exertion.devices.events import Button, ChannelValue, Status, Transport
+from exertion.devices.profile import Profile, builtin_profiles
+
+
+class MidiSystem:
+    """Port listing and opening; ``module`` is mido or a fake with its API."""
+
+    def __init__(self, module=None):
+        if module is None:
+            import mido
+
+            module = mido
+        self.mido = module
+
+    def input_names(self) -> list[str]:
+        return list(self.mido.get_input_names())
+
+    def output_names(self) -> list[str]:
+        return list(self.mido.get_output_names())
+
+    def open_input(self, name, callback):
+        return self.mido.open_input(name, callback=callback)
+
+    def open_output(self, name):
+        return self.mido.open_output(name)
+
+
+def _quiet_alsa(fn):
+    """ALSA prints its own complaint to stderr when there is no sequencer;
+    the status bar says it better."""
+    try:
+        fd = os.dup(2)
+    except OSError:
+        return fn()
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            return fn()
+    finally:
+        os.dup2(fd, 2)
+        os.close(fd)
+
+
+class MidiSurface:
+    def __init__(self, events: queue.SimpleQueue, system: MidiSystem | None = None,
+                 profiles: list[Profile] | None = None, port: str | None = None,
+                 poll_s: float = 1.0):
+        self.events = events
+        self._system = system
+        self.profiles = profiles or builtin_profiles()
+        self.port_hint = port
+        self.poll_s = poll_s
+        self.profile: Profile | None = None
+        self.port_name: str | None = None
+        self._in = None
+        self._out = None
+        self.status = Status("midi", "no MIDI surface")
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._learn = None
+        self.received = 0
+
+    # -- lifecycle -------------------------------------------------------------
+    def start(self):
+        self._thread = threading.Thread(target=self._run, name="midi-poll", daemon=True)
+        self._thread.start()
+
+    def stop(self):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=3)
+        self._close()
+
+    def _run(self):
+        while not self._stop.is_set():
+            self.poll()
+            self._stop.wait(self.poll_s)
+
+    def _set_status(self, text, ok=False):
+        if text != self.status.text:
+            self.status = Status("midi", text, ok)
+            self.events.put(self.status)
+
+    # -- ports -------------------------------------------------------------------
+    def system(self) -> MidiSystem | None:
+        if self._system is None:
+            try:
+                self._system = MidiSystem()
+            except ImportError:
+                self._set_status("no MIDI support installed (mido, python-rtmidi)")
+                return None
+        return self._system
+
+    def poll(self) -> None:
+        system = self.system()
+        if system is None:
+            return
+        try:
+            names = _quiet_alsa(system.input_names)
+        except (SystemError, OSError, RuntimeError) as e:
+            self._close()
+            msg = str(e)
+            why = "ALSA sequencer not available" if "ALSA" in msg or "sequencer" in msg \
+                else msg.split("\n")[0]
+            self._set_status(f"no MIDI system ({why})")
+            return
+        if self._in is not None:
+            if self.port_name not in names:
+                self._close()
+                self._set_status(f"MIDI surface unplugged ({self.profile.name}): waiting")
+            return
+        for name in names:
+            prof = self._match(name)
+            if prof is None:
+                continue
+            try:
+                self._in = system.open_input(name, self._message)
+            except (OSError, SystemError, IOError) as e:
+                self._set_status(f"cannot open MIDI port {name}: {e}")
+                return
+            self.profile, self.port_name = prof, name
+            self._out = None
+            if prof.leds:
+                outs = [n for n in _quiet_alsa(system.output_names) if prof.matches(n)]
+                if outs:
+                    try:
+                        self._out = system.open_output(outs[0])
+                    except (OSError, SystemError, IOError):
+                        self._out = None
+            self._set_status(f"MIDI: {prof.name} ({name})", ok=True)
+            return
+        self._set_status("no MIDI surface" if not names else
+                         f"no MIDI surface among {len(names)} port{'s' if len(names) > 1 else ''}")
+
+    def _match(self, name: str) -> Profile | None:
+        if self.port_hint is not None:
+            if self.port_hint.lower() not in name.lower():
+                return None
+            for p in self.profiles:
+                if p.matches(name):
+                    return p
+            return self.profiles[-1] if self.profiles else None
+        for p in self.profiles:
+            if p.matches(name):
+                return p
+        return None
+
+    def _close(self):
+        for port in (self._in, self._out):
+            if port is not None:
+                try:
+                    port.close()
+                except Exception:
+                    pass
+        self._in = self._out = None
+
+    # -- messages -------------------------------------------------------------------
+    def learn(self, kind: str, index: int = 0, action: str | None = None) -> None:
+        """MIDI learn: the next control moved is assigned to this function."""
+        self._learn = (kind, index, action)
+
+    def _message(self, msg) -> None:
+        now = time.perf_counter()
+        self.received += 1
+        if msg.type != "control_change" or self.profile is None:
+            return
+        p = self.profile
+        if p.channel and msg.channel != p.channel - 1:
+            return
+        if self._learn is not None:
+            kind, index, action = self._learn
+            self._learn = None
+            if kind == "transport":
+                p.transport[action] = msg.control
+            else:
+                lst = getattr(p, kind)
+                while len(lst) <= index:
+                    lst.append(-1)
+                lst[index] = msg.control
+            return
+        hit = p.decode(msg.control)
+        if hit is None:
+            return
+        kind, what = hit
+        src = p.name
+        if kind == "faders":
+            self.events.put(ChannelValue(what, msg.value / 127.0, src, now))
+        elif kind == "transport":
+            if msg.value >= 64:
+                self.events.put(Transport(what, src, now))
+        elif kind in ("select", "key_here", "delete_here") and msg.value >= 64:
+            self.events.put(Button(kind, what, src, now))
+
+    # -- LEDs ------------------------------------------------------------------------------
+    def set_led(self, cc: int | None, on: bool) -> None:
+        if self._out is None or cc is None or cc < 0:
+            return
+        import mido
+
+        ch = (self.profile.channel or 1) - 1
+        try:
+            self._out.send(mido.Message("control_change", channel=ch, control=cc,
+                                        value=127 if on else 0))
+        except (OSError, ValueError):
+            pass
+
+    def show_state(self, playing: bool, active_channel: int | None) -> None:
+        """Play LED; in pass mode the active channel's S button."""
+        p = self.profile
+        if p is None or not p.leds:
+            return
+        self.set_led(p.led_cc("play"), playing)
+        self.set_led(p.led_cc("stop"), not playing)
+        for i, cc in enumerate(p.select):
+            self.set_led(cc, active_channel == i)

@@ -1,0 +1,301 @@
+"""Devices: fakes with the real interfaces, and a real MIDI stack (JACK)."""
+
+import json
+import os
+import queue
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from exertion.devices import events as ev
+from exertion.devices.fake import FakeHid, FakeMidi
+from exertion.devices.midi import MidiSurface, MidiSystem
+from exertion.devices.profile import builtin_profiles, generic_profile
+from exertion.devices.spacemouse import SpaceMouse, State, parse, shuttle_speed
+from exertion.devices.takeover import Takeover
+from conftest import SAMPLES
+
+mido = pytest.importorskip("mido")
+K2 = "nanoKONTROL2:nanoKONTROL2 MIDI 1 20:0"
+
+
+def cc(control, value, channel=0):
+    return mido.Message("control_change", channel=channel, control=control, value=value)
+
+
+def drain(q):
+    out = []
+    while True:
+        try:
+            out.append(q.get_nowait())
+        except queue.Empty:
+            return out
+
+
+def test_profiles_decode_their_controls():
+    k2, k1 = builtin_profiles()
+    assert k2.matches(K2) and k2.matches("nanoKONTROL2 SLIDER/KNOB")
+    assert not k1.matches(K2) and k1.matches("nanoKONTROL:nanoKONTROL MIDI 1 28:0")
+    assert k2.decode(2) == ("faders", 2) and k2.decode(41) == ("transport", "play")
+    assert k2.decode(33) == ("select", 1) and k2.decode(49) == ("key_here", 1)
+    assert k2.decode(64) == ("delete_here", 0)
+    assert k1.decode(2) == ("faders", 0) and k1.decode(45) == ("transport", "play")
+    assert generic_profile().faders == []
+
+
+def test_soft_takeover_picks_up_only_when_the_fader_reaches_the_value():
+    t = Takeover()
+    assert not t.feed(0.1, 0.6)          # far below: ignored
+    assert not t.feed(0.3, 0.6)
+    assert t.feed(0.62, 0.6)             # within 3/127
+    assert t.feed(0.9, 0.6) and t.picked  # now it moves the value
+    t.release()                           # a seek: the value changed under it
+    assert not t.feed(0.85, 0.2)
+    assert t.feed(0.1, 0.2)               # crossed 0.2 between two messages
+    assert Takeover(enabled=False).feed(0.0, 1.0)
+
+
+def test_surface_events_leds_and_states_through_a_fake_port():
+    q = queue.SimpleQueue()
+    fake = FakeMidi([K2, "Midi Through Port-0"])
+    s = MidiSurface(q, MidiSystem(fake))
+    s.poll()
+    assert s.status.ok and "nanoKONTROL2" in s.status.text
+    port = fake.opened[K2]
+    port.feed(cc(0, 64))
+    port.feed(cc(41, 127))
+    port.feed(cc(41, 0))         # the release: nothing
+    port.feed(cc(34, 127))
+    port.feed(cc(0, 100, channel=5))  # another MIDI channel: ignored
+    got = [e for e in drain(q) if not isinstance(e, ev.Status)]
+    assert got[0].index == 0 and got[0].value == pytest.approx(64 / 127)
+    assert got[1].action == "play" and got[2] == ev.Button("select", 2, "nanoKONTROL2",
+                                                           got[2].time)
+    assert len(got) == 3
+    s.show_state(True, 1)
+    sent = {(m.control, m.value) for m in fake.out_ports[K2].sent}
+    assert (41, 127) in sent and (42, 0) in sent and (33, 127) in sent and (32, 0) in sent
+    fake.inputs.remove(K2)       # unplugged
+    s.poll()
+    assert "unplugged" in s.status.text and port.closed
+    fake.inputs.append(K2)       # plugged back: reopens without a restart
+    s.poll()
+    assert s.status.ok and fake.opened[K2] is not port
+
+
+def test_no_midi_system_is_a_status_not_an_error():
+    q = queue.SimpleQueue()
+    s = MidiSurface(q, MidiSystem(FakeMidi(fail="MidiInAlsa::initialize: error creating ALSA "
+                                                "sequencer client object.")))
+    s.poll()
+    assert s.status.text == "no MIDI system (ALSA sequencer not available)"
+    s2 = MidiSurface(q, MidiSystem(FakeMidi(["Midi Through Port-0"])))
+    s2.poll()
+    assert s2.status.text == "no MIDI surface among 1 port"
+
+
+def test_midi_learn_assigns_the_next_control():
+    q = queue.SimpleQueue()
+    fake = FakeMidi(["My Controller"])
+    s = MidiSurface(q, MidiSystem(fake), profiles=[generic_profile()], port="my contr")
+    s.poll()
+    s.learn("faders", 0)
+    fake.opened["My Controller"].feed(cc(77, 10))
+    assert s.profile.faders == [77]
+    fake.opened["My Controller"].feed(cc(77, 127))
+    e = [x for x in drain(q) if isinstance(x, ev.ChannelValue)]
+    assert e[-1].index == 0 and e[-1].value == 1.0
+
+
+def test_hid_reports_of_both_layouts():
+    st = State([0.0] * 6)
+    assert parse(bytes.fromhex("0200 00e2 ff00 00".replace(" ", "")), "split", st)
+    assert st.axes[4] == pytest.approx(-30 / 350)  # Ry = 0xffe2 = -30
+    assert parse(bytes([1]) + (100).to_bytes(2, "little", signed=True) + bytes(4), "split", st)
+    assert st.axes[0] == pytest.approx(100 / 350)
+    six = b"".join(v.to_bytes(2, "little", signed=True) for v in (1, 2, 3, 4, 5, -350))
+    assert parse(bytes([1]) + six, "combined", st)
+    assert st.axes[5] == -1.0 and st.axes[3] == pytest.approx(4 / 350)
+    assert parse(bytes([3, 0b10, 0]), "split", st) and st.buttons == 2
+    assert shuttle_speed(0.1) == 0 and shuttle_speed(1.0) == 8.0 and shuttle_speed(-1.0) == -8.0
+    assert 0 < shuttle_speed(0.5) < 2
+
+
+def _wait(pred, timeout=5.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_spacemouse_shuttles_jogs_holds_and_survives_unplugging():
+    q = queue.SimpleQueue()
+    hid = FakeHid(0x256F, 0xC635)   # SpaceMouse Compact: split reports
+    m = SpaceMouse(q, hid, poll_s=0.05)
+    m.start()
+    try:
+        assert _wait(lambda: m.status.ok)
+        twist = (-300).to_bytes(2, "little", signed=True)
+        hid.feed(bytes([2, 0, 0, 0, 0]) + twist)
+        assert _wait(lambda: m._speed < -4)
+        time.sleep(0.3)                 # no reports: the state holds
+        assert m._speed < -4
+        hid.feed(bytes([2, 0, 0, 0, 0, 0, 0]))
+        assert _wait(lambda: m._speed == 0)
+        hid.feed(bytes([1]) + (300).to_bytes(2, "little", signed=True) + bytes(4))
+        time.sleep(0.4)
+        hid.feed(bytes([1]) + bytes(6))
+        hid.feed(bytes([3, 1, 0]))
+        time.sleep(0.1)
+        got = drain(q)
+        jogs = [e for e in got if isinstance(e, ev.Jog)]
+        assert 2 <= len(jogs) <= 5 and all(j.frames == 1 for j in jogs)  # repeats while held
+        assert any(isinstance(e, ev.Button) and e.name == "play_pause" for e in got)
+        speeds = [e.speed for e in got if isinstance(e, ev.Shuttle)]
+        assert speeds[0] < -4 and speeds[-1] == 0
+        hid.unplug()
+        assert _wait(lambda: "unplugged" in m.status.text)
+        hid.plug()
+        assert _wait(lambda: m.status.ok)
+    finally:
+        m.stop()
+
+
+def test_refused_hid_device_names_the_udev_rule():
+    q = queue.SimpleQueue()
+    hid = FakeHid()
+    hid.refuse = True
+    m = SpaceMouse(q, hid, poll_s=0.05)
+    m.start()
+    try:
+        assert _wait(lambda: "udev" in m.status.text)
+        assert 'ATTRS{idVendor}=="256f"' in m.status.text
+    finally:
+        m.stop()
+
+
+# -- through the annotator -----------------------------------------------------------
+
+@pytest.fixture
+def window_with_devices(qtbot, tmp_path):
+    pytest.importorskip("PySide6")
+    from exertion.annotator.app import build_window
+    from exertion.devices.manager import Devices
+
+    d = tmp_path / "cardio"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+    fake, hid = FakeMidi([K2]), FakeHid()
+    devices = Devices(MidiSystem(fake), hid, poll_s=0.05)
+    devices.start()
+    w, _ = build_window(d, "alice", avatar_size=128, devices=devices)
+    qtbot.addWidget(w)
+    w.show()
+    assert _wait(lambda: fake.opened.get(K2) is not None)
+    yield w, fake, hid, d
+    w.shutdown()
+
+
+def test_fader_keys_land_in_the_annotation_file(qtbot, window_with_devices):
+    w, fake, hid, d = window_with_devices
+    w.seek(4.0)
+    port = fake.opened[K2]
+    port.feed(cc(1, 2))              # mouth_open at 0.016: the value there is 0 -> picks up
+    port.feed(cc(1, 64))
+    qtbot.waitUntil(lambda: len(w.store.annotation.tracks["mouth_open"]) == 1, timeout=3000)
+    w.act("save")
+    data = json.loads((d / "annotations" / "alice.json").read_text())
+    ch = next(c for c in data["channels"] if c["id"] == "mouth_open")
+    assert ch["times"] == [4.0] and ch["values"] == [pytest.approx(64 / 127)]
+    qtbot.waitUntil(lambda: "nanoKONTROL2" in w.status_devices.text(), timeout=3000)
+
+
+def test_soft_takeover_after_a_seek_through_the_window(qtbot, window_with_devices):
+    w, fake, hid, d = window_with_devices
+    port = fake.opened[K2]
+    w.seek(2.0)
+    port.feed(cc(3, 0))
+    port.feed(cc(3, 100))            # brows to 0.79 at 2 s
+    qtbot.waitUntil(lambda: len(w.store.annotation.tracks["brows"]) == 1, timeout=3000)
+    qtbot.wait(400)                   # the gesture ends (300 ms without a change)
+    w.seek(60.0)                      # the curve there is still 0.79 (hold)...
+    w.store.editor.set_key("brows", 60.0, 0.1)   # ...but another input set 0.1
+    qtbot.wait(50)
+    port.feed(cc(3, 90))             # the fader is far from 0.1: no change yet
+    qtbot.wait(100)
+    assert w.store.annotation.tracks["brows"].value_at(60.0) == pytest.approx(0.1)
+    assert w.device_positions.get("brows") == pytest.approx(90 / 127)
+    assert "fader 0.71" in w.panel.sliders["brows"].device_label.text()
+    port.feed(cc(3, 10))             # crosses 0.1: picked up
+    port.feed(cc(3, 20))
+    qtbot.waitUntil(lambda: abs(w.store.annotation.tracks["brows"].value_at(60.0) - 20 / 127)
+                    < 1e-6, timeout=3000)
+
+
+def test_shuttle_twist_sets_the_playback_speed(qtbot, window_with_devices):
+    w, fake, hid, d = window_with_devices
+    qtbot.waitUntil(lambda: "3D mouse" in w.status_devices.text(), timeout=3000)
+    w.seek(10.0)
+    hid.feed(bytes([2, 0, 0, 0, 0]) + (350).to_bytes(2, "little", signed=True))
+    qtbot.waitUntil(lambda: w.transport.playing and w.transport.speed == 8.0, timeout=3000)
+    qtbot.wait(200)
+    hid.feed(bytes([2, 0, 0, 0, 0, 0, 0]))
+    qtbot.waitUntil(lambda: not w.transport.playing, timeout=3000)
+    assert w.transport.time > 10.0
+
+
+# -- a real MIDI stack ------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def jack():
+    if shutil.which("jackd") is None:
+        pytest.skip("jackd (Debian jackd2) is not installed; .ci/run installs it")
+    already = subprocess.run(["pgrep", "-x", "jackd"], capture_output=True).returncode == 0
+    proc = None
+    if not already:
+        log = open(os.devnull, "w")
+        proc = subprocess.Popen(["jackd", "--no-realtime", "-d", "dummy", "-r", "48000",
+                                 "-p", "256"], stdout=log, stderr=log)
+        time.sleep(1.5)
+    backend = mido.Backend("mido.backends.rtmidi/UNIX_JACK", load=True)
+    yield backend
+    if proc is not None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(2)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_real_jack_port_named_like_a_nanokontrol2_is_found_and_keys(qtbot, jack, tmp_path):
+    pytest.importorskip("PySide6")
+    from exertion.annotator.app import build_window
+    from exertion.devices.manager import Devices
+
+    out = jack.open_output("nanoKONTROL2 MIDI 1", virtual=True)
+    try:
+        d = tmp_path / "cardio"
+        shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+        devices = Devices(MidiSystem(jack), FakeHid(present=False), poll_s=0.1)
+        devices.start()
+        w, _ = build_window(d, "jack", avatar_size=128, devices=devices)
+        qtbot.addWidget(w)
+        try:
+            assert _wait(lambda: devices.midi.status.ok, 5)
+            assert "nanoKONTROL2" in devices.midi.port_name
+            w.seek(7.0)
+            out.send(cc(2, 1))
+            out.send(cc(2, 80))   # eye_squint
+            qtbot.waitUntil(lambda: len(w.store.annotation.tracks["eye_squint"]) == 1,
+                            timeout=3000)
+            assert w.store.annotation.tracks["eye_squint"].values[0] == pytest.approx(80 / 127)
+        finally:
+            w.shutdown()
+    finally:
+        out.close()
