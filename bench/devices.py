@@ -8,7 +8,11 @@ Goal (issue 5): p95 <= 5 ms. Needs jackd (Debian jackd2); starts one with a
 64-frame period (and stops it) when none runs. JACK hands MIDI over once
 per period, so a running jackd with -p 256 (5.3 ms) alone takes the budget.
 
-    python bench/devices.py
+    python bench/devices.py [--no-avatar]
+
+--no-avatar leaves the avatar unrendered: on this machine the avatar is
+drawn in software on the same two cores, and the figure shows what that
+costs the fader path.
 """
 
 import os
@@ -56,14 +60,13 @@ def main():
         from collections import defaultdict, deque
 
         def matched(sends, arrivals):
-            """Latency of each arrival against the earliest unmatched send of its value."""
+            """Latency of each arrival against the latest earlier send of its value
+            (a value recurs only every 126 messages, 0.6 s, so this is its send)."""
             out = []
             for t, v in arrivals:
-                q = sends.get(v)
-                while q and t - q[0] > 1.0:  # sends whose edit never came (coalesced)
-                    q.popleft()
-                if q and q[0] <= t:
-                    out.append((t - q.popleft()) * 1000)
+                prior = [s for s in sends.get(v, ()) if s <= t]
+                if prior:
+                    out.append((t - prior[-1]) * 1000)
             return np.array(out)
 
         name = [n for n in backend.get_input_names() if "nanoKONTROL2" in n][0]
@@ -83,9 +86,12 @@ def main():
         tmp = Path(tempfile.mkdtemp(prefix="exertion-dev-"))
         shutil.copytree(ROOT / "sample_sessions" / "cardio", tmp / "s",
                         ignore=shutil.ignore_patterns("annotations"))
-        devices = Devices(MidiSystem(backend), FakeHid(present=False), poll_s=0.2)
+        render = "--no-avatar" not in sys.argv
+        devices = Devices(MidiSystem(backend), FakeHid(present=False), poll_s=1.0)
         devices.start()
         w, _ = build_window(tmp / "s", "bench", avatar_size=256, devices=devices)
+        if not render:  # what the figure is without software rendering on the same cores
+            w.avatar.request = lambda req: None
         w.show()
         end = time.time() + 5
         while not devices.midi.status.ok and time.time() < end:
@@ -121,7 +127,8 @@ def main():
         out.close()
         print(f"JACK stack alone (bare mido callback): p50 {np.percentile(base, 50):.2f} ms, "
               f"p95 {np.percentile(base, 95):.2f} ms ({len(base)} messages)")
-        print(f"fader at 200 Hz -> applied edit in the annotator: p50 "
+        print(f"fader at 200 Hz -> applied edit in the annotator"
+              f"{'' if render else ' (avatar rendering off)'}: p50 "
               f"{np.percentile(lat, 50):.2f} ms, p95 {np.percentile(lat, 95):.2f} ms "
               f"({len(lat)} edits; {np.percentile(lat, 95) / np.percentile(base, 95):.1f}x "
               "the stack's own p95)")

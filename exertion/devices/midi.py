@@ -18,7 +18,12 @@ from exertion.devices.profile import Profile, builtin_profiles
 
 
 class MidiSystem:
-    """Port listing and opening; ``module`` is mido or a fake with its API."""
+    """Port listing and opening; ``module`` is mido, a mido Backend, or a fake
+    with their API.
+
+    With the rtmidi backend, port names are listed through one reused rtmidi
+    client: mido makes a new client per listing, and making a client (JACK,
+    ALSA) takes long enough, holding the interpreter, to stall the UI."""
 
     def __init__(self, module=None):
         if module is None:
@@ -26,11 +31,33 @@ class MidiSystem:
 
             module = mido
         self.mido = module
+        self._listers = None
+
+    def _rtmidi_listers(self):
+        if self._listers is None:
+            self._listers = False
+            name = getattr(self.mido, "name", None)
+            if name is None and hasattr(self.mido, "backend"):
+                name = getattr(self.mido.backend, "name", None)
+            if name and name.startswith("mido.backends.rtmidi"):
+                import rtmidi
+
+                api = name.partition("/")[2]
+                api_id = getattr(rtmidi, f"API_{api}", rtmidi.API_UNSPECIFIED) if api else \
+                    rtmidi.API_UNSPECIFIED
+                self._listers = (rtmidi.MidiIn(api_id), rtmidi.MidiOut(api_id))
+        return self._listers
 
     def input_names(self) -> list[str]:
+        listers = self._rtmidi_listers()
+        if listers:
+            return list(listers[0].get_ports())
         return list(self.mido.get_input_names())
 
     def output_names(self) -> list[str]:
+        listers = self._rtmidi_listers()
+        if listers:
+            return list(listers[1].get_ports())
         return list(self.mido.get_output_names())
 
     def open_input(self, name, callback):
