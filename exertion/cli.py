@@ -337,27 +337,16 @@ def export(sessions, output, fmt, rate, annotator, all_annotators):
 def poses(session, count, name):
     """Pick representative poses (spread over time, exercises and effort)
     and store them in the session for blind keying (annotate --poses NAME)."""
-    from exertion.analysis.poses import pick_poses, save_pose_set
+    from exertion.analysis.poses import pick_poses, save_pose_set, session_effort
     from exertion.io.hr import read_hr_log
     from exertion.io.inspect import video_info
     from exertion.io.session_file import load_session
-    from exertion.trainer import physiology as phys
 
     s = load_session(session)
     v = video_info(s)
     effort = None
     if s.hr_log is not None and s.sync.hr_offset_s is not None:
-        log = read_hr_log(s.hr_log, s.hr_format)
-        p = s.participant
-        hr_max = phys.hr_max_tanaka(p.age)
-        hr_rest = phys.hr_rest_default(p.age, p.bmi, p.sex == "male", p.training_level)
-
-        def effort(t):
-            hr = np.interp(s.sync.video_to_log(t), log.hr.times, log.hr.values)
-            return np.clip(phys.rcn_from_hr(hr, hr_rest, hr_max), 0, 1)
-        t0, t1 = log.span
-        effort.span = (max(0.0, s.sync.log_to_video(t0)),
-                       min(v.duration_s, s.sync.log_to_video(t1)))
+        effort = session_effort(s, read_hr_log(s.hr_log, s.hr_format), v.duration_s)
     chosen = pick_poses(s, v.fps, v.duration_s, count, effort)
     path = save_pose_set(s, name, chosen, "strata by exercise, farthest points in "
                          "(time, effort)" if effort else "strata by exercise, spread in time")

@@ -20,6 +20,24 @@ from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_text
 
 
+def session_effort(session, log, duration_s: float):
+    """Effort over video time for a synced session: rcn from its heart rate
+    (the physiology defaults), with the synced span as ``.span``."""
+    from exertion.trainer import physiology as phys
+
+    p = session.participant
+    hr_max = phys.hr_max_tanaka(p.age)
+    hr_rest = phys.hr_rest_default(p.age, p.bmi, p.sex == "male", p.training_level)
+
+    def effort(t):
+        hr = np.interp(session.sync.video_to_log(t), log.hr.times, log.hr.values)
+        return np.clip(phys.rcn_from_hr(hr, hr_rest, hr_max), 0, 1)
+    t0, t1 = log.span
+    effort.span = (max(0.0, session.sync.log_to_video(t0)),
+                   min(duration_s, session.sync.log_to_video(t1)))
+    return effort
+
+
 def strata(session, t0: float, t1: float) -> list[tuple[float, float, str]]:
     out, cursor = [], t0
     for e in sorted(session.exercises, key=lambda e: e.start_s):

@@ -25,11 +25,10 @@ def _stamp(sc: Scenario) -> str:
 
 
 def add_annotations(folder, sc: Scenario, truth: Truth) -> None:
-    from exertion.analysis.poses import pick_poses, save_pose_set
+    from exertion.analysis.poses import pick_poses, save_pose_set, session_effort
     from exertion.io.audio import read_audio
     from exertion.io.hr import read_hr_log
     from exertion.io.sync import detect_beep
-    from exertion.trainer import physiology as phys
 
     s = load_session(folder)
     r = detect_beep(read_audio(s.video))
@@ -54,16 +53,7 @@ def add_annotations(folder, sc: Scenario, truth: Truth) -> None:
     full.tool_version = "generated"
     write_annotation(s.annotation_path("keyer"), full, 0)
 
-    log = read_hr_log(s.hr_log)
-    p = s.participant
-    hr_max = phys.hr_max_tanaka(p.age)
-    hr_rest = phys.hr_rest_default(p.age, p.bmi, p.sex == "male", p.training_level)
-
-    def effort(tt):
-        hr = np.interp(s.sync.video_to_log(tt), log.hr.times, log.hr.values)
-        return np.clip(phys.rcn_from_hr(hr, hr_rest, hr_max), 0, 1)
-    t0, t1 = log.span
-    effort.span = (max(0.0, s.sync.log_to_video(t0)), min(sc.duration_s, s.sync.log_to_video(t1)))
+    effort = session_effort(s, read_hr_log(s.hr_log), sc.duration_s)
     poses = pick_poses(s, FPS, sc.duration_s, 18, effort)
     save_pose_set(s, POSE_SET, poses, "strata by exercise, farthest points in (time, effort)")
     frames = np.array([round(pt * FPS) for pt, _, _ in poses])
