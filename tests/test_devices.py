@@ -261,8 +261,18 @@ def jack():
         log = open(os.devnull, "w")
         proc = subprocess.Popen(["jackd", "--no-realtime", "-d", "dummy", "-r", "48000",
                                  "-p", "256"], stdout=log, stderr=log)
-        time.sleep(1.5)
     backend = mido.Backend("mido.backends.rtmidi/UNIX_JACK", load=True)
+    end = time.time() + 15
+    while True:  # until the server takes clients
+        try:
+            backend.get_input_names()
+            probe = backend.open_output("exertion-probe", virtual=True)
+            probe.close()
+            break
+        except Exception:
+            if time.time() > end:
+                raise
+            time.sleep(0.2)
     yield backend
     if proc is not None:
         proc.send_signal(signal.SIGTERM)
@@ -287,13 +297,13 @@ def test_real_jack_port_named_like_a_nanokontrol2_is_found_and_keys(qtbot, jack,
         w, _ = build_window(d, "jack", avatar_size=128, devices=devices)
         qtbot.addWidget(w)
         try:
-            assert _wait(lambda: devices.midi.status.ok, 5)
+            assert _wait(lambda: devices.midi.status.ok, 15), devices.midi.status
             assert "nanoKONTROL2" in devices.midi.port_name
             w.seek(7.0)
             out.send(cc(2, 1))
             out.send(cc(2, 80))   # eye_squint
             qtbot.waitUntil(lambda: len(w.store.annotation.tracks["eye_squint"]) == 1,
-                            timeout=3000)
+                            timeout=10000)
             assert w.store.annotation.tracks["eye_squint"].values[0] == pytest.approx(80 / 127)
         finally:
             w.shutdown()

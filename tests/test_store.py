@@ -88,6 +88,7 @@ def test_a_journal_older_than_the_save_is_not_replayed_twice(session):
 def test_autosave_writes_the_file(session):
     store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=0.0)
     store.editor.set_key("brows", 1.0, 0.5)
+    store.wait_for_save()  # autosave writes on a worker thread
     data = json.loads(session.annotation_path("alice").read_text())
     assert data["channels"][3]["times"] == [1.0]
     assert not store.dirty
@@ -127,6 +128,41 @@ def test_a_stale_lock_from_a_killed_process_is_taken_over(session, tmp_path):
     store.close()
     # a clean close leaves no stale record behind
     assert AnnotationStore.open(session, "alice").recovery.stale_lock is None
+
+
+def test_edits_made_during_a_background_save_survive_a_crash_at_any_point(session):
+    from exertion.io.journal import read_journal
+
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9)
+    store.editor.set_key("brows", 1.0, 0.1)
+    # a background save starts; two edits arrive before it is durable
+    gen = store.generation + 1
+    seq = store.journal.begin_rotation()
+    from exertion.io.annotation_file import annotation_text
+
+    text = annotation_text(store.annotation, gen, seq)
+    store.editor.set_key("brows", 2.0, 0.2)
+    store.editor.set_key("brows", 3.0, 0.3)
+    want = [(1.0, 0.1), (2.0, 0.2), (3.0, 0.3)]
+    # crash 1: the file is written, the journal not yet rotated
+    session.annotation_path("alice").write_text(text)
+    store.journal.close()
+    store.lock._file.close()
+    again = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9)
+    assert _keys(again) == want and again.recovery.replayed == 2
+    # crash 2: file written and journal rotated (the edits moved to the new one)
+    gen = again.generation + 1
+    seq = again.journal.begin_rotation()
+    text = annotation_text(again.annotation, gen, seq)
+    again.editor.set_key("brows", 4.0, 0.4)
+    session.annotation_path("alice").write_text(text)
+    again.journal.rotate(gen, "alice")
+    assert [e.seq for e in read_journal(again.journal_path).entries] == [seq + 1]
+    again.journal.close()
+    again.lock._file.close()
+    third = AnnotationStore.open(session, "alice", frame_rate=30)
+    assert _keys(third) == want + [(4.0, 0.4)]
+    third.close()
 
 
 def test_frame_rate_snaps_keys_through_the_store(session):

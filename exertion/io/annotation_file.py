@@ -33,7 +33,7 @@ def check_annotator_name(name: str) -> str:
     return name
 
 
-def annotation_to_json(a: Annotation, journal_generation: int = 0) -> dict:
+def annotation_to_json(a: Annotation, journal_generation: int = 0, journal_seq: int = 0) -> dict:
     return {
         "schema": SCHEMA_NAME,
         "schema_version": ANNOTATION_SCHEMA,
@@ -43,6 +43,7 @@ def annotation_to_json(a: Annotation, journal_generation: int = 0) -> dict:
         "tool_version": a.tool_version,
         "frame_rate": a.frame_rate,
         "journal_generation": journal_generation,
+        "journal_seq": journal_seq,
         "channels": [
             {"id": c.id, "label": c.label, "colour": c.colour,
              "interpolation": a.tracks[c.id].interpolation.value,
@@ -53,9 +54,14 @@ def annotation_to_json(a: Annotation, journal_generation: int = 0) -> dict:
     }
 
 
-def write_annotation(path: str | Path, a: Annotation, journal_generation: int = 0) -> None:
-    text = json.dumps(annotation_to_json(a, journal_generation), separators=(",", ":"))
-    atomic_write_text(path, text + "\n")
+def annotation_text(a: Annotation, journal_generation: int = 0, journal_seq: int = 0) -> str:
+    return json.dumps(annotation_to_json(a, journal_generation, journal_seq),
+                      separators=(",", ":")) + "\n"
+
+
+def write_annotation(path: str | Path, a: Annotation, journal_generation: int = 0,
+                     journal_seq: int = 0) -> None:
+    atomic_write_text(path, annotation_text(a, journal_generation, journal_seq))
 
 
 def read_annotation(path: str | Path, channels: tuple[Channel, ...] | None = None,
@@ -103,6 +109,8 @@ def parse_annotation(data, label: str, channels=None, frame_rate=None):
     tool = c.string(data, "tool_version", "tool_version", required=False, default="")
     generation = c.number(data, "journal_generation", "journal_generation", lo=0,
                           integer=True, required=False, default=0)
+    journal_seq = c.number(data, "journal_seq", "journal_seq", lo=0, integer=True,
+                           required=False, default=0)
     file_rate = data.get("frame_rate")
     if not isinstance(file_rate, (int, float)) or isinstance(file_rate, bool) or file_rate <= 0:
         file_rate = None
@@ -166,6 +174,7 @@ def parse_annotation(data, label: str, channels=None, frame_rate=None):
     tracks = {k: tr for k, (_, tr) in by_id.items()}
     a = Annotation(annotator=annotator, channels=tuple(ordered), tracks=tracks,
                    frame_rate=rate, created=created, modified=modified, tool_version=tool)
+    a.journal_seq = journal_seq  # the last journal entry this save contains
     return a, generation, notes
 
 

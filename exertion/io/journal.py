@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -99,6 +100,8 @@ class JournalWriter:
         self.generation = 0
         self.seq = 0
         self._last_sync = 0.0
+        self._lock = threading.Lock()
+        self._pending: list[bytes] | None = None  # lines since a background save began
 
     def start(self, generation: int, annotator: str) -> None:
         """Begin an empty journal continuing saved generation ``generation``."""
@@ -121,20 +124,49 @@ class JournalWriter:
         self._last_sync = time.monotonic()
 
     def append(self, op: str, changes: list[Change], gesture=None) -> None:
-        if self._fd is None:
-            raise RuntimeError("journal is not open")
-        self.seq += 1
-        entry = {"seq": self.seq, "op": op, "changes": [c.to_json() for c in changes]}
+        entry = {"op": op, "changes": [c.to_json() for c in changes]}
         if gesture is not None:
             entry["gesture"] = gesture if isinstance(gesture, (int, str)) else str(gesture)
-        data = _line(entry)
-        written = os.write(self._fd, data)
-        while written < len(data):
-            written += os.write(self._fd, data[written:])
-        now = time.monotonic()
-        if now - self._last_sync >= self.fsync_interval_s:
-            os.fsync(self._fd)
-            self._last_sync = now
+        with self._lock:
+            if self._fd is None:
+                raise RuntimeError("journal is not open")
+            self.seq += 1
+            data = _line({"seq": self.seq, **entry})
+            written = os.write(self._fd, data)
+            while written < len(data):
+                written += os.write(self._fd, data[written:])
+            if self._pending is not None:
+                self._pending.append(data)
+            now = time.monotonic()
+            sync = now - self._last_sync >= self.fsync_interval_s
+            if sync:
+                self._last_sync = now
+                fd = self._fd
+        if sync:
+            os.fsync(fd)
+
+    def begin_rotation(self) -> int:
+        """A background save starts: keep the lines appended from now on, so
+        the next generation's journal can begin with them. Returns the seq the
+        save contains."""
+        with self._lock:
+            self._pending = []
+            return self.seq
+
+    def rotate(self, generation: int, annotator: str) -> None:
+        """The save of ``generation`` is durable: continue in a new journal of
+        that generation, holding the entries made while it was written."""
+        with self._lock:
+            header = _line({"journal": "exertion", "version": JOURNAL_VERSION,
+                            "annotator": annotator, "generation": generation})
+            atomic_write_bytes(self.path, header + b"".join(self._pending or []))
+            self._pending = None
+            if self._fd is not None:
+                os.close(self._fd)
+            flags = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
+            self._fd = os.open(self.path, flags)
+            self.generation = generation
+            self._last_sync = time.monotonic()
 
     def sync(self) -> None:
         if self._fd is not None:

@@ -6,9 +6,15 @@ every edit before the Editor applies it. ``save`` writes the file
 atomically and starts a new journal generation; autosave does that when
 ``autosave_s`` has passed since the last save.
 
-Crash windows: the save is written with generation G+1 before the journal
-is restarted as G+1, so a journal of an older generation than the file is
-already contained in it and is dropped.
+Crash windows: the save is written with generation G+1 (and the sequence
+number of the last journal entry it contains) before the journal moves on
+to generation G+1; a journal one generation older than the file is replayed
+past that entry, an older one is dropped.
+
+Autosave writes in the background (fsyncs take long on some disks, and the
+UI must not wait for them): the file is serialised on the caller's thread,
+written on a worker, and the entries journaled meanwhile begin the next
+generation's journal.
 """
 
 from __future__ import annotations
@@ -20,7 +26,11 @@ from pathlib import Path
 from exertion.annotation import Annotation
 from exertion.editor import Editor
 from exertion.edits import Change
-from exertion.io.annotation_file import check_annotator_name, read_annotation, write_annotation
+import threading
+
+from exertion.io.annotation_file import (annotation_text, check_annotator_name,
+                                         read_annotation, write_annotation)
+from exertion.io.atomic import atomic_write_text
 from exertion.io.atomic import remove_stale_temporaries
 from exertion.io.journal import JournalWriter, read_journal
 from exertion.io.lock import AnnotatorLock
@@ -67,6 +77,8 @@ class AnnotationStore:
         self.generation = 0
         self.saved_revision = 0
         self._last_save = time.monotonic()
+        self._saver: threading.Thread | None = None
+        self.save_error: str | None = None
 
     # -- opening and closing ---------------------------------------------
     @classmethod
@@ -90,13 +102,20 @@ class AnnotationStore:
             else:
                 annotation = Annotation(self.annotator, self.session.channels,
                                         frame_rate=self.frame_rate)
+            saved_seq = getattr(annotation, "journal_seq", 0)
             self.editor = Editor(annotation, before_apply=self._journal_edit)
             self.editor.subscribe(lambda changes: self.maybe_autosave())
             contents = read_journal(self.journal_path)
-            if contents.generation == self.generation and contents.entries:
-                for e in contents.entries:
+            entries = []
+            if contents.generation == self.generation:
+                entries = contents.entries
+            elif contents.generation is not None and contents.generation == self.generation - 1:
+                # the file was saved from this journal: what came after it is new
+                entries = [e for e in contents.entries if e.seq > saved_seq]
+            if entries:
+                for e in entries:
                     self.editor.replay(e.op, e.changes, e.gesture)
-                self.recovery.replayed = len(contents.entries)
+                self.recovery.replayed = len(entries)
                 self.recovery.damaged = contents.damaged
             elif contents.generation is not None and contents.generation > self.generation:
                 self.recovery.notes.append(
@@ -117,6 +136,7 @@ class AnnotationStore:
     def close(self) -> None:
         if self.editor is None:
             return
+        self.wait_for_save()
         try:
             if self.dirty:
                 self.save()
@@ -143,17 +163,45 @@ class AnnotationStore:
 
     # -- saving ----------------------------------------------------------
     def save(self) -> None:
+        """Save now, on this thread (close, Ctrl+S)."""
+        self.wait_for_save()
         self.generation += 1
-        write_annotation(self.path, self.annotation, self.generation)
+        write_annotation(self.path, self.annotation, self.generation, self.journal.seq)
         self.journal.start(self.generation, self.annotator)
         self.saved_revision = self.editor.revision
         self._last_save = time.monotonic()
 
     def maybe_autosave(self) -> bool:
-        if self.dirty and time.monotonic() - self._last_save >= self.autosave_s:
-            self.save()
+        """Start a background save when one is due (and none is running)."""
+        if (self.dirty and time.monotonic() - self._last_save >= self.autosave_s
+                and (self._saver is None or not self._saver.is_alive())):
+            self.save_in_background()
             return True
         return False
+
+    def save_in_background(self) -> None:
+        generation = self.generation + 1
+        seq = self.journal.begin_rotation()
+        text = annotation_text(self.annotation, generation, seq)
+        revision = self.editor.revision
+        self._last_save = time.monotonic()
+
+        def write():
+            try:
+                atomic_write_text(self.path, text)
+                self.journal.rotate(generation, self.annotator)
+                self.generation = generation
+                self.saved_revision = revision  # later edits stay dirty
+                self.save_error = None
+            except OSError as e:  # the journal still holds every edit
+                self.save_error = f"autosave failed ({e.strerror or e}); edits are journaled"
+        self._saver = threading.Thread(target=write, name="autosave", daemon=True)
+        self._saver.start()
+
+    def wait_for_save(self) -> None:
+        if self._saver is not None:
+            self._saver.join()
+            self._saver = None
 
     def _journal_edit(self, op: str, changes: list[Change], gesture) -> None:
         self.journal.append(op, changes, gesture)
