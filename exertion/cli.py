@@ -455,6 +455,72 @@ def devices(monitor, port):
         d.stop()
 
 
+@cli.command()
+@click.argument("motion_file", metavar="MOTION.bvh", type=click.Path(dir_okay=False))
+@click.option("--height", type=float, required=True, help="Body height in m.")
+@click.option("--weight", type=float, required=True, help="Body mass in kg.")
+@click.option("--sex", type=click.Choice(["m", "f", "male", "female"]), required=True)
+@click.option("--load", "loads", multiple=True, metavar="WHERE=KG",
+              help="A carried load: left=5, right=5 or back=10 (repeat).")
+@click.option("--method", default="segments", show_default=True,
+              type=click.Choice(["segments", "within", "between", "com", "hip"]))
+@click.option("--step", default=1.0, show_default=True, help="Work step in s.")
+@click.option("--mapping", type=click.Path(dir_okay=False), help="Joint mapping (TOML).")
+@click.option("--json", "as_json", is_flag=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Per-second CSV.")
+def motion(motion_file, height, weight, sex, loads, method, step, mapping, as_json, output):
+    """Mechanical work and power of a BVH motion (per second and per frame)."""
+    from exertion.io.bvh import read_bvh
+    from exertion.trainer.biomech import energies, work
+
+    load_kg = {}
+    for item in loads:
+        where, sep, kg = item.partition("=")
+        try:
+            load_kg[where.strip()] = float(kg)
+        except ValueError:
+            raise click.BadParameter(f"{item}: expected WHERE=KG", param_hint="--load")
+        if where.strip() not in ("left", "right", "back") or not sep:
+            raise click.BadParameter(f"{item}: WHERE is left, right or back",
+                                     param_hint="--load")
+    m = read_bvh(motion_file)
+    e = energies(m, height, weight, "male" if sex in ("m", "male") else "female", load_kg,
+                 mapping)
+    t, w, p, per_frame = work(e, step, method)
+    dist = float(np.linalg.norm(e.com[-1, [0, 2]] - e.com[0, [0, 2]]))
+    summary = {"file": motion_file, "frames": len(e.time), "rate_hz": round(m.rate, 3),
+               "duration_s": round(float(e.time[-1]), 3), "method": method, "step_s": step,
+               "scale_m_per_unit": e.scale, "work_j": round(float(w.sum()), 2),
+               "mean_power_w": round(float(p.mean()), 2),
+               "peak_frame_power_w": round(float(per_frame.max()), 1),
+               "distance_m": round(dist, 3),
+               "work_j_per_kg_per_m": round(float(w.sum() / weight / dist), 3) if dist > 0.5
+               else None, "glitch_frames": int(e.glitch.sum()), "notes": e.notes}
+    if output:
+        import pandas as pd
+
+        from exertion.io.atomic import atomic_write_text
+
+        atomic_write_text(output, pd.DataFrame({"time_s": t, "work_j": w, "power_w": p})
+                          .to_csv(index=False, float_format="%.6g"))
+    if as_json:
+        summary["per_step"] = {"time_s": t.tolist(), "work_j": np.round(w, 3).tolist(),
+                               "power_w": np.round(p, 3).tolist()}
+        click.echo(json.dumps(summary, indent=2))
+        return
+    click.echo(f"{motion_file}: {summary['frames']} frames at {summary['rate_hz']:g} Hz, "
+               f"{summary['duration_s']:.1f} s")
+    for note in e.notes:
+        click.echo(f"  {note}")
+    click.echo(f"work ({method}, {step:g} s steps): {summary['work_j']:.0f} J, mean power "
+               f"{summary['mean_power_w']:.0f} W, peak {summary['peak_frame_power_w']:.0f} W "
+               "per frame")
+    if summary["work_j_per_kg_per_m"] is not None:
+        click.echo(f"travelled {dist:.2f} m: {summary['work_j_per_kg_per_m']:.2f} J/kg/m")
+    if output:
+        click.echo(f"per-second work and power: {output}")
+
+
 def main(argv=None):
     try:
         cli.main(args=argv, prog_name="exertion", standalone_mode=False)
