@@ -48,6 +48,7 @@ def main():
         print(f"{DATA} not found: nothing measured")
         return
     m = read_bvh(DATA)
+    energies(m, 1.78, 75, "male")  # warm up: imports (scipy.signal) are not the figure
     reps = int(np.ceil(72_000 / len(m.frames)))
     m.frames = np.tile(m.frames, (reps, 1))[:72_000]
     t0 = time.perf_counter()

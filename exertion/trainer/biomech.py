@@ -101,7 +101,8 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
     points = map_points(motion, mapping_file)
     h_units = standing_height(motion, points)
     scale = height_m / h_units if h_units > 0 else 1.0
-    pos, rot, ends = forward_kinematics(motion, scale=scale)
+    needed = {i for kind, i in points.values()}
+    pos, rot, ends = forward_kinematics(motion, scale=scale, needed=needed)
     tr = point_tracks(motion, pos, ends, points)
     dt = motion.frame_time
     n = len(pos)
@@ -126,11 +127,13 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
         j = joint_of.get(a) if seg not in ("head",) else joint_of.get(b)
         if j is None:
             j = joint_of.get(b, 0)
-        R = rot[:, j]
-        dR = _savgol(R.reshape(n, 9), dt).reshape(n, 3, 3)
-        W = dR @ np.transpose(R, (0, 2, 1))
-        w = np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0],
-                      W[:, 1, 0] - W[:, 0, 1]], axis=1) / 2
+        R = rot[j]                                    # (3, 3, n)
+        dR = _savgol(R.reshape(9, n).T, dt).T.reshape(3, 3, n)
+
+        def Wc(i, k):  # (dR R^T)[i, k]
+            return dR[i, 0] * R[k, 0] + dR[i, 1] * R[k, 1] + dR[i, 2] * R[k, 2]
+        w = np.stack([Wc(2, 1) - Wc(1, 2), Wc(0, 2) - Wc(2, 0), Wc(1, 0) - Wc(0, 1)],
+                     axis=1) / 2
         axis = (pb - pa) / np.maximum(L[:, None], 1e-9)
         w_long = np.sum(w * axis, axis=1)
         w_perp2 = np.maximum(np.sum(w * w, axis=1) - w_long ** 2, 0)
