@@ -47,3 +47,111 @@ def simulate_rcn(w, k: MetabolicConstants, rcn0: float = 0.0) -> np.ndarray:
         r = step_rcn(r, wi, k)
         out[i] = r
     return out
+
+
+# -- refitting from data (as the thesis did) -----------------------------------
+
+@dataclass(frozen=True)
+class ParticipantFit:
+    training_level: float
+    constants: MetabolicConstants
+    tree_threshold: float   # where the shallow tree split (the refined s starts here)
+    steps: int
+
+
+def fit_participant(w, rcn, training_level: float) -> ParticipantFit:
+    """One participant: a depth-1 regression tree (scikit-learn) splits the
+    rcn changes on w into a rising and a falling branch; the threshold is
+    then refined, and each branch's constant fitted by least squares."""
+    from sklearn.tree import DecisionTreeRegressor
+
+    w = np.asarray(w, dtype=float)[:-1]
+    r = np.asarray(rcn, dtype=float)
+    d = np.diff(r)
+    r = r[:-1]
+    tree = DecisionTreeRegressor(max_depth=1, min_samples_leaf=max(5, len(w) // 20))
+    tree.fit(w[:, None], d)
+    t0 = float(tree.tree_.threshold[0]) if tree.tree_.node_count > 1 else float(np.median(w))
+
+    def branch_fit(s):
+        up = w > s
+        x_up = (w[up] - s) * (1 - r[up]) ** 2
+        x_dn = (w[~up] - s) * r[~up]
+        c_up = float(np.dot(x_up, d[up]) / max(np.dot(x_up, x_up), 1e-12))
+        c_dn = float(np.dot(x_dn, d[~up]) / max(np.dot(x_dn, x_dn), 1e-12))
+        err = np.sum((d[up] - c_up * x_up) ** 2) + np.sum((d[~up] - c_dn * x_dn) ** 2)
+        return err, c_up, c_dn
+
+    grid = np.linspace(t0 - 15, t0 + 15, 121)
+    errs = [branch_fit(s)[0] for s in grid]
+    s = float(grid[int(np.argmin(errs))])
+    fine = np.linspace(s - 0.25, s + 0.25, 51)
+    s = float(fine[int(np.argmin([branch_fit(x)[0] for x in fine]))])
+    _, c_up, c_dn = branch_fit(s)
+    return ParticipantFit(training_level, MetabolicConstants(s, c_up, c_dn), t0, len(w))
+
+
+@dataclass(frozen=True)
+class TrendModel:
+    """Constants as straight lines over training level (the thesis's model)."""
+
+    s: tuple[float, float]        # intercept, slope
+    c_up: tuple[float, float]
+    c_down: tuple[float, float]
+
+    def constants(self, training_level: float) -> MetabolicConstants:
+        tl = float(training_level)
+        return MetabolicConstants(self.s[0] + self.s[1] * tl, self.c_up[0] + self.c_up[1] * tl,
+                                  self.c_down[0] + self.c_down[1] * tl)
+
+    @classmethod
+    def published(cls) -> "TrendModel":
+        return cls((71.134, -0.42), (0.0056, -0.00043), (0.0009, 0.00025))
+
+
+def fit_trend(fits: list[ParticipantFit]) -> TrendModel:
+    tl = np.array([f.training_level for f in fits])
+
+    def line(values):
+        slope, intercept = np.polyfit(tl, values, 1)
+        return float(intercept), float(slope)
+    return TrendModel(line([f.constants.s for f in fits]),
+                      line([f.constants.c_up for f in fits]),
+                      line([f.constants.c_down for f in fits]))
+
+
+def evaluate(w, rcn, k: MetabolicConstants, train_fraction: float = 2 / 3) -> dict:
+    """The thesis's check: simulate the last third from the actual rcn where it
+    starts; correlation and RMSE in % of the range."""
+    w = np.asarray(w, dtype=float)
+    rcn = np.asarray(rcn, dtype=float)
+    cut = int(len(w) * train_fraction)
+    sim = simulate_rcn(w[cut:-1], k, rcn0=float(rcn[cut]))
+    truth = rcn[cut + 1:]
+    r = float(np.corrcoef(sim, truth)[0, 1]) if np.std(sim) > 0 and np.std(truth) > 0 else \
+        float("nan")
+    return {"r": r, "rmse_pct": float(100 * np.sqrt(np.mean((sim - truth) ** 2)))}
+
+
+def metabolic_outputs(rcn, participant, step_s: float = 1.0) -> dict[str, np.ndarray]:
+    """Heart rate, VO2, EPOC, respiration and energy from rcn, by the
+    physiology defaults (physiology.md); every output stays inside its
+    physiological range however long the run (rcn is kept in [0, 1], EPOC
+    saturates where accumulation and decay balance)."""
+    from exertion.trainer import physiology as phys
+
+    p = participant
+    male = p.sex == "male"
+    r = np.clip(np.asarray(rcn, dtype=float), 0, 1)
+    hr_max = phys.hr_max_tanaka(p.age)
+    vo2max = phys.vo2max_jackson(p.age, p.bmi, male, p.training_level)
+    hr_rest = phys.hr_rest_uth(hr_max, vo2max)
+    hr = hr_rest + r * (hr_max - hr_rest)
+    epoc = np.empty(len(r))
+    e = 0.0
+    for i, x in enumerate(r):  # dE/dt = 0.9 max(rcn - 0.35, 0)^2 - E / 600 s
+        e = max(e + step_s * (0.9 * max(x - 0.35, 0.0) ** 2 - e / 600.0), 0.0)
+        epoc[i] = e
+    return {"hr": hr, "rcn": r, "vo2": phys.vo2_from_rcn(r, vo2max), "epoc": epoc,
+            "respiration": phys.respiration_from_rcn(r),
+            "energy": phys.energy_keytel(hr, p.weight_kg, p.age, male)}

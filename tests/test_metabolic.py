@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from exertion.trainer.metabolic import (MetabolicConstants, TrendModel, evaluate,
+                                        fit_participant, fit_trend, simulate_rcn)
+
+
+def _session(tl, seed, steps=900):
+    """Work alternating bouts around the threshold, rcn from the published
+    formula, with measurement noise."""
+    rng = np.random.default_rng(seed)
+    k = MetabolicConstants.published(tl)
+    w = np.repeat(k.s + rng.choice([-20.0, -8.0, 6.0, 14.0], steps // 30), 30)
+    w = w + rng.normal(0, 1.5, len(w))
+    rcn = simulate_rcn(w, k, rcn0=0.2)
+    rcn = np.concatenate([[0.2], rcn])[:-1] + rng.normal(0, 0.0005, len(w))
+    return w, rcn
+
+
+def test_the_published_formula_rises_and_recovers():
+    k = MetabolicConstants.published(5)
+    up = simulate_rcn(np.full(120, k.s + 10), k)
+    assert np.all(np.diff(up) >= 0) and up[-1] > 0.5
+    down = simulate_rcn(np.full(120, k.s - 10), k, rcn0=up[-1])
+    assert np.all(np.diff(down) <= 0) and down[-1] < up[-1] / 2
+    assert np.all((simulate_rcn(np.full(3600, 500.0), k) <= 1.0))  # kept in range
+
+
+def test_refit_recovers_the_published_constants():
+    fits = [fit_participant(*_session(tl, seed=tl), training_level=tl) for tl in range(11)]
+    for f in fits:
+        want = MetabolicConstants.published(f.training_level)
+        assert f.constants.s == pytest.approx(want.s, abs=1.0)
+        assert f.constants.c_up == pytest.approx(want.c_up, rel=0.15)
+        assert f.constants.c_down == pytest.approx(want.c_down, rel=0.15)
+    trend = fit_trend(fits)
+    pub = TrendModel.published()
+    assert trend.s[0] == pytest.approx(pub.s[0], abs=1.0)
+    assert trend.s[1] == pytest.approx(pub.s[1], abs=0.1)
+    assert trend.c_up[0] == pytest.approx(pub.c_up[0], rel=0.1)
+    assert trend.c_up[1] == pytest.approx(pub.c_up[1], abs=0.0001)
+    assert trend.c_down[0] == pytest.approx(pub.c_down[0], abs=0.0003)
+    assert trend.c_down[1] == pytest.approx(pub.c_down[1], abs=0.00005)
+
+
+def test_evaluation_on_a_contiguous_third():
+    w, rcn = _session(6, seed=42)
+    good = evaluate(w, rcn, MetabolicConstants.published(6))
+    bad = evaluate(w, rcn, MetabolicConstants(60.0, 0.0005, 0.0005))
+    assert good["r"] > 0.95 and good["rmse_pct"] < 3
+    assert bad["rmse_pct"] > good["rmse_pct"]
+
+
+def test_outputs_stay_in_range_over_an_hour_of_any_input():
+    from exertion.session import Participant
+    from exertion.trainer.metabolic import metabolic_outputs
+
+    rng = np.random.default_rng(0)
+    p = Participant("P", "female", 30, 168, 60, 5)
+    k = MetabolicConstants.published(5)
+    w = np.repeat(rng.uniform(0, 400, 120), 30)  # 60 min of erratic work
+    out = metabolic_outputs(simulate_rcn(w, k), p)
+    assert np.all((out["rcn"] >= 0) & (out["rcn"] <= 1))
+    assert 40 < out["hr"].min() and out["hr"].max() <= 208 - 0.7 * 30 + 1e-9
+    assert out["vo2"].max() < 60 and out["respiration"].max() <= 45
+    assert out["epoc"].max() < 0.9 * 0.65 ** 2 * 600 + 1e-6  # bounded by its balance
+    assert np.all(np.isfinite(out["energy"])) and out["energy"].max() < 25
