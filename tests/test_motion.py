@@ -143,6 +143,9 @@ def test_cmu_walk_and_jumps_work_is_of_the_published_order():
     between = work(walk, method="between")[1].sum() / 75 / dist
     assert between < per_kg_m                       # W_n >= W_wb
     assert jp.mean() > 2 * wp.mean()                # jumping does more work per second
+    hip = work(walk, method="hip")[1].sum()
+    com = work(walk, method="com")[1].sum()
+    assert hip != com and hip > 0                   # the root alone moves differently
     assert not walk.glitch.any() and not jump.glitch.any()
 
 

@@ -66,6 +66,7 @@ class Energies:
     ke_t: dict[str, np.ndarray]
     ke_r: dict[str, np.ndarray]
     com: np.ndarray                       # whole-body centre of mass (n, 3)
+    hips: np.ndarray                      # the root (hips) point (n, 3)
     mass: float
     scale: float
     glitch: np.ndarray                    # (n,) bool
@@ -171,7 +172,7 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
     if glitch.any():
         notes.append(f"{int(glitch.sum())} frames with impossible segment speeds (tracking "
                      "glitches): their energy changes are left out")
-    return Energies(t, pe, ke_t, ke_r, com, total, scale, glitch, notes)
+    return Energies(t, pe, ke_t, ke_r, com, tr["hips"], total, scale, glitch, notes)
 
 
 def work(e: Energies, step_s: float = 1.0, method: str = "segments"):
@@ -187,11 +188,8 @@ def work(e: Energies, step_s: float = 1.0, method: str = "segments"):
     elif method == "between":
         total = sum(e.pe[n] + e.ke_t[n] + e.ke_r[n] for n in names)
         inc = np.maximum(np.diff(total), 0)
-    else:
-        if method == "com":
-            c = e.com
-        else:
-            c = e.com if "hips" not in e.pe else e.com
+    else:  # the whole mass at the centre of mass, or at the hips
+        c = e.com if method == "com" else e.hips
         v = _savgol(c, dt)
         total = e.mass * G * c[:, 1] + 0.5 * e.mass * np.sum(v * v, axis=1)
         inc = np.maximum(np.diff(total), 0)
