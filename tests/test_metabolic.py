@@ -65,3 +65,29 @@ def test_outputs_stay_in_range_over_an_hour_of_any_input():
     assert out["vo2"].max() < 60 and out["respiration"].max() <= 45
     assert out["epoc"].max() < 0.9 * 0.65 ** 2 * 600 + 1e-6  # bounded by its balance
     assert np.all(np.isfinite(out["energy"])) and out["energy"].max() < 25
+
+
+def _power_of(path, minutes):
+    from exertion.io.bvh import read_bvh
+    from exertion.trainer.biomech import energies, work
+    from exertion.trainer.metabolic import WORK_METHOD
+
+    m = read_bvh(path)
+    e = energies(m, 1.78, 75, "male")
+    _, w, p, _ = work(e, 1.0, WORK_METHOD)
+    return np.resize(p, minutes * 60)  # the take, looped
+
+
+def test_the_default_behaves_like_physiology_on_real_motion():
+    from conftest import shared
+    from exertion.trainer.metabolic import rcn_from_power
+
+    k = MetabolicConstants.published(5)
+    walk = rcn_from_power(_power_of(shared("motion/cmu-12_01-walk.bvh"), 20), k, rcn0=0.15)
+    assert walk.max() < 0.4 and walk[-1] < 0.4            # a walk settles low
+    jumps = rcn_from_power(_power_of(shared("motion/cmu-01_01-jumps.bvh"), 10), k, rcn0=0.15)
+    assert jumps[29] < 0.4                                 # not within seconds...
+    assert jumps[-1] > 0.7                                 # ...but within minutes
+    rest = rcn_from_power(np.zeros(20 * 60), k, rcn0=jumps[-1])
+    assert rest[59] > 0.5 * jumps[-1]                      # recovery takes over a minute
+    assert rest[-1] < 0.2                                  # and is done in 20 min

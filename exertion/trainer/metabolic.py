@@ -155,3 +155,40 @@ def metabolic_outputs(rcn, participant, step_s: float = 1.0) -> dict[str, np.nda
     return {"hr": hr, "rcn": r, "vo2": phys.vo2_from_rcn(r, vo2max), "epoc": epoc,
             "respiration": phys.respiration_from_rcn(r),
             "energy": phys.energy_keytel(hr, p.weight_kg, p.age, male)}
+
+
+# -- the default that behaves ---------------------------------------------------------
+# With the published constants, 1 s steps make every work definition
+# misbehave (all-segment work saturates rcn in seconds; rest recovers in
+# seconds). Checked against the physiology in system.md, the choice that
+# behaves: w = the body's positive total-energy increments (Winter's work
+# with transfer within and between segments, W_wb), as mean power in W over
+# a 60 s step; the formula's change applies per minute (spread over the
+# seconds). Then a walk settles low, jumping or running climbs over minutes,
+# rest recovers over several minutes (tests/test_metabolic.py).
+WORK_METHOD = "between"
+STEP_S = 60.0
+
+
+def rcn_from_power(power_w, k: MetabolicConstants, rcn0: float = 0.0,
+                   step_s: float = STEP_S, dt: float = 1.0) -> np.ndarray:
+    """rcn every ``dt`` seconds from mechanical power sampled every ``dt``:
+    w is the power averaged over the trailing step, and each second applies
+    dt / step of the formula's change per step."""
+    p = np.asarray(power_w, dtype=float)
+    n = max(1, int(round(step_s / dt)))
+    c = np.concatenate([[0.0], np.cumsum(p)])
+    idx = np.arange(1, len(p) + 1)
+    lo = np.maximum(idx - n, 0)
+    w = (c[idx] - c[lo]) / (idx - lo)
+    out = np.empty(len(p))
+    r = rcn0
+    frac = dt / step_s
+    for i, wi in enumerate(w):
+        if wi > k.s:
+            d = k.c_up * (wi - k.s) * (1.0 - r) ** 2
+        else:
+            d = k.c_down * (wi - k.s) * r
+        r = float(np.clip(r + frac * d, 0.0, 1.0))
+        out[i] = r
+    return out
