@@ -91,3 +91,23 @@ def test_the_default_behaves_like_physiology_on_real_motion():
     rest = rcn_from_power(np.zeros(20 * 60), k, rcn0=jumps[-1])
     assert rest[59] > 0.5 * jumps[-1]                      # recovery takes over a minute
     assert rest[-1] < 0.2                                  # and is done in 20 min
+
+
+def test_generated_mocap_session_has_motion_and_a_heart_rate_that_follows_it(tmp_path):
+    from exertion.io.bvh import read_bvh
+    from exertion.io.hr import read_hr_log
+    from exertion.io.inspect import check_session
+    from exertion.samples.mocap import generate
+
+    d = generate(tmp_path / "mocap")
+    session, problems = check_session(d)
+    assert problems == [] and "generated" in session.title
+    assert {e.name for e in session.exercises} == {"run", "squat", "curl"}
+    log = read_hr_log(session.hr_log)
+    assert log.header.get("GENERATED_BY") == "exertion.samples.mocap"
+    run = next(e for e in session.exercises if e.name == "run")
+    hr = lambda a, b: log.hr.values[(log.hr.times >= a) & (log.hr.times < b)].mean()  # noqa
+    assert hr(run.end_s - 20, run.end_s) > hr(0, 20) + 15        # effort raises the HR
+    assert hr(run.end_s + 25, run.end_s + 32) < hr(run.end_s - 10, run.end_s)  # rest lowers it
+    m = read_bvh(session.motion)
+    assert len(m.joints) == 20 and abs(m.rate - 30) < 0.01

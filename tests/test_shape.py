@@ -26,7 +26,8 @@ QT_FREE = ["exertion", "exertion.channels", "exertion.track", "exertion.interpol
            "exertion.analysis.report", "exertion.samples.annotators",
            "exertion.devices.midi", "exertion.devices.spacemouse", "exertion.devices.manager",
            "exertion.devices.fake", "exertion.devices.profile", "exertion.devices.takeover",
-           "exertion.io.bvh", "exertion.trainer.skeleton", "exertion.trainer.biomech"]
+           "exertion.io.bvh", "exertion.trainer.skeleton", "exertion.trainer.biomech",
+           "exertion.samples.mocap"]
 
 
 def test_qt_free_parts_import_without_qt():
