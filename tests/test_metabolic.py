@@ -113,3 +113,15 @@ def test_generated_mocap_session_has_motion_and_a_heart_rate_that_follows_it(tmp
     assert hr(end - 20, end + 1) < peak - 8     # the closing rest brings it down
     m = read_bvh(session.motion)
     assert len(m.joints) == 20 and abs(m.rate - 30) < 0.01
+
+
+def test_model_comparison_the_thesis_reports():
+    from exertion.trainer.metabolic import compare_models
+
+    data = [(*_session(tl, seed=100 + tl), tl) for tl in (1, 4, 7, 10)]
+    table = compare_models(data)
+    assert set(table) == {"per participant", "pooled", "generic", "10-fold"}
+    assert table["per participant"]["r"] > 0.9 and table["generic"]["r"] > 0.9
+    # one set of constants for everyone fits individuals worse (the thesis: r .21)
+    assert table["pooled"]["rmse_pct"] > table["per participant"]["rmse_pct"]
+    assert table["10-fold"]["rmse_pct"] < 10

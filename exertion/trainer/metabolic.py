@@ -192,3 +192,51 @@ def rcn_from_power(power_w, k: MetabolicConstants, rcn0: float = 0.0,
         r = float(np.clip(r + frac * d, 0.0, 1.0))
         out[i] = r
     return out
+
+
+def _simulate_span(w, rcn, k, a, b):
+    sim = simulate_rcn(w[a:b - 1], k, rcn0=float(rcn[a]))
+    truth = rcn[a + 1:b]
+    r = float(np.corrcoef(sim, truth)[0, 1]) if np.std(sim) > 0 and np.std(truth) > 0 else \
+        float("nan")
+    return r, float(100 * np.sqrt(np.mean((sim - truth) ** 2)))
+
+
+def compare_models(participants, folds: int = 10) -> dict:
+    """The thesis's evaluation. ``participants``: [(w, rcn, training level)].
+
+    - "per participant": constants fitted to each participant's first 2/3,
+      tested on its last 1/3 (contiguous);
+    - "pooled": one set of constants fitted to everyone's first 2/3;
+    - "generic": the published trend lines (no fitting);
+    - "10-fold": per participant, contiguous folds: fitted on nine, tested
+      on the held-out one.
+    Returns mean r and mean RMSE (% of range) per model."""
+    rows = {"per participant": [], "pooled": [], "generic": [], "10-fold": []}
+    train = []
+    for w, rcn, tl in participants:
+        w, rcn = np.asarray(w, float), np.asarray(rcn, float)
+        cut = int(len(w) * 2 / 3)
+        train.append((w[:cut], rcn[:cut], tl))
+        own = fit_participant(w[:cut], rcn[:cut], tl).constants
+        rows["per participant"].append(_simulate_span(w, rcn, own, cut, len(w)))
+        rows["generic"].append(_simulate_span(w, rcn, TrendModel.published().constants(tl),
+                                              cut, len(w)))
+        edges = np.linspace(0, len(w), folds + 1).astype(int)
+        for f in range(folds):
+            a, b = edges[f], edges[f + 1]
+            keep = np.ones(len(w), bool)
+            keep[a:b] = False
+            # fit on the other folds' steps (changes within each kept run)
+            ww, rr = w[keep], rcn[keep]
+            k = fit_participant(ww, rr, tl).constants
+            rows["10-fold"].append(_simulate_span(w, rcn, k, a, b))
+    pw = np.concatenate([t[0] for t in train])
+    pr = np.concatenate([t[1] for t in train])
+    pooled = fit_participant(pw, pr, float(np.mean([t[2] for t in train]))).constants
+    for w, rcn, tl in participants:
+        cut = int(len(w) * 2 / 3)
+        rows["pooled"].append(_simulate_span(np.asarray(w, float), np.asarray(rcn, float),
+                                             pooled, cut, len(w)))
+    return {name: {"r": float(np.nanmean([x[0] for x in v])),
+                   "rmse_pct": float(np.mean([x[1] for x in v]))} for name, v in rows.items()}
