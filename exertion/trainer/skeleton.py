@@ -55,20 +55,21 @@ def _rot_soa(axis: str, deg: np.ndarray) -> np.ndarray:
     """Rotation matrices about one axis, components first: (3, 3, n)."""
     a = np.radians(deg)
     c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    if axis == "x":
-        m = [[o, z, z], [z, c, -s], [z, s, c]]
-    elif axis == "y":
-        m = [[c, z, s], [z, o, z], [-s, z, c]]
-    else:
-        m = [[c, -s, z], [s, c, z], [z, z, o]]
-    return np.array(m)
+    m = np.zeros((3, 3) + a.shape, dtype=a.dtype)
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+    k = 3 - i - j
+    m[k, k] = 1
+    m[i, i] = c
+    m[j, j] = c
+    m[i, j] = -s
+    m[j, i] = s
+    return m
 
 
 def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Products of (3, 3, n) rotation stacks, written out per component:
     numpy's matmul loops slowly over many tiny matrices."""
-    out = np.empty((3, 3, a.shape[-1]))
+    out = np.empty((3, 3, a.shape[-1]), dtype=np.result_type(a, b))
     for i in range(3):
         a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
         for j in range(3):
@@ -80,7 +81,7 @@ def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(3, 3, n) rotations applied to one vector -> (n, 3)."""
-    out = np.empty((r.shape[-1], 3))
+    out = np.empty((r.shape[-1], 3), dtype=r.dtype)
     for i in range(3):
         out[:, i] = r[i, 0] * v[0] + r[i, 1] * v[1] + r[i, 2] * v[2]
     return out
@@ -92,6 +93,8 @@ def forward_kinematics(motion: Motion, frames: np.ndarray | None = None, scale: 
     Site positions {joint: (n, 3)}, in the file's units x ``scale``; only the
     ``needed`` joints and their ancestors when given."""
     f = motion.frames if frames is None else frames
+    # single precision: half the memory traffic, still 0.1 um on a 2 m body
+    f = np.asarray(f, dtype=np.float32)
     n = len(f)
     J = len(motion.joints)
     if needed is not None:
@@ -100,7 +103,7 @@ def forward_kinematics(motion: Motion, frames: np.ndarray | None = None, scale: 
             while j >= 0 and j not in keep:
                 keep.add(j)
                 j = motion.joints[j].parent
-    pos = np.zeros((n, J, 3))
+    pos = np.zeros((n, J, 3), np.float32)
     rot: dict[int, np.ndarray] = {}
     ends = {}
     for j, joint in enumerate(motion.joints):
@@ -117,8 +120,8 @@ def forward_kinematics(motion: Motion, frames: np.ndarray | None = None, scale: 
             elif c.endswith("position"):
                 trans[:, "xyz".index(c[0])] = col
         if local is None:
-            local = np.broadcast_to(np.eye(3)[:, :, None], (3, 3, n)).copy()
-        off = joint.offset * scale
+            local = np.broadcast_to(np.eye(3, dtype=np.float32)[:, :, None], (3, 3, n)).copy()
+        off = (joint.offset * scale).astype(np.float32)
         if joint.parent < 0:
             pos[:, j] = off + trans * scale
             rot[j] = local
