@@ -207,7 +207,8 @@ def test_fader_keys_land_in_the_annotation_file(qtbot, window_with_devices):
     port = fake.opened[K2]
     port.feed(cc(1, 2))              # mouth_open at 0.016: the value there is 0 -> picks up
     port.feed(cc(1, 64))
-    qtbot.waitUntil(lambda: len(w.store.annotation.tracks["mouth_open"]) == 1, timeout=3000)
+    tr = w.store.annotation.tracks["mouth_open"]
+    qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 64 / 127) < 1e-9, timeout=3000)
     w.act("save")
     data = json.loads((d / "annotations" / "alice.json").read_text())
     ch = next(c for c in data["channels"] if c["id"] == "mouth_open")
@@ -302,9 +303,11 @@ def test_real_jack_port_named_like_a_nanokontrol2_is_found_and_keys(qtbot, jack,
             w.seek(7.0)
             out.send(cc(2, 1))
             out.send(cc(2, 80))   # eye_squint
-            qtbot.waitUntil(lambda: len(w.store.annotation.tracks["eye_squint"]) == 1,
+            tr = w.store.annotation.tracks["eye_squint"]
+            # both messages applied: the key on this frame holds the last value
+            qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 80 / 127) < 1e-9,
                             timeout=10000)
-            assert w.store.annotation.tracks["eye_squint"].values[0] == pytest.approx(80 / 127)
+            assert tr.times.tolist() == [7.0]
         finally:
             w.shutdown()
     finally:
