@@ -521,6 +521,70 @@ def motion(motion_file, height, weight, sex, loads, method, step, mapping, as_js
         click.echo(f"per-second work and power: {output}")
 
 
+THESIS_RMSE = {"mouth_open": 17.14, "mouth_stretch": 17.83, "eye_squint": 21.6, "brows": 25.78}
+
+
+@cli.command()
+@click.argument("tables", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+              help="Model folder to write.")
+@click.option("--channels", help="Comma-separated channels (default: all in the tables).")
+@click.option("--inputs", default="work_j,power_w,rcn,epoc", show_default=True,
+              help="Input columns; those missing in over 10 % of rows are left out.")
+@click.option("--jobs", default=1, show_default=True, type=click.IntRange(1, 64))
+def train(tables, output, channels, inputs, jobs):
+    """Learn one expression model per channel from training tables."""
+    import pandas as pd
+    from tqdm import tqdm
+
+    from exertion.trainer.expression import fit_channel
+    from exertion.trainer.modelfile import save_model
+
+    frames = []
+    for t in tables:
+        if t.endswith(".parquet"):
+            frames.append(pd.read_parquet(t))
+        elif t.endswith(".csv"):
+            frames.append(pd.read_csv(t))
+        else:
+            raise click.BadParameter(f"{t}: use a .parquet or .csv training table")
+    df = pd.concat(frames, ignore_index=True)
+    wanted = [c.strip() for c in inputs.split(",") if c.strip()]
+    missing = [c for c in wanted if c not in df.columns]
+    if missing:
+        raise click.UsageError(f"inputs not in the tables: {', '.join(missing)}")
+    use = [c for c in wanted if df[c].notna().mean() >= 0.9]
+    for c in wanted:
+        if c not in use:
+            click.echo(f"input {c} left out: missing in {100 * df[c].isna().mean():.0f} % "
+                       "of rows", err=True)
+    if not use:
+        raise click.UsageError("no input column has values in 90 % of rows")
+    chans = [c for c in (channels.split(",") if channels else
+                         [k[:-5] for k in df.columns if k.endswith("_norm")])]
+    fits = []
+    for ch in tqdm(chans, desc="train", unit="channel", file=sys.stderr):
+        col = f"{ch}_norm"
+        if col not in df.columns:
+            raise click.UsageError(f"no column {col} in the tables")
+        rows = df[use + [col]].notna().all(axis=1)
+        X, y = df.loc[rows, use].to_numpy(float), df.loc[rows, col].to_numpy(float)
+        groups = df.loc[rows, "participant"].astype(str).to_numpy()
+        if len(y) < 20:
+            raise click.UsageError(f"{ch}: only {len(y)} usable rows")
+        fits.append(fit_channel(X, y, groups, ch, jobs))
+    prov = {"tables": [str(t) for t in tables], "rows": int(len(df)),
+            "participants": sorted(df["participant"].astype(str).unique()),
+            "sessions": sorted(df["session"].astype(str).unique()),
+            "generated_data": bool(df["session"].astype(str).isin(["cardio", "strength"]).all())}
+    save_model(output, fits, use, prov)
+    click.echo(f"{output}: {len(fits)} channel models on {', '.join(use)}")
+    for f in fits:
+        ref = THESIS_RMSE.get(f.channel)
+        click.echo(f"  {f.channel:15s} C {f.C:.3g}  gamma {f.gamma:.3g}  CV RMSE "
+                   f"{100 * f.cv_rmse:.1f} (0-100)" + (f"  thesis {ref}" if ref else ""))
+
+
 def main(argv=None):
     try:
         cli.main(args=argv, prog_name="exertion", standalone_mode=False)
