@@ -3,9 +3,7 @@
 import shutil
 import subprocess
 import sys
-from fractions import Fraction
 
-import av
 import numpy as np
 import pytest
 
@@ -65,31 +63,9 @@ def mix(seconds, beeps, snr_db, seed=0, speech=True):
 
 def write_mp4(path, audio):
     """A small video with the sound as AAC, as a camera writes it."""
-    out = av.open(str(path), "w")
-    vs = out.add_stream("libx264", rate=10)
-    vs.width, vs.height, vs.pix_fmt = 64, 48, "yuv420p"
-    a = out.add_stream("aac", rate=RATE)
-    a.layout = "mono"
-    frames = int(len(audio) / RATE * 10)
-    for i in range(frames):
-        f = av.VideoFrame.from_ndarray(np.full((48, 64, 3), i % 255, np.uint8), format="rgb24")
-        f.pts = i
-        f.time_base = Fraction(1, 10)
-        for p in vs.encode(f):
-            out.mux(p)
-    for p in vs.encode(None):
-        out.mux(p)
-    for s in range(0, len(audio), 1024):
-        af = av.AudioFrame.from_ndarray(np.clip(audio[None, s:s + 1024], -1, 1), format="flt",
-                                        layout="mono")
-        af.sample_rate = RATE
-        af.pts = s
-        for p in a.encode(af):
-            out.mux(p)
-    for p in a.encode(None):
-        out.mux(p)
-    out.close()
-    return path
+    from exertion.samples.testvideo import write_index_video
+
+    return write_index_video(path, int(len(audio) / RATE * 10), 64, 48, fps=10, audio=audio)
 
 
 @pytest.mark.parametrize("snr_db", [10, 0, -6])

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import queue
 
-from exertion.devices.events import Status
 from exertion.devices.midi import MidiSurface
 from exertion.devices.spacemouse import SpaceMouse
 
@@ -48,7 +47,3 @@ class Devices:
 
     def status_text(self) -> str:
         return f"{self.midi.status.text} · {self.mouse.status.text}"
-
-    @staticmethod
-    def is_status(ev) -> bool:
-        return isinstance(ev, Status)

@@ -18,13 +18,6 @@ def video_info(session: Session):
         return v.info
 
 
-def session_frame_rate(session: Session) -> float | None:
-    """The video's frame rate, which key times snap to (None without video)."""
-    if session.video is None:
-        return None
-    return video_info(session).fps
-
-
 def check_session(folder: str | Path) -> tuple[Session, list[str]]:
     """Every problem in a session folder. session.toml problems raise
     (nothing else can be checked without it); others are collected."""

@@ -43,7 +43,8 @@ def read_index(img: np.ndarray) -> int:
 
 def write_index_video(path: str | Path, frames: int, width: int = 320, height: int = 240,
                       fps: int = 30, gop: int = 30, bframes: int = 2, codec: str = "libx264",
-                      audio: bool = False) -> Path:
+                      audio=False) -> Path:
+    """``audio``: True for a 440 Hz tone, or mono float samples at 48 kHz."""
     import av
 
     path = Path(path)
@@ -55,7 +56,7 @@ def write_index_video(path: str | Path, frames: int, width: int = 320, height: i
         vs.options = {"preset": "ultrafast" if width > 640 else "veryfast", "crf": "20",
                       "x264-params": f"keyint={gop}:min-keyint={gop}:scenecut=0:bframes={bframes}"}
     a = None
-    if audio:
+    if audio is not False and audio is not None:
         a = out.add_stream("aac", rate=48000)
         a.layout = "mono"
     for i in range(frames):
@@ -67,9 +68,12 @@ def write_index_video(path: str | Path, frames: int, width: int = 320, height: i
     for p in vs.encode(None):
         out.mux(p)
     if a is not None:
-        n = int(frames / fps * 48000)
-        t = np.arange(n) / 48000
-        samples = (0.1 * np.sin(2 * np.pi * 440 * t)).astype(np.float32)
+        if audio is True:
+            t = np.arange(int(frames / fps * 48000)) / 48000
+            samples = (0.1 * np.sin(2 * np.pi * 440 * t)).astype(np.float32)
+        else:
+            samples = np.clip(np.asarray(audio, dtype=np.float32), -1, 1)
+        n = len(samples)
         for start in range(0, n, 1024):
             chunk = samples[start:start + 1024]
             af = av.AudioFrame.from_ndarray(chunk[None, :], format="flt", layout="mono")

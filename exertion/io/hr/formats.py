@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from datetime import datetime, timezone
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -250,7 +250,3 @@ def read_movescount(path: str | Path) -> HeartRateLog:
     if (~ok).any():
         warnings.append(f"{int((~ok).sum())} zero heart-rate samples skipped")
     return _finish(path, "movescount", start, t[ok], hr[ok], {}, warnings)
-
-
-def utc(dt):
-    return dt.replace(tzinfo=timezone.utc) if dt is not None and dt.tzinfo is None else dt
