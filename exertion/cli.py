@@ -7,6 +7,7 @@ can fix, 1 for other failures.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import sys
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 import click
 
 from exertion import __version__
-from exertion.errors import ExertionError
+from exertion.errors import ExertionError, InputError
 
 
 def _fmt_s(s: float | None) -> str:
@@ -455,6 +456,22 @@ def devices(monitor, port):
         d.stop()
 
 
+def _parse_loads(loads) -> dict[str, float]:
+    load_kg = {}
+    for item in loads:
+        where, sep, kg = item.partition("=")
+        try:
+            load_kg[where.strip()] = float(kg)
+        except ValueError:
+            raise click.BadParameter(f"{item}: expected WHERE=KG", param_hint="--load")
+        if where.strip() not in ("left", "right", "back") or not sep:
+            raise click.BadParameter(f"{item}: WHERE is left, right or back",
+                                     param_hint="--load")
+        if not 0 <= load_kg[where.strip()] <= 200:
+            raise click.BadParameter(f"{item}: a load from 0 to 200 kg", param_hint="--load")
+    return load_kg
+
+
 @cli.command()
 @click.argument("motion_file", metavar="MOTION.bvh", type=click.Path(dir_okay=False))
 @click.option("--height", type=float, required=True, help="Body height in m.")
@@ -473,16 +490,7 @@ def motion(motion_file, height, weight, sex, loads, method, step, mapping, as_js
     from exertion.io.bvh import read_bvh
     from exertion.trainer.biomech import energies, work
 
-    load_kg = {}
-    for item in loads:
-        where, sep, kg = item.partition("=")
-        try:
-            load_kg[where.strip()] = float(kg)
-        except ValueError:
-            raise click.BadParameter(f"{item}: expected WHERE=KG", param_hint="--load")
-        if where.strip() not in ("left", "right", "back") or not sep:
-            raise click.BadParameter(f"{item}: WHERE is left, right or back",
-                                     param_hint="--load")
+    load_kg = _parse_loads(loads)
     m = read_bvh(motion_file)
     e = energies(m, height, weight, "male" if sex in ("m", "male") else "female", load_kg,
                  mapping)
@@ -521,68 +529,197 @@ def motion(motion_file, height, weight, sex, loads, method, step, mapping, as_js
         click.echo(f"per-second work and power: {output}")
 
 
-THESIS_RMSE = {"mouth_open": 17.14, "mouth_stretch": 17.83, "eye_squint": 21.6, "brows": 25.78}
+def _read_tables(tables):
+    import pandas as pd
+
+    frames = []
+    for t in tables:
+        try:
+            if t.endswith(".parquet"):
+                frames.append(pd.read_parquet(t))
+            elif t.endswith(".csv"):
+                frames.append(pd.read_csv(t))
+            else:
+                raise click.BadParameter(f"{t}: use a .parquet or .csv training table")
+        except (OSError, ValueError) as e:
+            if isinstance(e, click.BadParameter):
+                raise
+            raise InputError(f"{t}: not a readable training table ({e})") from None
+    return pd.concat(frames, ignore_index=True)
 
 
 @cli.command()
 @click.argument("tables", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
-              help="Model folder to write.")
+              help="Model folder to write (manifest.json, arrays.npz, report.html).")
 @click.option("--channels", help="Comma-separated channels (default: all in the tables).")
 @click.option("--inputs", default="work_j,power_w,rcn,epoc", show_default=True,
               help="Input columns; those missing in over 10 % of rows are left out.")
-@click.option("--jobs", default=1, show_default=True, type=click.IntRange(1, 64))
-def train(tables, output, channels, inputs, jobs):
-    """Learn one expression model per channel from training tables."""
-    import pandas as pd
+@click.option("--jobs", default=1, show_default=True, type=click.IntRange(1, 64),
+              help="Parallel workers for the search.")
+@click.option("--max-rows", default=2000, show_default=True, type=click.IntRange(100, 10**6),
+              help="Rows used (thinned evenly in time beyond this).")
+@click.option("--metabolic", type=click.Choice(["published", "fitted"]), default="published",
+              show_default=True, help="The model's heart-rate part: the thesis's published "
+              "formula (physiology-checked default) or the formula refitted to these tables.")
+def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
+    """Learn one expression model per channel from training tables; write the
+    model and its report (CV tables, curves, heart rate)."""
     from tqdm import tqdm
 
-    from exertion.trainer.expression import fit_channel
     from exertion.trainer.modelfile import save_model
+    from exertion.trainer.report import THESIS_RMSE, write_report
+    from exertion.trainer.training import SHORT_LABELS, metabolic_section
+    from exertion.trainer.training import train as run_training
 
-    frames = []
-    for t in tables:
-        if t.endswith(".parquet"):
-            frames.append(pd.read_parquet(t))
-        elif t.endswith(".csv"):
-            frames.append(pd.read_csv(t))
-        else:
-            raise click.BadParameter(f"{t}: use a .parquet or .csv training table")
-    df = pd.concat(frames, ignore_index=True)
+    df = _read_tables(tables)
     wanted = [c.strip() for c in inputs.split(",") if c.strip()]
-    missing = [c for c in wanted if c not in df.columns]
-    if missing:
-        raise click.UsageError(f"inputs not in the tables: {', '.join(missing)}")
-    use = [c for c in wanted if df[c].notna().mean() >= 0.9]
-    for c in wanted:
-        if c not in use:
-            click.echo(f"input {c} left out: missing in {100 * df[c].isna().mean():.0f} % "
-                       "of rows", err=True)
-    if not use:
-        raise click.UsageError("no input column has values in 90 % of rows")
-    chans = [c for c in (channels.split(",") if channels else
-                         [k[:-5] for k in df.columns if k.endswith("_norm")])]
-    fits = []
-    for ch in tqdm(chans, desc="train", unit="channel", file=sys.stderr):
-        col = f"{ch}_norm"
-        if col not in df.columns:
-            raise click.UsageError(f"no column {col} in the tables")
-        rows = df[use + [col]].notna().all(axis=1)
-        X, y = df.loc[rows, use].to_numpy(float), df.loc[rows, col].to_numpy(float)
-        groups = df.loc[rows, "participant"].astype(str).to_numpy()
-        if len(y) < 20:
-            raise click.UsageError(f"{ch}: only {len(y)} usable rows")
-        fits.append(fit_channel(X, y, groups, ch, jobs))
+    chans = [c.strip() for c in channels.split(",")] if channels else None
+    n = len(chans) if chans else sum(k.endswith("_norm") for k in df.columns)
+    with tqdm(total=n + 1, desc="train", unit="model", file=sys.stderr) as bar:
+        def tick(what):
+            bar.set_postfix_str(what)
+            bar.update()
+        res = run_training(df, wanted, chans, jobs, tick, max_rows)
+    for note in res.notes:
+        click.echo(note, err=True)
+    sessions = sorted(df["session"].astype(str).unique())
     prov = {"tables": [str(t) for t in tables], "rows": int(len(df)),
+            "rows_used": int(len(res.rows["key"])),
             "participants": sorted(df["participant"].astype(str).unique()),
-            "sessions": sorted(df["session"].astype(str).unique()),
-            "generated_data": bool(df["session"].astype(str).isin(["cardio", "strength"]).all())}
-    save_model(output, fits, use, prov)
-    click.echo(f"{output}: {len(fits)} channel models on {', '.join(use)}")
-    for f in fits:
-        ref = THESIS_RMSE.get(f.channel)
-        click.echo(f"  {f.channel:15s} C {f.C:.3g}  gamma {f.gamma:.3g}  CV RMSE "
-                   f"{100 * f.cv_rmse:.1f} (0-100)" + (f"  thesis {ref}" if ref else ""))
+            "sessions": sessions,
+            "generated_data": bool(set(sessions) <= {"cardio", "strength"}),
+            "row_step_s": res.row_step_s, "trained_with": f"exertion {__version__}"}
+    evaluation = {"selection": res.selection,
+                  "cv_rmse_0_100": {ch: {m: {s: round(v, 2) for s, v in by.items()}
+                                         for m, by in res.cv[ch].items()}
+                                    for ch in res.channels},
+                  "heart_rate": [{k: h[k] for k in ("session", "default_r", "default_rmse_bpm",
+                                                    "refit_r", "refit_rmse_bpm")}
+                                 for h in res.heart_rate]}
+    save_model(output, res.fits, res.inputs, prov, metabolic_section(res, metabolic),
+               ranges=res.ranges, evaluation=evaluation)
+    report = write_report(res, Path(output), prov)
+    click.echo(f"{output}: {len(res.fits)} channel models on {', '.join(res.inputs)} "
+               f"({len(res.rows['key'])} rows, {res.seconds:.0f} s)")
+    header = "  ".join(f"{SHORT_LABELS[m]:>14s}" for m in res.cv[res.channels[0]])
+    for scheme in res.schemes:
+        click.echo(f"CV RMSE (0-100), {scheme}:")
+        click.echo(f"  {'':15s}{header}  thesis")
+        for ch in res.channels:
+            vals = "  ".join(f"{v[scheme]:14.1f}" for v in res.cv[ch].values())
+            click.echo(f"  {ch:15s}{vals}  {THESIS_RMSE.get(ch, float('nan')):6.2f}")
+    click.echo(f"report: {report}")
+
+
+@cli.command()
+@click.argument("motion_file", metavar="MOTION.bvh", type=click.Path(dir_okay=False))
+@click.option("--model", "model_dir", type=click.Path(file_okay=False),
+              help="Model folder (default: the model bundled with exertion).")
+@click.option("--age", type=click.FloatRange(5, 110), required=True, help="Years.")
+@click.option("--sex", type=click.Choice(["m", "f", "male", "female"]), required=True)
+@click.option("--height", type=float, required=True, help="Body height, m (or cm).")
+@click.option("--weight", type=click.FloatRange(15, 300), required=True, help="Body mass, kg.")
+@click.option("--training-level", type=click.FloatRange(0, 10), required=True,
+              help="0-10, the heart-rate monitor's activity class.")
+@click.option("--expressivity", default=None, metavar="V,V,..|CH=V,..",
+              help="Per-channel gain (1 = the training participants' average); values in "
+                   "the model's channel order or channel=value pairs.")
+@click.option("--load", "loads", multiple=True, metavar="WHERE=KG",
+              help="A carried load: left=5, right=5 or back=10 (repeat).")
+@click.option("--rcn0", type=click.FloatRange(0, 1), default=0.05, show_default=True,
+              help="Starting normalised heart rate (0 = resting).")
+@click.option("--mapping", type=click.Path(dir_okay=False), help="Joint mapping (TOML).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="curves.csv or curves.json (per frame).")
+def predict(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
+            loads, rcn0, mapping, output):
+    """Blend-shape curves, heart rate and metabolism per frame of a motion."""
+    from exertion.io.atomic import atomic_write_text
+    from exertion.io.bvh import read_bvh
+    from exertion.session import Participant
+    from exertion.trainer.modelfile import load_model
+    from exertion.trainer.predict import load_default_model, predict_motion
+
+    if not (output.endswith(".csv") or output.endswith(".json")):
+        raise click.BadParameter(f"{output}: write .csv or .json", param_hint="-o")
+    if 0.5 <= height <= 2.6:
+        height_cm = height * 100
+    elif 50 <= height <= 260:
+        height_cm = height
+    else:
+        raise click.BadParameter(f"{height}: a height in m (0.5-2.6) or cm (50-260)",
+                                 param_hint="--height")
+    model = load_model(model_dir) if model_dir else load_default_model()
+    gains = _parse_expressivity(expressivity, model.channels)
+    p = Participant("character", "male" if sex in ("m", "male") else "female", age, height_cm,
+                    weight, training_level)
+    res = predict_motion(model, read_bvh(motion_file), p, _parse_loads(loads), gains, rcn0,
+                         mapping)
+    prov = model.provenance
+    cols = {"time_s": res.time_s, "frame": np.arange(len(res.time_s))}
+    cols.update(res.curves)
+    for k in ("hr", "rcn", "vo2", "epoc", "respiration", "energy", "power_w"):
+        cols[k] = res.state[k]
+    if output.endswith(".csv"):
+        import pandas as pd
+
+        atomic_write_text(output, pd.DataFrame(cols).to_csv(index=False, float_format="%.5g"))
+    else:
+        doc = {"motion": motion_file, "model": str(model.folder), "provenance": prov,
+               "character": {"age": age, "sex": p.sex, "height_cm": height_cm,
+                             "weight_kg": weight, "training_level": training_level,
+                             "expressivity": gains, "loads_kg": _parse_loads(loads)},
+               "units": {"hr": "bpm", "rcn": "fraction of the heart-rate reserve",
+                         "vo2": "ml/kg/min", "epoc": "ml/kg", "respiration": "breaths/min",
+                         "energy": "kcal/min", "power_w": "W", "channels": "0-1"},
+               "frames": {k: np.round(np.asarray(v, float), 5).tolist()
+                          for k, v in cols.items()}}
+        atomic_write_text(output, json.dumps(doc) + "\n")
+    if model_dir is None:
+        click.echo("model: the bundled default, trained by exertion on its generated sample "
+                   "sessions (not real participants); pass --model for your own")
+    for note in res.notes:
+        click.echo(f"  {note}")
+    n = len(res.time_s)
+    q = max(1, n // 4)
+    click.echo(f"{motion_file}: {n} frames, {res.time_s[-1]:.1f} s; heart rate "
+               f"{res.state['hr'][0]:.0f} -> {res.state['hr'][-1]:.0f} bpm (peak "
+               f"{res.state['hr'].max():.0f}), rcn {res.state['rcn'][0]:.2f} -> "
+               f"{res.state['rcn'][-1]:.2f}")
+    click.echo("channel           first quarter  last quarter   peak   (0-100)")
+    for ch, v in res.curves.items():
+        click.echo(f"  {ch:15s} {100 * v[:q].mean():12.1f} {100 * v[-q:].mean():13.1f} "
+                   f"{100 * v.max():6.1f}")
+    click.echo(f"curves: {output}")
+
+
+def _parse_expressivity(text, channels) -> dict[str, float] | None:
+    if not text:
+        return None
+    out = {}
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    try:
+        if all("=" in x for x in items):
+            for x in items:
+                ch, _, v = x.partition("=")
+                if ch.strip() not in channels:
+                    raise click.BadParameter(f"{ch.strip()}: not a channel of the model "
+                                             f"({', '.join(channels)})",
+                                             param_hint="--expressivity")
+                out[ch.strip()] = float(v)
+        else:
+            if len(items) != len(channels):
+                raise click.BadParameter(f"{len(items)} values for {len(channels)} channels "
+                                         f"({', '.join(channels)})", param_hint="--expressivity")
+            out = dict(zip(channels, map(float, items)))
+    except ValueError:
+        raise click.BadParameter(f"{text}: numbers expected", param_hint="--expressivity")
+    for ch, v in out.items():
+        if not 0 <= v <= 5:
+            raise click.BadParameter(f"{ch}={v:g}: an expressivity from 0 to 5",
+                                     param_hint="--expressivity")
+    return out
 
 
 def main(argv=None):

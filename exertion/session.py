@@ -72,7 +72,9 @@ class Session:
     exercises: list[Exercise] = field(default_factory=list)
     sync: Sync = field(default_factory=Sync)
     channels: tuple[Channel, ...] = DEFAULT_CHANNELS
-    motion: Path | None = None
+    motion: Path | None = None         # full-body BVH
+    motion_work: Path | None = None    # per-second work CSV (exertion motion -o, an ergometer)
+    motion_offset_s: float = 0.0       # the motion clock's 0 on the video clock
     format_version: int = 1
     title: str = ""
 

@@ -120,11 +120,31 @@ def test_a_table_row_matches_hand_computed_values(tmp_path, sessions):
     hr_rest = 15.3 * hr_max / vo2max
     assert row["rcn"] == pytest.approx((hr - hr_rest) / (hr_max - hr_rest), rel=1e-4)
     assert row["exercise"] == "biceps curls, set 2" and row["load_kg"] == 10
-    assert row["work_j"] == pytest.approx(10 * 9.81 * 0.35 * 10 / 22 / 30, rel=1e-4)
+    # work from the session's work log: the power of the 1 s step 50 s lies in
+    from exertion.io.worklog import read_work_log
+
+    wl = read_work_log(s.motion_work)
+    assert row["power_w"] == pytest.approx(wl.power_w[wl.times == 50.0][0], rel=1e-4)
+    assert row["work_j"] == pytest.approx(row["power_w"] / 30, rel=1e-4)
     a, _, _ = read_annotation(s.annotation_path("keyer"), s.channels, 30.0)
     v = a.tracks["brows"].value_at(50.0)
     assert row["brows"] == pytest.approx(v, rel=1e-5)
     assert row["brows_norm"] == pytest.approx(v / a.tracks["brows"].values.max(), rel=1e-5)
+
+
+def test_without_motion_strength_work_is_the_load_lifting_estimate(tmp_path, sessions):
+    import pandas as pd
+
+    from exertion.io.session_file import update_session_file
+
+    folder = sessions[1]
+    update_session_file(folder, "motion", {"work": None})
+    r = run("export", folder, "-o", tmp_path / "s.parquet", "--rate", "video")
+    assert r.returncode == 0, r.stderr
+    df = pd.read_parquet(tmp_path / "s.parquet")
+    row = df[df["frame"] == 1500].iloc[0]
+    assert row["work_j"] == pytest.approx(10 * 9.81 * 0.35 * 10 / 22 / 30, rel=1e-4)
+    assert df.loc[df["exercise"] == "", "work_j"].isna().all()   # rests: never invented
 
 
 def test_export_needs_a_sync(tmp_path, sessions):

@@ -6,9 +6,11 @@ from pathlib import Path
 
 from exertion.errors import InputError, SessionError
 from exertion.io.annotation_file import read_annotation
+from exertion.io.bvh import read_bvh
 from exertion.io.hr import read_hr_log
 from exertion.io.session_file import load_session
 from exertion.io.video import VideoSource
+from exertion.io.worklog import read_work_log
 from exertion.session import Session
 
 
@@ -34,6 +36,16 @@ def check_session(folder: str | Path) -> tuple[Session, list[str]]:
             read_hr_log(session.hr_log, session.hr_format)
         except InputError as e:
             problems.append(f"heart_rate.log: {e}")
+    if session.motion_work is not None:
+        try:
+            read_work_log(session.motion_work)
+        except InputError as e:
+            problems.append(f"motion.work: {e}")
+    if session.motion is not None:
+        try:
+            read_bvh(session.motion)
+        except InputError as e:
+            problems.append(f"motion.bvh: {e}")
     for name in session.annotators():
         try:
             read_annotation(session.annotation_path(name), session.channels, fps)

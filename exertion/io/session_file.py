@@ -11,7 +11,7 @@ Layout (format_version 1; docs/session-format.md has the whole story)::
     [sync]          hr_offset_s, method = none|auto|manual, confidence
     [[exercises]]   start_s, end_s, name, kind, load_kg, where, reps
     [[channels]]    id, label, colour   (default: the four of system.md)
-    [motion]        bvh = "motion.bvh"  (optional table)
+    [motion]        bvh = "motion.bvh" and/or work = "work.csv", offset_s  (optional)
 """
 
 from __future__ import annotations
@@ -97,7 +97,8 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
             c.problem(field, f"file not found: {rel}")
         return p
 
-    video = hr_log = motion = None
+    video = hr_log = motion = motion_work = None
+    motion_offset = 0.0
     hr_format = "auto"
     media = c.table(data, "media", "media", required=False)
     if media is not None:
@@ -113,8 +114,11 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
                              choices=HR_FORMATS)
     mo = c.table(data, "motion", "motion", required=False)
     if mo is not None:
-        c.unknown(mo, ("bvh",), "motion")
+        c.unknown(mo, ("bvh", "work", "offset_s"), "motion")
         motion = file_field(mo, "bvh", "motion.bvh")
+        motion_work = file_field(mo, "work", "motion.work")
+        motion_offset = c.number(mo, "offset_s", "motion.offset_s", -86400, 86400,
+                                 required=False, default=0.0)
 
     sync = Sync()
     s = c.table(data, "sync", "sync", required=False)
@@ -134,7 +138,8 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
         raise SessionError(c.problems)
     return Session(folder=folder, participant=participant, video=video, hr_log=hr_log,
                    hr_format=hr_format, exercises=exercises, sync=sync, channels=channels,
-                   motion=motion, format_version=version, title=title)
+                   motion=motion, motion_work=motion_work, motion_offset_s=motion_offset or 0.0,
+                   format_version=version, title=title)
 
 
 def _exercises(c: Checker, items) -> list[Exercise]:
@@ -238,8 +243,15 @@ def session_document(session: Session) -> tomlkit.TOMLDocument:
     if session.sync.confidence is not None:
         sync["confidence"] = session.sync.confidence
     doc.add("sync", sync)
-    if session.motion:
-        doc.add("motion", {"bvh": rel(session.motion)})
+    if session.motion or session.motion_work:
+        mo = {}
+        if session.motion:
+            mo["bvh"] = rel(session.motion)
+        if session.motion_work:
+            mo["work"] = rel(session.motion_work)
+        if session.motion_offset_s:
+            mo["offset_s"] = session.motion_offset_s
+        doc.add("motion", mo)
     if session.exercises:
         aot = tomlkit.aot()
         for e in session.exercises:

@@ -80,6 +80,18 @@ def write_truth(sc: Scenario, truth: Truth, path: Path) -> None:
     atomic_write_text(path, json.dumps(data, separators=(",", ":")) + "\n")
 
 
+def write_work_log(sc: Scenario, path: Path) -> None:
+    """The session's motion work as `exertion motion -o` writes it (1 s steps):
+    the between-segment power a motion capture of the scenario would give."""
+    from exertion.samples.motionwork import scenario_power
+
+    power = scenario_power(sc)
+    lines = ["# generated: between-segment power of a procedural motion of this scenario",
+             "time_s,work_j,power_w"]
+    lines += [f"{t},{w:.3f},{w:.3f}" for t, w in enumerate(power)]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
 def generate(sc: Scenario, out: Path, video: bool = True) -> Path:
     folder = Path(out) / sc.name
     if folder.exists():
@@ -88,6 +100,7 @@ def generate(sc: Scenario, out: Path, video: bool = True) -> Path:
     truth = simulate(sc)
     write_hr_log(sc, truth, folder / "hr.sdf")
     write_truth(sc, truth, folder / "truth.json")
+    write_work_log(sc, folder / "work.csv")
     video_path = None
     if video:
         from exertion.samples.video import write_participant_video
@@ -96,7 +109,7 @@ def generate(sc: Scenario, out: Path, video: bool = True) -> Path:
         write_participant_video(sc, truth, video_path)
     session = Session(folder=folder, participant=sc.participant, video=video_path,
                       hr_log=folder / "hr.sdf", hr_format="auto", exercises=list(sc.exercises),
-                      sync=Sync(), title=sc.title)
+                      sync=Sync(), title=sc.title, motion_work=folder / "work.csv")
     write_session(session)
     if video:
         from exertion.samples.annotators import add_annotations

@@ -51,8 +51,11 @@ def _order():
     return order, kids
 
 
-def activity(kind: str, seconds: float, rate: float, rng):
-    """Root position (n, 3) and joint rotations {joint: (n, 3) Z Y X degrees}."""
+def activity(kind: str, seconds: float, rate: float, rng, speed: float = 3.0,
+             rep_hz: float = 0.45):
+    """Root position (n, 3) and joint rotations {joint: (n, 3) Z Y X degrees}.
+    ``run`` moves at ``speed`` m/s (slower is a walk: shorter, slower
+    strides); ``curl`` lifts ``rep_hz`` times a second."""
     n = int(round(seconds * rate))
     t = np.arange(n) / rate
     root = np.zeros((n, 3))
@@ -60,16 +63,17 @@ def activity(kind: str, seconds: float, rate: float, rng):
     rot = {}
     sway = 0.3 * np.sin(2 * np.pi * 0.2 * t + rng.uniform(0, 6))
     if kind == "run":
-        f = 2.8 / 2  # strides per second
+        f = 0.55 + 0.3 * speed   # strides per second (1.4 at 3 m/s)
+        a = min(1.0, 0.45 + 0.18 * speed)
         ph = 2 * np.pi * f * t
-        root[:, 2] = 30.0 * t                 # 3 m/s
-        root[:, 1] += 0.5 * np.abs(np.sin(ph))
+        root[:, 2] = 10.0 * speed * t
+        root[:, 1] += 0.5 * a * a * np.abs(np.sin(ph))
         for side, s in (("Left", 1), ("Right", -1)):
-            hip = 35 * np.sin(ph + (0 if s > 0 else np.pi))
-            knee = -45 - 40 * np.maximum(0, np.sin(ph + (0 if s > 0 else np.pi) - 1))
+            hip = 35 * a * np.sin(ph + (0 if s > 0 else np.pi))
+            knee = -45 * a - 40 * a * np.maximum(0, np.sin(ph + (0 if s > 0 else np.pi) - 1))
             rot[JOINT[f"{side}UpLeg"]] = np.stack([0 * t, 0 * t, -hip], 1)
             rot[JOINT[f"{side}Leg"]] = np.stack([0 * t, 0 * t, -knee], 1)
-            arm = 40 * np.sin(ph + (np.pi if s > 0 else 0))
+            arm = 40 * a * np.sin(ph + (np.pi if s > 0 else 0))
             rot[JOINT[f"{side}Arm"]] = np.stack([0 * t, 0 * t, -arm], 1)
             rot[JOINT[f"{side}ForeArm"]] = np.stack([0 * t, 0 * t, np.full(n, -80.0)], 1)
     elif kind == "squat":
@@ -80,7 +84,7 @@ def activity(kind: str, seconds: float, rate: float, rng):
             rot[JOINT[f"{side}Leg"]] = np.stack([0 * t, 0 * t, 110 * depth], 1)
         rot[JOINT["Spine"]] = np.stack([0 * t, 0 * t, -25 * depth], 1)
     elif kind == "curl":
-        lift = (1 - np.cos(2 * np.pi * 0.45 * t)) / 2
+        lift = (1 - np.cos(2 * np.pi * rep_hz * t)) / 2
         for side in ("Left", "Right"):
             rot[JOINT[f"{side}ForeArm"]] = np.stack([0 * t, 0 * t, -140 * lift], 1)
     root[:, 0] += sway

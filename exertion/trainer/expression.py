@@ -4,8 +4,12 @@ normalised by the participant's expressivity; scaling inside the model.
 
 Hyper-parameters as the thesis searched them: a coarse grid of C and gamma
 in powers of ten with 0.5 steps of the exponent, then a finer grid (0.125
-steps) around the best. Cross-validation is grouped: leave one participant
-out when there are several, else contiguous time blocks.
+steps) around the best, inside the same span. Cross-validation is grouped:
+leave one participant out, and contiguous time blocks within each session.
+
+The baselines the report sets beside it: the linear/threshold rule games
+use (a ramp on the normalised heart rate), gradient-boosted trees, and one
+multi-output kernel model for all channels at once.
 """
 
 from __future__ import annotations
@@ -16,10 +20,12 @@ import numpy as np
 
 COARSE_C = np.arange(-1.0, 3.01, 0.5)       # log10 C
 COARSE_GAMMA = np.arange(-4.0, 0.01, 0.5)   # log10 gamma
+FINE_STEP = 0.125
 DEFAULT_INPUTS = ("work_j", "power_w", "rcn", "epoc")
 # the insensitive tube: 2 % of the 0-1 range (scikit-learn's 0.1 would be a
 # tenth of the range, coarser than annotators key)
 EPSILON = 0.02
+BLOCKS = 5
 
 
 @dataclass
@@ -27,56 +33,124 @@ class ChannelFit:
     channel: str
     C: float
     gamma: float
-    cv_rmse: float                   # on the 0-1 scale
+    cv_rmse: float                   # on the 0-1 scale, on the selection folds
     svr: object = None               # the fitted sklearn SVR
     scaler: object = None
-    searched: list = field(default_factory=list)
+    searched: list = field(default_factory=list)   # ((log C, log gamma), rmse)
+    at_edge: bool = False            # the best lies on the grid's border
 
 
-def _folds(groups: np.ndarray, n: int, k: int = 5):
-    from sklearn.model_selection import KFold, LeaveOneGroupOut
+# -- folds -------------------------------------------------------------------
 
-    if len(np.unique(groups)) >= 2:
-        return list(LeaveOneGroupOut().split(np.zeros(n), groups=groups)), "leave one participant out"
-    return list(KFold(n_splits=k, shuffle=False).split(np.zeros(n))), f"{k} contiguous blocks"
+def block_folds(sessions, k: int = BLOCKS):
+    """k folds, fold i = the i-th contiguous piece of every session (rows
+    in time order within a session), so each fold tests every session."""
+    sessions = np.asarray(sessions)
+    fold = np.empty(len(sessions), dtype=int)
+    for s in np.unique(sessions):
+        idx = np.flatnonzero(sessions == s)
+        fold[idx] = np.minimum(np.arange(len(idx)) * k // max(len(idx), 1), k - 1)
+    return [(np.flatnonzero(fold != i), np.flatnonzero(fold == i)) for i in range(k)
+            if (fold == i).any() and (fold != i).any()]
+
+
+def participant_folds(groups):
+    """Leave one participant out (None with fewer than two participants)."""
+    groups = np.asarray(groups)
+    u = np.unique(groups)
+    if len(u) < 2:
+        return None
+    return [(np.flatnonzero(groups != g), np.flatnonzero(groups == g)) for g in u]
+
+
+def cv_schemes(groups, sessions) -> dict:
+    out = {}
+    lopo = participant_folds(groups)
+    if lopo is not None:
+        out["participants"] = lopo
+    out["blocks"] = block_folds(sessions)
+    return out
+
+
+def selection_scheme(schemes: dict, groups) -> str:
+    """Leave-one-participant-out selects when there are three or more
+    participants; with fewer it tests only on unseen kinds of exercise, so
+    the blocks select and the participant folds are reported."""
+    return "participants" if "participants" in schemes and len(np.unique(groups)) >= 3 \
+        else "blocks"
+
+
+# -- the search ----------------------------------------------------------------
+
+def _svr(C, gamma):
+    from sklearn.svm import SVR
+
+    return SVR(kernel="rbf", C=C, gamma=gamma, epsilon=EPSILON, cache_size=500)
+
+
+def oof_predict(make, X, y, folds):
+    """Out-of-fold predictions of a model factory (NaN where never tested)."""
+    out = np.full(y.shape, np.nan)
+    for tr, te in folds:
+        out[te] = make().fit(X[tr], y[tr]).predict(X[te])
+    return out
+
+
+def rmse(pred, y) -> float:
+    ok = np.isfinite(pred) & np.isfinite(y)
+    if y.ndim > 1:
+        ok = ok.all(axis=1)
+    return float(np.sqrt(np.mean((pred[ok] - y[ok]) ** 2))) if ok.any() else float("nan")
 
 
 def _cv_rmse(X, y, folds, C, gamma):
-    from sklearn.svm import SVR
+    return rmse(oof_predict(lambda: _svr(C, gamma), X, y, folds), y)
 
-    errs = []
-    for tr, te in folds:
-        m = SVR(kernel="rbf", C=C, gamma=gamma, epsilon=EPSILON).fit(X[tr], y[tr])
-        errs.append(np.mean((m.predict(X[te]) - y[te]) ** 2))
-    return float(np.sqrt(np.mean(errs)))
+
+def _grid(X, y, folds, pts, jobs):
+    from joblib import Parallel, delayed
+
+    res = Parallel(n_jobs=jobs)(delayed(_cv_rmse)(X, y, folds, 10 ** c, 10 ** g)
+                                for c, g in pts)
+    return list(zip(pts, res))
 
 
 def search(X, y, folds, jobs: int = 1, coarse_c=COARSE_C, coarse_g=COARSE_GAMMA):
     """Coarse-to-fine search; returns (C, gamma, cv rmse, every point tried)."""
-    from joblib import Parallel, delayed
-
-    def grid(cs, gs):
-        pts = [(c, g) for c in cs for g in gs]
-        res = Parallel(n_jobs=jobs)(delayed(_cv_rmse)(X, y, folds, 10 ** c, 10 ** g)
-                                    for c, g in pts)
-        return list(zip(pts, res))
-    coarse = grid(coarse_c, coarse_g)
+    coarse = _grid(X, y, folds, [(c, g) for c in coarse_c for g in coarse_g], jobs)
     (bc, bg), _ = min(coarse, key=lambda x: x[1])
-    fine = grid(bc + np.arange(-0.375, 0.376, 0.125), bg + np.arange(-0.375, 0.376, 0.125))
-    (fc, fg), err = min(coarse + fine, key=lambda x: x[1])
-    return 10 ** fc, 10 ** fg, err, coarse + fine
+    near = np.arange(-3, 4) * FINE_STEP
+
+    def around(b, span):
+        v = b + near
+        return v[(v >= span[0] - 1e-9) & (v <= span[-1] + 1e-9)]
+    seen = {(round(c, 6), round(g, 6)) for (c, g), _ in coarse}
+    fine_pts = [(c, g) for c in around(bc, coarse_c) for g in around(bg, coarse_g)
+                if (round(c, 6), round(g, 6)) not in seen]
+    tried = coarse + _grid(X, y, folds, fine_pts, jobs)
+    (fc, fg), err = min(tried, key=lambda x: x[1])
+    return 10 ** fc, 10 ** fg, err, tried
 
 
-def fit_channel(X, y, groups, channel: str, jobs: int = 1) -> ChannelFit:
+def exhaustive_points(coarse_c=COARSE_C, coarse_g=COARSE_GAMMA):
+    """Every point of the fine grid over the coarse grid's span (the baseline
+    the coarse-to-fine search is measured against)."""
+    cs = np.arange(coarse_c[0], coarse_c[-1] + 1e-9, FINE_STEP)
+    gs = np.arange(coarse_g[0], coarse_g[-1] + 1e-9, FINE_STEP)
+    return cs, gs
+
+
+def fit_channel(X, y, folds, channel: str, jobs: int = 1) -> ChannelFit:
+    """Scaled inputs, searched C and gamma, then one SVR on all rows given."""
     from sklearn.preprocessing import StandardScaler
-    from sklearn.svm import SVR
 
     scaler = StandardScaler().fit(X)
     Xs = scaler.transform(X)
-    folds, _ = _folds(groups, len(y))
     C, gamma, err, tried = search(Xs, y, folds, jobs)
-    svr = SVR(kernel="rbf", C=C, gamma=gamma, epsilon=EPSILON).fit(Xs, y)
-    return ChannelFit(channel, C, gamma, err, svr, scaler, tried)
+    lc, lg = np.log10(C), np.log10(gamma)
+    edge = bool(np.isclose(lc, COARSE_C[[0, -1]]).any() or np.isclose(lg, COARSE_GAMMA[[0, -1]]).any())
+    svr = _svr(C, gamma).fit(Xs, y)
+    return ChannelFit(channel, C, gamma, err, svr, scaler, tried, edge)
 
 
 def rbf_predict(X, mean, scale, support, dual, intercept, gamma):
@@ -85,3 +159,70 @@ def rbf_predict(X, mean, scale, support, dual, intercept, gamma):
     d2 = (np.sum(Xs ** 2, axis=1)[:, None] + np.sum(support ** 2, axis=1)[None, :]
           - 2 * Xs @ support.T)
     return np.exp(-gamma * np.maximum(d2, 0)) @ dual + intercept
+
+
+# -- baselines -----------------------------------------------------------------
+
+class GameRule:
+    """What games do today: a channel ramps linearly with the normalised
+    heart rate above a threshold, ``clip(b + a max(rcn - t, 0), 0, 1)``.
+    t, a, b are fitted (least squares over a grid of thresholds), which is
+    kinder to the rule than the hand-set constants games ship with."""
+
+    def __init__(self, rcn_column: int):
+        self.col = rcn_column
+
+    def fit(self, X, y):
+        r = X[:, self.col]
+        best = None
+        for t in np.linspace(0, 0.9, 37):
+            h = np.maximum(r - t, 0)
+            A = np.column_stack([np.ones_like(h), h])
+            (b, a), *_ = np.linalg.lstsq(A, y, rcond=None)
+            err = np.sum((np.clip(b + a * h, 0, 1) - y) ** 2)
+            if best is None or err < best[0]:
+                best = (err, t, a, b)
+        _, self.t, self.a, self.b = best
+        return self
+
+    def predict(self, X):
+        return np.clip(self.b + self.a * np.maximum(X[:, self.col] - self.t, 0), 0, 1)
+
+
+def boosted_trees():
+    """Gradient-boosted trees, scikit-learn's histogram implementation,
+    moderate settings (no per-channel search)."""
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    return HistGradientBoostingRegressor(max_iter=200, learning_rate=0.05, max_leaf_nodes=15,
+                                         min_samples_leaf=10, random_state=0)
+
+
+class MultiOutput:
+    """One model for every channel at once: RBF kernel ridge regression on
+    the scaled inputs, so all channels share one kernel and move together.
+    alpha and gamma are picked from a small grid on the given folds."""
+
+    GRID_ALPHA = (1e-3, 1e-2, 1e-1, 1.0)
+    GRID_GAMMA = (1e-2, 1e-1, 1.0)
+
+    def __init__(self, alpha=0.1, gamma=0.1):
+        self.alpha, self.gamma = alpha, gamma
+
+    def fit(self, X, Y):
+        from sklearn.kernel_ridge import KernelRidge
+        from sklearn.preprocessing import StandardScaler
+
+        self.scaler = StandardScaler().fit(X)
+        self.model = KernelRidge(alpha=self.alpha, kernel="rbf", gamma=self.gamma)
+        self.model.fit(self.scaler.transform(X), Y)
+        return self
+
+    def predict(self, X):
+        return self.model.predict(self.scaler.transform(X))
+
+    @classmethod
+    def select(cls, X, Y, folds):
+        scores = {(a, g): rmse(oof_predict(lambda: cls(a, g), X, Y, folds), Y)
+                  for a in cls.GRID_ALPHA for g in cls.GRID_GAMMA}
+        return min(scores, key=scores.get)

@@ -23,7 +23,17 @@ class ModelError(InputError):
     pass
 
 
-def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = None) -> Path:
+METABOLIC_DEFAULT = {
+    "model": "published", "work_method": "between", "step_s": 60.0,
+    "note": "the thesis's published constants from the training level; w = between-segment "
+            "mechanical power averaged over the trailing 60 s (trainer/metabolic.py)"}
+
+
+def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = None,
+               ranges: dict | None = None, evaluation: dict | None = None) -> Path:
+    """Write a model folder. ``ranges`` are the inputs' training spans
+    (predictions hold inputs at their edges); ``evaluation`` is kept as
+    read-only information (CV tables)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     arrays, channels = {}, {}
@@ -39,8 +49,9 @@ def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = 
     data = buf.getvalue()
     atomic_write_bytes(folder / "arrays.npz", data)
     manifest = {"format": FORMAT, "version": VERSION, "inputs": list(inputs),
-                "channels": channels, "metabolic": metabolic or {},
-                "provenance": provenance,
+                "input_ranges": ranges or {}, "channels": channels,
+                "metabolic": metabolic or METABOLIC_DEFAULT,
+                "provenance": provenance, "evaluation": evaluation or {},
                 "arrays": {"file": "arrays.npz", "sha256": hashlib.sha256(data).hexdigest(),
                            "bytes": len(data)}}
     atomic_write_text(folder / "manifest.json", json.dumps(manifest, indent=2) + "\n")
@@ -48,22 +59,58 @@ def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = 
 
 
 class Model:
-    def __init__(self, manifest: dict, arrays: dict):
+    """A loaded model: plain arrays, prediction in numpy alone."""
+
+    def __init__(self, manifest: dict, arrays: dict, folder: Path | None = None):
         self.manifest = manifest
+        self.folder = folder
         self.inputs = manifest["inputs"]
         self.channels = list(manifest["channels"])
         self._a = arrays
-
-    def predict(self, X) -> dict[str, np.ndarray]:
-        from exertion.trainer.expression import rbf_predict
-
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        out = {}
+        r = manifest.get("input_ranges") or {}
+        self.lo = np.array([r.get(k, [-np.inf, np.inf])[0] for k in self.inputs], float)
+        self.hi = np.array([r.get(k, [-np.inf, np.inf])[1] for k in self.inputs], float)
+        # per channel: scaled support vectors, their squared norms, and gamma
+        self._ch = []
         for ch in self.channels:
-            c = self.manifest["channels"][ch]
-            out[ch] = np.clip(rbf_predict(X, self._a[f"{ch}.mean"], self._a[f"{ch}.scale"],
-                                          self._a[f"{ch}.support"], self._a[f"{ch}.dual"],
-                                          c["intercept"], c["gamma"]), 0, 1)
+            c = manifest["channels"][ch]
+            sv = np.ascontiguousarray(self._a[f"{ch}.support"], dtype=float)
+            self._ch.append((ch, self._a[f"{ch}.mean"], self._a[f"{ch}.scale"], sv,
+                             np.sum(sv * sv, axis=1), self._a[f"{ch}.dual"],
+                             float(c["intercept"]), float(c["gamma"])))
+
+    @property
+    def provenance(self) -> dict:
+        return self.manifest.get("provenance", {})
+
+    def outside(self, X) -> np.ndarray:
+        """Rows with an input outside the training span."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        return ((X < self.lo) | (X > self.hi)).any(axis=1)
+
+    def predict(self, X, expressivity=None) -> dict[str, np.ndarray]:
+        """Channel weights in [0, 1] per row of X (columns = ``inputs``).
+        Inputs are held inside the training span (an RBF model far outside it
+        falls back to its intercept, whatever the effort); each channel is
+        multiplied by the character's expressivity (dict or sequence)."""
+        X = np.clip(np.atleast_2d(np.asarray(X, dtype=float)), self.lo, self.hi)
+        if isinstance(expressivity, dict):
+            gain = [float(expressivity.get(ch, 1.0)) for ch in self.channels]
+        elif expressivity is None:
+            gain = [1.0] * len(self.channels)
+        else:
+            gain = [float(v) for v in expressivity]
+            if len(gain) != len(self.channels):
+                raise ValueError(f"expressivity has {len(gain)} values for "
+                                 f"{len(self.channels)} channels ({', '.join(self.channels)})")
+        out = {}
+        for (ch, mean, scale, sv, sv2, dual, b, gamma), k in zip(self._ch, gain):
+            Xs = (X - mean) / scale
+            d2 = np.sum(Xs * Xs, axis=1)[:, None] + sv2[None, :] - 2.0 * (Xs @ sv.T)
+            np.maximum(d2, 0, out=d2)
+            np.multiply(d2, -gamma, out=d2)
+            np.exp(d2, out=d2)
+            out[ch] = np.clip(k * (d2 @ dual + b), 0, 1)
         return out
 
 
@@ -101,4 +148,7 @@ def load_model(folder) -> Model:
         for part in ("support", "dual", "mean", "scale"):
             if f"{ch}.{part}" not in arrays:
                 raise ModelError(f"{path}: {ch}.{part} is missing")
-    return Model(manifest, arrays)
+    try:
+        return Model(manifest, arrays, folder)
+    except (KeyError, TypeError, ValueError) as e:
+        raise ModelError(f"{mf}: incomplete model ({e})") from None

@@ -7,10 +7,10 @@ them, otherwise derived by the defaults of physiology.md; the metadata says
 which); mechanical work and power where they can be estimated; each
 channel raw and normalised by the participant's expressivity.
 
-Work and power, until the trainer's biomechanics exists: for strength
-exercises with loads, the concentric work of lifting the load 0.35 m per
-rep (W = m g 0.35 per rep, spread over the set); elsewhere not estimated
-(NaN), never invented.
+Work and power: from the session's work log or full-body capture where it
+has one (trainer.worksource); else, for strength exercises with loads, the
+concentric work of lifting the load 0.35 m per rep (W = m g 0.35 per rep,
+spread over the set); elsewhere not estimated (NaN), never invented.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from exertion.annotation import Annotation
 from exertion.errors import InputError
 from exertion.session import Session
 from exertion.trainer import physiology as phys
+from exertion.trainer.worksource import motion_work_log
 
 G = 9.81
 LIFT_M = 0.35
@@ -43,8 +44,10 @@ DEFINITIONS = {
     "respiration": "log, else 14 + rcn (45 - 14) breaths/min (thesis; Nicolo 2017 bounds)",
     "ventilation": "log only",
     "energy": "log, else Keytel 2005 (without VO2max)",
-    "work_j": "strength exercises with loads: load x g x 0.35 m per rep over the set; else NaN",
-    "power_w": "work_j / step length",
+    "work_j": "the session's work log or motion capture (between-segment work, 1 s steps) "
+              "where it has one; else strength exercises with loads: load x g x 0.35 m per "
+              "rep over the set; else NaN",
+    "power_w": "the power of the motion's 1 s step at this time; else work_j / step length",
     "<channel>": "the annotator's curve at this time (0-1)",
     "<channel>_norm": "the channel divided by the annotator's maximum keyed value in the "
                       "session (expressivity, system.md)",
@@ -152,8 +155,18 @@ def build_table(session: Session, annotation: Annotation, log, fps: float, frame
     cols["respiration"] = from_log("respiration", lambda: phys.respiration_from_rcn(rcn))
     cols["ventilation"] = from_log("ventilation", None)
     cols["energy"] = from_log("energy", lambda: phys.energy_keytel(hr, p.weight_kg, p.age, male))
+    power = work / np.where(dt > 0, dt, np.nan)
+    sources["work_j"] = "loads" if np.isfinite(work).any() else "absent"
+    wl, how = motion_work_log(session)
+    if wl is not None:
+        pw = wl.power_at(t - session.motion_offset_s)
+        have = np.isfinite(pw)
+        power[have], work[have] = pw[have], pw[have] * dt[have]
+        sources["work_j"] = how + ("" if have.all() else
+                                   f"; {100 * (~have).mean():.0f} % of rows outside it")
+    sources["power_w"] = sources["work_j"]
     cols["work_j"] = work
-    cols["power_w"] = work / np.where(dt > 0, dt, np.nan)
+    cols["power_w"] = power
     expressivity = {}
     for ch in annotation.channels:
         tr = annotation.tracks[ch.id]

@@ -1,0 +1,78 @@
+"""Work logs: mechanical work per time step, as `exertion motion -o` writes
+it or an ergometer exports it (CSV with ``time_s`` and ``work_j``, optional
+``power_w``). A session without full-body capture can still give the
+trainer its work input this way."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exertion.errors import InputError
+
+
+@dataclass
+class WorkLog:
+    """Step start times (s, the log's clock), work in each step (J), power (W)."""
+
+    times: np.ndarray
+    work_j: np.ndarray
+    power_w: np.ndarray
+    source: str = ""
+
+    def power_at(self, t) -> np.ndarray:
+        """The power of the step each time falls in; NaN outside the log."""
+        t = np.asarray(t, dtype=float)
+        i = np.searchsorted(self.times, t, side="right") - 1
+        step = np.diff(self.times).min() if len(self.times) > 1 else 1.0
+        end = self.times[-1] + step
+        ok = (i >= 0) & (t < end)
+        out = np.full(t.shape, np.nan)
+        out[ok] = self.power_w[np.clip(i[ok], 0, len(self.times) - 1)]
+        return out
+
+
+def read_work_log(path) -> WorkLog:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text work log (CSV expected)") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].startswith("#")]
+    if not rows:
+        raise InputError(f"{path}: empty work log")
+    head = [h.strip() for h in rows[0]]
+    for need in ("time_s", "work_j"):
+        if need not in head:
+            raise InputError(f"{path}: no {need} column (found: {', '.join(head)}); a work log "
+                             "has time_s, work_j and optionally power_w")
+    cols = {name: head.index(name) for name in ("time_s", "work_j", "power_w") if name in head}
+    values = {k: [] for k in cols}
+    for n, row in enumerate(rows[1:], start=2):
+        for k, i in cols.items():
+            try:
+                values[k].append(float(row[i]))
+            except (IndexError, ValueError):
+                got = row[i] if i < len(row) else "nothing"
+                raise InputError(f"{path}: line {n}: {k}: expected a number, got "
+                                 f"{got!r}") from None
+    t = np.asarray(values["time_s"])
+    w = np.asarray(values["work_j"])
+    if len(t) < 2:
+        raise InputError(f"{path}: a work log needs at least two steps")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        bad = int(np.argmax(~(np.diff(t) > 0))) + 3
+        raise InputError(f"{path}: line {bad}: time_s must increase")
+    if np.any(w < 0) or not np.all(np.isfinite(w)):
+        bad = int(np.argmax((w < 0) | ~np.isfinite(w))) + 2
+        raise InputError(f"{path}: line {bad}: work_j must be a finite number >= 0")
+    if "power_w" in values:
+        p = np.asarray(values["power_w"])
+    else:
+        p = w / np.diff(t, append=t[-1] + (t[-1] - t[-2]))
+    return WorkLog(t, w, p, str(path))
