@@ -629,14 +629,17 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
               help="A carried load: left=5, right=5 or back=10 (repeat).")
 @click.option("--rcn0", type=click.FloatRange(0, 1), default=0.05, show_default=True,
               help="Starting normalised heart rate (0 = resting).")
+@click.option("--repeat", default=1, show_default=True, type=click.IntRange(1, 1000),
+              help="Play the motion this many times back to back (a looped clip).")
 @click.option("--mapping", type=click.Path(dir_okay=False), help="Joint mapping (TOML).")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="curves.csv or curves.json (per frame).")
 def predict(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
-            loads, rcn0, mapping, output):
+            loads, rcn0, repeat, mapping, output):
     """Blend-shape curves, heart rate and metabolism per frame of a motion."""
     from exertion.io.atomic import atomic_write_text
     from exertion.io.bvh import read_bvh
+    from exertion.io.bvh import repeat as repeat_motion
     from exertion.session import Participant
     from exertion.trainer.modelfile import load_model
     from exertion.trainer.predict import load_default_model, predict_motion
@@ -654,8 +657,8 @@ def predict(motion_file, model_dir, age, sex, height, weight, training_level, ex
     gains = _parse_expressivity(expressivity, model.channels)
     p = Participant("character", "male" if sex in ("m", "male") else "female", age, height_cm,
                     weight, training_level)
-    res = predict_motion(model, read_bvh(motion_file), p, _parse_loads(loads), gains, rcn0,
-                         mapping)
+    res = predict_motion(model, repeat_motion(read_bvh(motion_file), repeat), p,
+                         _parse_loads(loads), gains, rcn0, mapping)
     prov = model.provenance
     cols = {"time_s": res.time_s, "frame": np.arange(len(res.time_s))}
     cols.update(res.curves)

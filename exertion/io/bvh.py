@@ -179,3 +179,21 @@ def read_bvh(path: str | Path) -> Motion:
         m.tpose_frame = True
         m.notes.append("frame 0 is a T-pose: left out")
     return m
+
+
+def repeat(motion: Motion, times: int) -> Motion:
+    """The motion played ``times`` times back to back, the root's
+    horizontal travel carried on (a character looping a clip)."""
+    if times <= 1:
+        return motion
+    root = motion.joints[0]
+    f = motion.frames
+    delta = np.zeros(f.shape[1])
+    for k, ch in enumerate(root.channels):
+        if ch.lower() in ("xposition", "zposition"):
+            i = root.first_channel + k
+            step = (f[-1, i] - f[0, i]) * len(f) / max(len(f) - 1, 1)
+            delta[i] = step
+    frames = np.concatenate([f + n * delta for n in range(times)])
+    return Motion(motion.source, motion.joints, motion.frame_time, frames, motion.tpose_frame,
+                  motion.notes + [f"played {times} times back to back"])

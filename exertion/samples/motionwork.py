@@ -2,7 +2,12 @@
 acted by the procedural skeleton (rest, a walk or run at the exercise's
 treadmill speed, dumbbell curls at the phase's rep rate with its load) and
 its between-segment power computed by the trainer's biomechanics, in 1 s
-steps with a little tracking noise."""
+steps with a little tracking noise.
+
+The procedural body moves more smoothly than a person (no trunk rotation,
+no heel strike), so its power is scaled to a real capture: walking at
+1.14 m/s it gives 0.245 J/kg/m between segments, CMU walk 12_01 (the same
+biomechanics, 1.78 m, 75 kg) 0.663 J/kg/m; hence REAL_BODY = 2.7."""
 
 from __future__ import annotations
 
@@ -15,6 +20,7 @@ import numpy as np
 from exertion.samples.scenarios import Scenario
 
 RATE = 30.0
+REAL_BODY = 2.7
 _KMH = re.compile(r"(\d+(?:\.\d+)?)\s*km/h")
 _SHARE = {"both_hands": {"left": 0.5, "right": 0.5}, "left_hand": {"left": 1.0},
           "right_hand": {"right": 1.0}, "back": {"back": 1.0}}
@@ -55,4 +61,4 @@ def scenario_power(sc: Scenario) -> np.ndarray:
             seg = np.resize(pw, b - a) if len(pw) < b - a else pw[:b - a]
             power[a:b] = seg
     noise = np.convolve(rng.normal(0, 1.5, n), np.ones(3) / 3, mode="same")
-    return np.maximum(power + noise, 0.0)
+    return np.maximum(REAL_BODY * power + noise, 0.0)

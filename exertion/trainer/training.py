@@ -69,7 +69,7 @@ def table_channels(df, channels=None) -> list[str]:
 
 
 def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=None,
-          max_rows: int = MAX_ROWS) -> TrainResult:
+          max_rows: int = MAX_ROWS, select: str = "auto") -> TrainResult:
     started = time.perf_counter()
     for col in ("session", "participant", "video_time_s"):
         if col not in df.columns:
@@ -95,7 +95,9 @@ def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=N
     groups = d["participant"].astype(str).to_numpy()
     sessions = d["_key"].to_numpy()
     schemes = ex.cv_schemes(groups, sessions)
-    sel = ex.selection_scheme(schemes, groups)
+    sel = ex.selection_scheme(schemes, groups) if select == "auto" else select
+    if sel not in schemes:
+        raise InputError(f"cannot select on {sel}: the tables have one participant")
     if "participants" not in schemes:
         notes.append("one participant: leave-one-participant-out is not possible")
     elif sel == "blocks":
@@ -138,7 +140,10 @@ def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=N
     rows = {"session": d["session"].astype(str).to_numpy(), "key": sessions,
             "participant": groups, "video_time_s": d["video_time_s"].to_numpy(float),
             "targets": {ch: Y[:, j] for j, ch in enumerate(chans)}}
-    ranges = {c: [float(np.min(X[:, i])), float(np.max(X[:, i]))] for i, c in enumerate(use)}
+    # the span predictions hold inputs inside: where the training data lie
+    # (1st-99th percentile), not the odd extreme a transition left
+    ranges = {c: [float(np.percentile(X[:, i], 1)), float(np.percentile(X[:, i], 99))]
+              for i, c in enumerate(use)}
     res = TrainResult(use, chans, fits, sel, list(schemes), cv, oof, rows, ranges, len(df),
                       usable, mo, notes=notes)
     res.heart_rate = heart_rate_check(df)
