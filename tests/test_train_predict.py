@@ -1,0 +1,148 @@
+"""Training and synthesis as a user runs them: export the samples, train,
+read the report, predict from real motion capture."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import SAMPLES, SHARED
+
+JUMPS = SHARED / "motion" / "cmu-01_01-jumps.bvh"
+WALK = SHARED / "motion" / "cmu-12_01-walk.bvh"
+BODY = ["--age", "30", "--sex", "m", "--height", "1.78", "--weight", "75",
+        "--training-level", "5"]
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "exertion", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    d = tmp_path_factory.mktemp("train")
+    r = run("export", SAMPLES / "cardio", SAMPLES / "strength", "--rate", "1",
+            "-o", d / "t.parquet")
+    assert r.returncode == 0, r.stderr
+    r = run("train", d / "t.parquet", "-o", d / "model", "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    return d, r
+
+
+def test_train_writes_a_model_and_a_report_worth_reading(trained):
+    d, r = trained
+    man = json.loads((d / "model" / "manifest.json").read_text())
+    assert man["inputs"] == ["work_j", "power_w", "rcn", "epoc"]
+    assert set(man["channels"]) == {"mouth_stretch", "mouth_open", "eye_squint", "brows"}
+    assert man["provenance"]["generated_data"] is True
+    ev = man["evaluation"]["cv_rmse_0_100"]
+    for ch, by_model in ev.items():
+        assert set(by_model) == {"svr", "game_rule", "boosted_trees", "multi_output"}
+        for scheme in ("participants", "blocks"):
+            assert 0 < by_model["svr"][scheme] < 40, (ch, scheme)
+        # the learnt model beats the games' ramp on the held-out blocks
+        assert by_model["svr"]["blocks"] < by_model["game_rule"]["blocks"], ch
+    page = (d / "model" / "report.html").read_text()
+    for part in ("leave one participant out", "contiguous time blocks", "thesis",
+                 "generated sample sessions", "Heart rate predicted"):
+        assert part in page
+    imgs = [p for p in (d / "model" / "report").iterdir() if p.suffix == ".png"]
+    assert {p.name for p in imgs} >= {"curves-brows.png", "heart-rate.png", "search.png"}
+    assert all(p.stat().st_size > 10_000 for p in imgs)
+    assert "CV RMSE (0-100), blocks" in r.stdout
+    # the refitted formula tracks the measured heart rate of the samples
+    for h in man["evaluation"]["heart_rate"]:
+        assert h["refit_r"] > 0.95
+
+
+def test_predict_from_real_motion_rises_with_effort(trained, tmp_path):
+    d, _ = trained
+    r = run("predict", JUMPS, "--model", d / "model", *BODY, "--repeat", "8",
+            "-o", tmp_path / "j.csv")
+    assert r.returncode == 0, r.stderr
+    df = pd.read_csv(tmp_path / "j.csv")
+    chans = ["mouth_stretch", "mouth_open", "eye_squint", "brows"]
+    assert list(df.columns[:6]) == ["time_s", "frame", *chans]
+    assert {"hr", "rcn", "vo2", "epoc", "respiration"} <= set(df.columns)
+    assert ((df[chans] >= 0) & (df[chans] <= 1)).all().all()
+    q = len(df) // 4
+    # three minutes of jumping: heart rate, stretch and open mouth climb
+    assert df["hr"].iloc[-q:].mean() > df["hr"].iloc[:q].mean() + 30
+    for ch in ("mouth_stretch", "mouth_open"):
+        assert df[ch].iloc[-q:].mean() > df[ch].iloc[:q].mean() + 0.1, ch
+    # a walk is an easier effort than jumping
+    r = run("predict", WALK, "--model", d / "model", *BODY, "-o", tmp_path / "w.json")
+    assert r.returncode == 0, r.stderr
+    walk = json.loads((tmp_path / "w.json").read_text())["frames"]
+    jumps_first = df.iloc[:len(walk["time_s"]) * 3]
+    assert np.mean(walk["mouth_stretch"]) < jumps_first["mouth_stretch"].mean()
+    assert np.mean(walk["eye_squint"]) < jumps_first["eye_squint"].mean()
+
+
+def test_expressivity_and_the_bundled_model(tmp_path):
+    r1 = run("predict", WALK, *BODY, "-o", tmp_path / "a.csv")
+    r2 = run("predict", WALK, *BODY, "--expressivity", "0.5,1,1,1.16", "-o", tmp_path / "b.csv")
+    assert r1.returncode == 0 and r2.returncode == 0, r1.stderr + r2.stderr
+    assert "bundled default, trained by exertion on its generated sample sessions" in r1.stdout
+    a, b = pd.read_csv(tmp_path / "a.csv"), pd.read_csv(tmp_path / "b.csv")
+    assert np.allclose(b["mouth_stretch"], 0.5 * a["mouth_stretch"], atol=1e-4)
+    assert np.allclose(b["mouth_open"], a["mouth_open"], atol=1e-6)
+    assert np.allclose(b["brows"], np.clip(1.16 * a["brows"], 0, 1), atol=1e-4)
+    bad = run("predict", WALK, *BODY, "--expressivity", "1,1", "-o", tmp_path / "c.csv")
+    assert bad.returncode == 2 and "2 values for 4 channels" in bad.stderr
+    bad = run("predict", WALK, *BODY, "--model", tmp_path, "-o", tmp_path / "c.csv")
+    assert bad.returncode == 2 and "no manifest.json" in bad.stderr
+    assert "Traceback" not in bad.stderr
+
+
+def test_loads_add_effort(tmp_path):
+    from exertion.io.bvh import read_bvh
+    from exertion.session import Participant
+    from exertion.trainer.predict import load_default_model, predict_motion
+
+    m = load_default_model()
+    p = Participant("c", "male", 30, 178, 75, 5)
+    motion = read_bvh(WALK)
+    free = predict_motion(m, motion, p)
+    loaded = predict_motion(m, motion, p, {"back": 20.0, "left": 5.0, "right": 5.0})
+    assert loaded.state["power_w"].mean() > free.state["power_w"].mean() * 1.1
+
+
+def test_work_logs_are_read_strictly(tmp_path):
+    from exertion.errors import InputError
+    from exertion.io.worklog import read_work_log
+
+    f = tmp_path / "w.csv"
+    f.write_text("# from an ergometer\ntime_s,work_j\n0,10\n1,20\n2,30\n")
+    wl = read_work_log(f)
+    assert list(wl.power_w) == [10, 20, 30]
+    assert np.isnan(wl.power_at([-0.5, 3.5])).all() and wl.power_at([1.5])[0] == 20
+    for text, msg in (("time_s,power_w\n0,1\n", "no work_j column"),
+                      ("time_s,work_j\n0,1\n1,x\n", "line 3: work_j: expected a number"),
+                      ("time_s,work_j\n0,1\n0,2\n", "time_s must increase"),
+                      ("time_s,work_j\n0,1\n1,-2\n", "work_j must be a finite number >= 0")):
+        f.write_text(text)
+        with pytest.raises(InputError, match=msg):
+            read_work_log(f)
+
+
+def test_a_sessions_motion_capture_gives_its_work_with_the_exercise_loads(tmp_path):
+    from exertion.io.session_file import load_session
+    from exertion.samples.mocap import generate
+    from exertion.trainer.worksource import motion_work_log
+
+    folder = generate(tmp_path / "m", minutes=2)
+    s = load_session(folder)
+    wl, how = motion_work_log(s)
+    assert "motion capture" in how and len(wl.times) >= 110
+    curl = next(e for e in s.exercises if e.name == "curl")
+    s.exercises = [e for e in s.exercises if e is not curl]
+    bare, _ = motion_work_log(s)
+    m = (wl.times >= curl.start_s) & (wl.times < curl.end_s - 1)
+    assert wl.power_w[m].mean() > bare.power_w[m].mean() + 5     # 8 kg in the hands
+    assert np.allclose(wl.power_w[~m & (wl.times < curl.start_s)],
+                       bare.power_w[~m & (wl.times < curl.start_s)])
