@@ -148,7 +148,9 @@ def head(file, settings, mapping, output, size, turn):
 @click.option("--screenshot", type=click.Path(dir_okay=False),
               help="Save a screenshot of the window (with --quit-after).")
 @click.option("--quit-after", type=float, help="Close after this many seconds.")
-def annotate(session, annotator, poses_name, screenshot, quit_after):
+@click.option("--model", metavar="DIR|default",
+              help="Show this model's prediction as dashed ghost curves (G toggles them).")
+def annotate(session, annotator, poses_name, screenshot, quit_after, model):
     """Key a session: the participant video beside the avatar.
 
     Every change of a channel at the current time becomes a key; work is
@@ -158,7 +160,7 @@ def annotate(session, annotator, poses_name, screenshot, quit_after):
     """
     from exertion.annotator.app import run
 
-    sys.exit(run(session, annotator, poses_name, screenshot, quit_after))
+    sys.exit(run(session, annotator, poses_name, screenshot, quit_after, model))
 
 
 @cli.command()

@@ -250,3 +250,52 @@ def test_blind_pose_mode_keys_only_at_the_poses(qtbot, tmp_path):
         assert len(w.timeline.keys["brows"].data) == 1  # only this annotator's own keys
     finally:
         w.shutdown()
+
+
+def test_a_models_prediction_shows_as_ghost_curves_scaled_by_the_keyed_maximum(qtbot,
+                                                                               session_dir):
+    from exertion.annotator.app import build_window
+    from exertion.trainer.predict import load_default_model
+
+    w, messages = build_window(session_dir, "alice", avatar_size=128, model="default")
+    qtbot.addWidget(w)
+    w.show()
+    try:
+        assert any("bundled model" in m and "prediction" in m for m in messages)
+        ghosts = {c: w.timeline.ghost_curves[c].getData() for c in w.channel_ids}
+        t, v = ghosts["mouth_open"]
+        assert len(t) > 100 and np.nanmax(v) <= 1 and np.nanmin(v) >= 0
+        # nothing keyed yet: the model's own units; the run (45-125 s) above the walk
+        run, walk = v[(t > 100) & (t < 124)], v[(t > 10) & (t < 40)]
+        assert np.nanmean(run) > np.nanmean(walk) + 0.1
+        expected = w.timeline._ghost[1]["mouth_open"]
+        assert np.allclose(v, expected, equal_nan=True)
+        # a key sets the annotator's maximum: the ghost scales to it
+        w.seek(60.0)
+        w._change("mouth_open", 0.5, 60.0)
+        w._refresh(force=True)
+        qtbot.waitUntil(lambda: np.allclose(w.timeline.ghost_curves["mouth_open"].getData()[1],
+                                            np.clip(0.5 * expected, 0, 1), equal_nan=True),
+                        timeout=5000)
+        w.act("toggle_ghost")
+        assert not w.timeline.ghost_visible
+        w.act("toggle_ghost")
+        assert w.timeline.ghost_visible
+        assert load_default_model().provenance["generated_data"] is True
+    finally:
+        w.shutdown()
+
+
+def test_a_model_that_cannot_be_used_is_a_message_not_a_failure(qtbot, session_dir, tmp_path):
+    from exertion.annotator.app import build_window
+
+    w, messages = build_window(session_dir, "alice", avatar_size=128, model=str(tmp_path))
+    qtbot.addWidget(w)
+    try:
+        assert any("model prediction not shown" in m and "no manifest.json" in m
+                   for m in messages)
+        assert w.timeline._ghost is None
+        w.act("toggle_ghost")   # says why instead of failing
+        assert "no model prediction" in w.banner.text()
+    finally:
+        w.shutdown()

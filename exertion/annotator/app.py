@@ -74,7 +74,8 @@ def headless() -> bool:
 
 
 def build_window(session_dir, annotator: str, poses_name: str | None = None,
-                 avatar_size: int = 384, autosave_s: float = 10.0, devices=None):
+                 avatar_size: int = 384, autosave_s: float = 10.0, devices=None,
+                 model: str | None = None):
     """Open everything a keying session needs; returns (window, messages)."""
     from exertion.annotator.bindings import load_bindings
     from exertion.annotator.window import AnnotatorWindow
@@ -111,13 +112,31 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
     messages += store.recovery.messages()
     window = AnnotatorWindow(session, store, video, build_head(), load_bindings(keys_file()),
                              hr_log=hr, avatar_size=avatar_size, poses=poses, devices=devices)
+    if model:
+        messages.append(_attach_model(window, model))
     for m in messages:
         window.show_banner(m)
     return window, messages
 
 
+def _attach_model(window, model: str) -> str:
+    """Ghost curves from a model folder or the bundled default; a problem
+    becomes a message, never a failure to open the session."""
+    from exertion.trainer.modelfile import load_model
+    from exertion.trainer.predict import load_default_model
+
+    try:
+        m = load_default_model() if model == "default" else load_model(model)
+        label = "the bundled model (trained on generated samples)" if model == "default" \
+            else f"model {Path(model).name}"
+        return window.set_model(m, label)
+    except InputError as e:
+        return f"model prediction not shown: {e}"
+
+
 def run(session_dir, annotator: str | None = None, poses_name: str | None = None,
-        screenshot: str | None = None, quit_after: float | None = None) -> int:
+        screenshot: str | None = None, quit_after: float | None = None,
+        model: str | None = None) -> int:
     offscreen = headless()
     if offscreen:
         os.environ["QT_QPA_PLATFORM"] = "offscreen"
@@ -140,7 +159,8 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     devices = Devices()
     devices.start()
     try:
-        window, messages = build_window(session_dir, annotator, poses_name, devices=devices)
+        window, messages = build_window(session_dir, annotator, poses_name, devices=devices,
+                                        model=model)
     except BaseException:
         devices.stop()
         raise

@@ -54,6 +54,7 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
     "redo": (("Ctrl+Shift+Z", "Ctrl+Y"), "redo"),
     "save": (("Ctrl+S",), "save now"),
     "pass_mode": (("Ctrl+P",), "guided pass mode on / off"),
+    "toggle_ghost": (("G",), "show / hide the model's prediction (dashed)"),
     "help": (("F1", "?"), "this help"),
 }
 

@@ -114,6 +114,15 @@ class Timeline(pg.PlotWidget):
         self.scene().sigMouseClicked.connect(self._clicked)
         p.getViewBox().sigXRangeChanged.connect(lambda *_: self._redraw_curves())
         self._preview = None
+        self._ghost = None          # (times, {channel: normalised prediction})
+        self.ghost_curves = {}
+        for ch in channels:
+            c = QColor(ch.colour)
+            c = c.lighter(135)
+            item = pg.PlotCurveItem(pen=pg.mkPen(c, width=2.4, style=Qt.PenStyle.DashLine))
+            item.setZValue(20)      # over the keys: the point is to compare
+            p.addItem(item)
+            self.ghost_curves[ch.id] = item
 
     def _sync_views(self):
         self.hr_view.setGeometry(self.getPlotItem().getViewBox().sceneBoundingRect())
@@ -145,6 +154,32 @@ class Timeline(pg.PlotWidget):
             self.hr_view.setYRange(lo - 5, hi + 5)
         self._sync_views()
 
+    def set_ghost(self, times, normalised: dict | None):
+        """A model's prediction beside the keyed curves, drawn dashed in each
+        channel's colour, scaled by the channel's current keyed maximum."""
+        self._ghost = (np.asarray(times, dtype=float), normalised) if normalised else None
+        self._redraw_ghosts()
+
+    def show_ghost(self, on: bool):
+        for item in self.ghost_curves.values():
+            item.setVisible(on)
+
+    @property
+    def ghost_visible(self) -> bool:
+        return self._ghost is not None and any(i.isVisible() for i in self.ghost_curves.values())
+
+    def _redraw_ghosts(self):
+        from exertion.trainer.ghost import Ghost, scaled
+
+        for cid, item in self.ghost_curves.items():
+            if self._ghost is None or cid not in self._ghost[1]:
+                item.setData([], [])
+                continue
+            tr = self._tracks.get(cid)
+            top = float(tr.values.max()) if tr is not None and len(tr) else None
+            g = Ghost(self._ghost[0], self._ghost[1])
+            item.setData(g.times, scaled(g, cid, top), connect="finite")
+
     def set_tracks(self, tracks: dict):
         self._tracks = tracks
         for cid, tr in tracks.items():
@@ -154,6 +189,8 @@ class Timeline(pg.PlotWidget):
                           if c in tracks and tracks[c].has_key(t)}
         self._show_selection()
         self._redraw_curves()
+        if self._ghost is not None:
+            self._redraw_ghosts()
 
     def _redraw_curves(self):
         x0, x1 = self.getPlotItem().getViewBox().viewRange()[0]

@@ -200,6 +200,22 @@ class AnnotatorWindow(QMainWindow):
             self.transport.seek(self.poses[0])
         self._refresh(force=True)
 
+    def set_model(self, model, label: str = "model") -> str:
+        """Show ``model``'s prediction for this session as dashed ghost curves;
+        returns a status line (or raises InputError saying why it cannot)."""
+        from exertion.trainer.ghost import session_ghost
+
+        if self.hr_log is None:
+            from exertion.errors import InputError
+
+            raise InputError("no heart-rate log: the model's inputs come from it")
+        g = session_ghost(self.session, self.store.annotation, self.hr_log, self.video.fps,
+                          self.video.frame_count, model)
+        self.timeline.set_ghost(g.times, g.normalised)
+        self.timeline.show_ghost(True)
+        return f"dashed curves: {label}'s prediction (G hides them)" + \
+            (f"; {g.note}" if g.note else "")
+
     def _show_heart_rate(self):
         s, log = self.session.sync, self.hr_log
         if log is None or s.hr_offset_s is None:
@@ -342,6 +358,12 @@ class AnnotatorWindow(QMainWindow):
             self.store.save()
         elif action == "pass_mode":
             k.pass_mode = not k.pass_mode
+        elif action == "toggle_ghost":
+            if self.timeline._ghost is None:
+                self.show_banner("no model prediction to show: open the session with "
+                                 "exertion annotate --model DIR (or --model default)")
+            else:
+                self.timeline.show_ghost(not self.timeline.ghost_visible)
         elif action == "help":
             self.help.setVisible(not self.help.isVisible())
         self._refresh()
