@@ -210,8 +210,8 @@ def heart_rate_check(df) -> list[dict]:
 def metabolic_section(res, use: str) -> dict:
     """The model's metabolic part: the published default, or (``fitted``)
     the formula refitted to the training sessions, as trend lines over the
-    training level when the levels differ (the thesis's model), else the
-    mean constants. The per-session refits are kept either way."""
+    training level when three or more levels were seen (the thesis's model),
+    else the mean constants for every level. The per-session refits are kept either way."""
     from exertion.trainer.metabolic import ParticipantFit, fit_trend
     from exertion.trainer.modelfile import METABOLIC_DEFAULT
 
@@ -230,7 +230,7 @@ def metabolic_section(res, use: str) -> dict:
     fits = [ParticipantFit(f["training_level"], MetabolicConstants(f["s"], f["c_up"],
                                                                    f["c_down"]), f["s"], 0)
             for f in fitted]
-    if len({f.training_level for f in fits}) >= 2:
+    if len({f.training_level for f in fits}) >= 3:   # two points make any line
         tr = fit_trend(fits)
         lines = {"s": list(tr.s), "c_up": list(tr.c_up), "c_down": list(tr.c_down)}
     else:
