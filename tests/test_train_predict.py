@@ -146,3 +146,23 @@ def test_a_sessions_motion_capture_gives_its_work_with_the_exercise_loads(tmp_pa
     assert wl.power_w[m].mean() > bare.power_w[m].mean() + 5     # 8 kg in the hands
     assert np.allclose(wl.power_w[~m & (wl.times < curl.start_s)],
                        bare.power_w[~m & (wl.times < curl.start_s)])
+
+
+def test_the_models_metabolic_part_decides_how_fast_heart_rate_follows_power():
+    from types import SimpleNamespace
+
+    from exertion.trainer.metabolic import MetabolicConstants, rcn_from_power, simulate_rcn
+    from exertion.trainer.modelfile import METABOLIC_DEFAULT
+    from exertion.trainer.predict import metabolic_rcn
+
+    power = np.r_[np.full(120, 300.0), np.full(120, 0.0)]
+    published = metabolic_rcn(SimpleNamespace(manifest={"metabolic": METABOLIC_DEFAULT}),
+                              power, 5, 0.05)
+    assert np.allclose(published, rcn_from_power(power, MetabolicConstants.published(5), 0.05))
+    k = {"s": [60.0, 0.0], "c_up": [0.004, 0.0], "c_down": [0.002, 0.0]}
+    fitted = metabolic_rcn(SimpleNamespace(manifest={"metabolic": {
+        "model": "fitted", "step_s": 1.0, "trend": k}}), power, 5, 0.05)
+    assert np.allclose(fitted, simulate_rcn(power, MetabolicConstants(60, 0.004, 0.002), 0.05))
+    # per-second steps climb within a minute; the physiological default takes minutes
+    assert fitted[60] > 0.9 and published[60] < 0.5
+    assert published[119] > published[60] and published[-1] < published[119]
