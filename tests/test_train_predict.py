@@ -9,10 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import SAMPLES, SHARED
-
-JUMPS = SHARED / "motion" / "cmu-01_01-jumps.bvh"
-WALK = SHARED / "motion" / "cmu-12_01-walk.bvh"
+from conftest import SAMPLES, shared
 BODY = ["--age", "30", "--sex", "m", "--height", "1.78", "--weight", "75",
         "--training-level", "5"]
 
@@ -20,6 +17,14 @@ BODY = ["--age", "30", "--sex", "m", "--height", "1.78", "--weight", "75",
 def run(*args):
     return subprocess.run([sys.executable, "-m", "exertion", *map(str, args)],
                           capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def generated_motion(tmp_path_factory):
+    """A generated motion capture (run, squats, curls), present on every machine."""
+    from exertion.samples.mocap import generate
+
+    return generate(tmp_path_factory.mktemp("mocap") / "m", minutes=1.5) / "motion.bvh"
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +66,7 @@ def test_train_writes_a_model_and_a_report_worth_reading(trained):
 
 def test_predict_from_real_motion_rises_with_effort(trained, tmp_path):
     d, _ = trained
+    JUMPS, WALK = shared("motion/cmu-01_01-jumps.bvh"), shared("motion/cmu-12_01-walk.bvh")
     r = run("predict", JUMPS, "--model", d / "model", *BODY, "--repeat", "8",
             "-o", tmp_path / "j.csv")
     assert r.returncode == 0, r.stderr
@@ -83,7 +89,8 @@ def test_predict_from_real_motion_rises_with_effort(trained, tmp_path):
     assert np.mean(walk["eye_squint"]) < jumps_first["eye_squint"].mean()
 
 
-def test_expressivity_and_the_bundled_model(tmp_path):
+def test_expressivity_and_the_bundled_model(tmp_path, generated_motion):
+    WALK = generated_motion
     r1 = run("predict", WALK, *BODY, "-o", tmp_path / "a.csv")
     r2 = run("predict", WALK, *BODY, "--expressivity", "0.5,1,1,1.16", "-o", tmp_path / "b.csv")
     assert r1.returncode == 0 and r2.returncode == 0, r1.stderr + r2.stderr
@@ -99,14 +106,14 @@ def test_expressivity_and_the_bundled_model(tmp_path):
     assert "Traceback" not in bad.stderr
 
 
-def test_loads_add_effort(tmp_path):
+def test_loads_add_effort(tmp_path, generated_motion):
     from exertion.io.bvh import read_bvh
     from exertion.session import Participant
     from exertion.trainer.predict import load_default_model, predict_motion
 
     m = load_default_model()
     p = Participant("c", "male", 30, 178, 75, 5)
-    motion = read_bvh(WALK)
+    motion = read_bvh(generated_motion)
     free = predict_motion(m, motion, p)
     loaded = predict_motion(m, motion, p, {"back": 20.0, "left": 5.0, "right": 5.0})
     assert loaded.state["power_w"].mean() > free.state["power_w"].mean() * 1.1

@@ -192,6 +192,11 @@ cross-validated, so a model that merely memorises scores worse here than it woul
 <h2>Heart rate predicted from motion against measured</h2>
 <table><tr><th>session</th><th>default r</th><th>default RMSE (bpm)</th><th>refit r</th>
 <th>refit RMSE (bpm)</th><th>step</th></tr>{hr_rows}</table>
+<p>Both run freely from the first measured value, as a game would. The default is the
+thesis's formula with its published constants on 60 s mean power: it moves over minutes. Where
+it lags far behind while the refit tracks, these sessions' heart rate follows power faster
+than that (the bundled samples are compressed in time); <code>exertion train --metabolic
+fitted</code> stores the refitted formula in the model instead.</p>
 {img(hr)}
 </body></html>
 """
