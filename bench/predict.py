@@ -4,7 +4,8 @@ metabolic step) for 1, 100 and 1000 characters at once.
 Ours: the model's plain-array predictor (numpy), plus one vectorised step
 of the metabolic formula for every character. Baselines in the same run:
 scikit-learn's SVR.predict on the same support vectors, and calling our
-predictor once per character (a naive engine loop).
+predictor once per character (a naive engine loop). Also the exported ONNX
+graph in ONNX Runtime (what an engine would run), when installed.
 
 Goal (issue 9): 1000 characters in <= 16 ms.
 
@@ -70,8 +71,16 @@ def main():
     print(f"bundled model: {len(m.channels)} channels, {nsv} support vectors in all, "
           f"inputs {', '.join(m.inputs)}")
     k = MetabolicConstants.published(5)
+    try:
+        import onnxruntime as ort
+
+        from exertion.trainer.onnx_export import to_onnx
+
+        sess = ort.InferenceSession(to_onnx(m), providers=["CPUExecutionProvider"])
+    except ImportError:
+        sess = None
     print(f"{'characters':>10s} {'ours p50':>9s} {'p95':>6s} {'sklearn p50':>11s} "
-          f"{'loop p50':>9s}  (ms per frame)")
+          f"{'loop p50':>9s} {'ONNX RT p50':>11s}  (ms per frame)")
     for n in (1, 100, 1000):
         X = lo + rng.uniform(0, 1, (n, len(lo))) * (hi - lo)
         rcn = rng.uniform(0, 1, n)
@@ -92,8 +101,12 @@ def main():
         a50, a95 = timeit(ours)
         b50, _ = timeit(sklearn)
         c50, _ = timeit(loop, 5 if n > 100 else 20)
+        gain = np.ones(len(m.channels), np.float32)
+        X32 = X.astype(np.float32)
+        d50 = timeit(lambda: sess.run(None, {"inputs": X32, "expressivity": gain}))[0] \
+            if sess else float("nan")
         check = max(float(np.max(np.abs(ours()[ch] - v))) for ch, v in zip(m.channels, sklearn()))
-        print(f"{n:10d} {a50:9.3f} {a95:6.3f} {b50:11.3f} {c50:9.2f}   "
+        print(f"{n:10d} {a50:9.3f} {a95:6.3f} {b50:11.3f} {c50:9.2f} {d50:11.3f}   "
               f"(max |ours - sklearn| {check:.1e})")
     print("goal: 1000 characters <= 16 ms")
 

@@ -699,6 +699,27 @@ def predict(motion_file, model_dir, age, sex, height, weight, training_level, ex
     click.echo(f"curves: {output}")
 
 
+@cli.command("onnx")
+@click.argument("model_dir", required=False, type=click.Path(file_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The .onnx file to write.")
+def onnx_cmd(model_dir, output):
+    """Export a model (default: the bundled one) as ONNX for game engines."""
+    from exertion.trainer.modelfile import load_model
+    from exertion.trainer.onnx_export import export_onnx
+    from exertion.trainer.predict import load_default_model
+
+    model = load_model(model_dir) if model_dir else load_default_model()
+    path = export_onnx(model, output)
+    click.echo(f"{path}: ONNX (opset 17), {path.stat().st_size // 1024} KB")
+    click.echo(f"  in:  inputs [N, {len(model.inputs)}] float32 = {', '.join(model.inputs)}; "
+               f"expressivity [{len(model.channels)}] float32")
+    click.echo(f"  out: channels [N, {len(model.channels)}] float32 in [0, 1] = "
+               f"{', '.join(model.channels)}")
+    if model.provenance.get("generated_data"):
+        click.echo("  (the bundled model: trained on generated sample sessions)")
+
+
 def _parse_expressivity(text, channels) -> dict[str, float] | None:
     if not text:
         return None

@@ -12,22 +12,21 @@ class NoQt(importlib.abc.MetaPathFinder):
 sys.meta_path.insert(0, NoQt())
 """
 
-QT_FREE = ["exertion", "exertion.channels", "exertion.track", "exertion.interpolation",
-           "exertion.annotation", "exertion.edits", "exertion.editor", "exertion.history",
-           "exertion.thinning", "exertion.session", "exertion.cli",
-           "exertion.io.session_file", "exertion.io.annotation_file", "exertion.io.store",
-           "exertion.io.journal", "exertion.io.lock", "exertion.io.inspect",
-           "exertion.io.video", "exertion.io.hr", "exertion.viewer.head",
-           "exertion.viewer.procedural", "exertion.viewer.render", "exertion.viewer.gltf",
-           "exertion.viewer.load", "exertion.samples", "exertion.trainer.metabolic",
-           "exertion.transport", "exertion.keying", "exertion.io.poses", "exertion.io.sync",
-           "exertion.io.audio", "exertion.io.tables", "exertion.trainer.tables",
-           "exertion.analysis.poses", "exertion.analysis.agreement",
-           "exertion.analysis.report", "exertion.samples.annotators",
-           "exertion.devices.midi", "exertion.devices.spacemouse", "exertion.devices.manager",
-           "exertion.devices.fake", "exertion.devices.profile", "exertion.devices.takeover",
-           "exertion.io.bvh", "exertion.trainer.skeleton", "exertion.trainer.biomech",
-           "exertion.samples.mocap"]
+def _qt_free_modules():
+    """Every module but the Qt application (and the ``__main__`` entry points)."""
+    import pkgutil
+
+    import exertion
+
+    names = ["exertion"]
+    for info in pkgutil.walk_packages(exertion.__path__, "exertion."):
+        if info.name.startswith("exertion.annotator") or info.name.endswith("__main__"):
+            continue
+        names.append(info.name)
+    return names
+
+
+QT_FREE = _qt_free_modules()
 
 
 def test_qt_free_parts_import_without_qt():

@@ -173,3 +173,24 @@ def test_the_models_metabolic_part_decides_how_fast_heart_rate_follows_power():
     # per-second steps climb within a minute; the physiological default takes minutes
     assert fitted[60] > 0.9 and published[60] < 0.5
     assert published[119] > published[60] and published[-1] < published[119]
+
+
+def test_onnx_export_computes_what_the_model_does(tmp_path):
+    ort = pytest.importorskip("onnxruntime")
+    from exertion.trainer.predict import load_default_model
+
+    r = run("onnx", "-o", tmp_path / "m.onnx")
+    assert r.returncode == 0, r.stderr
+    assert "inputs [N, 4] float32 = work_j, power_w, rcn, epoc" in r.stdout
+    m = load_default_model()
+    s = ort.InferenceSession(str(tmp_path / "m.onnx"), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(1)
+    # inside and well outside the training span (held at its edge by both)
+    X = (m.lo + rng.uniform(-0.5, 1.5, (300, 4)) * (m.hi - m.lo)).astype(np.float32)
+    gain = np.array([1.0, 0.7, 1.16, 0.9], np.float32)
+    got = s.run(None, {"inputs": X, "expressivity": gain})[0]
+    want = m.predict(X.astype(float), list(gain))
+    assert got.shape == (300, 4)
+    assert np.abs(got - np.column_stack([want[c] for c in m.channels])).max() < 1e-6
+    bad = run("onnx", tmp_path, "-o", tmp_path / "x.onnx")
+    assert bad.returncode == 2 and "no manifest.json" in bad.stderr
