@@ -571,13 +571,13 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
 
     from exertion.trainer.modelfile import save_model
     from exertion.trainer.report import THESIS_RMSE, write_report
-    from exertion.trainer.training import SHORT_LABELS, metabolic_section
+    from exertion.trainer.training import SHORT_LABELS, check_tables, metabolic_section
     from exertion.trainer.training import train as run_training
 
     df = _read_tables(tables)
     wanted = [c.strip() for c in inputs.split(",") if c.strip()]
     chans = [c.strip() for c in channels.split(",")] if channels else None
-    n = len(chans) if chans else sum(k.endswith("_norm") for k in df.columns)
+    n = len(check_tables(df, wanted, chans)[2])
     with tqdm(total=n + 1, desc="train", unit="model", file=sys.stderr) as bar:
         def tick(what):
             bar.set_postfix_str(what)

@@ -68,14 +68,19 @@ def table_channels(df, channels=None) -> list[str]:
     return chans
 
 
-def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=None,
-          max_rows: int = MAX_ROWS, select: str = "auto") -> TrainResult:
-    started = time.perf_counter()
+def check_tables(df, inputs=ex.DEFAULT_INPUTS, channels=None):
+    """(inputs used, notes, channels) or an InputError saying what is wrong."""
     for col in ("session", "participant", "video_time_s"):
         if col not in df.columns:
             raise InputError(f"the tables have no {col} column: write them with exertion export")
     use, notes = usable_inputs(df, inputs)
-    chans = table_channels(df, channels)
+    return use, notes, table_channels(df, channels)
+
+
+def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=None,
+          max_rows: int = MAX_ROWS, select: str = "auto") -> TrainResult:
+    started = time.perf_counter()
+    use, notes, chans = check_tables(df, inputs, channels)
     targets = [f"{c}_norm" for c in chans]
     key = df["session"].astype(str)
     if "annotator" in df.columns:
