@@ -25,6 +25,8 @@ class ModelError(InputError):
 
 METABOLIC_DEFAULT = {
     "model": "published", "work_method": "between", "step_s": 60.0,
+    # constants as (intercept, slope) over the training level TL (system.md)
+    "trend": {"s": [71.134, -0.42], "c_up": [0.0056, -0.00043], "c_down": [0.0009, 0.00025]},
     "note": "the thesis's published constants from the training level; w = between-segment "
             "mechanical power averaged over the trailing 60 s (trainer/metabolic.py)"}
 

@@ -48,11 +48,11 @@ def metabolic_rcn(model: Model, power_s: np.ndarray, training_level: float,
                                             simulate_rcn)
 
     meta = model.manifest.get("metabolic") or {}
+    tr = meta.get("trend")
+    k = (TrendModel(tuple(tr["s"]), tuple(tr["c_up"]), tuple(tr["c_down"]))
+         .constants(training_level) if tr else MetabolicConstants.published(training_level))
+    k = MetabolicConstants(k.s, max(k.c_up, 0.0), max(k.c_down, 0.0))
     if meta.get("model") == "fitted":
-        tr = meta["trend"]
-        k = TrendModel(tuple(tr["s"]), tuple(tr["c_up"]), tuple(tr["c_down"])) \
-            .constants(training_level)
-        k = MetabolicConstants(k.s, max(k.c_up, 0.0), max(k.c_down, 0.0))
         step = float(meta.get("step_s", 1.0))
         n = max(1, int(round(step / STEP_S)))
         # one formula step per `step` seconds, on that step's mean power
@@ -64,8 +64,8 @@ def metabolic_rcn(model: Model, power_s: np.ndarray, training_level: float,
             out = np.concatenate([out, np.full(len(power_s) - len(out),
                                                out[-1] if len(out) else rcn0)])
         return out
-    return rcn_from_power(power_s, MetabolicConstants.published(training_level), rcn0=rcn0,
-                          step_s=float(meta.get("step_s", 60.0)), dt=STEP_S)
+    return rcn_from_power(power_s, k, rcn0=rcn0, step_s=float(meta.get("step_s", 60.0)),
+                          dt=STEP_S)
 
 
 def predict_motion(model: Model, motion, participant: Participant, loads=None,

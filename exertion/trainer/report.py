@@ -96,12 +96,14 @@ def search_plot(res, out: Path) -> Path:
     for ax, f in zip(axes[0], res.fits):
         pts = np.array([p for p, _ in f.searched])
         err = 100 * np.array([e for _, e in f.searched])
-        sc = ax.scatter(pts[:, 1], pts[:, 0], c=err, s=18, cmap="viridis_r")
+        # colours span best .. twice the best: the far corners would wash out the rest
+        sc = ax.scatter(pts[:, 1], pts[:, 0], c=err, s=18, cmap="viridis_r",
+                        vmin=err.min(), vmax=min(err.max(), 2 * err.min()))
         ax.plot(np.log10(f.gamma), np.log10(f.C), "r+", ms=14, mew=2)
         ax.set_xlabel("log10 gamma")
         ax.set_ylabel("log10 C")
-        ax.set_title(f"{f.channel}: CV RMSE", fontsize=10)
-        fig.colorbar(sc, ax=ax, shrink=0.8)
+        ax.set_title(f"{f.channel}: CV RMSE (best {100 * f.cv_rmse:.1f})", fontsize=10)
+        fig.colorbar(sc, ax=ax, shrink=0.8, extend="max")
     fig.tight_layout()
     p = out / "search.png"
     fig.savefig(p, dpi=100)
