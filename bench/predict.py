@@ -5,7 +5,9 @@ Ours: the model's plain-array predictor (numpy), plus one vectorised step
 of the metabolic formula for every character. Baselines in the same run:
 scikit-learn's SVR.predict on the same support vectors, and calling our
 predictor once per character (a naive engine loop). Also the exported ONNX
-graph in ONNX Runtime (what an engine would run), when installed.
+graph in ONNX Runtime (what an engine would run), when installed, and
+Crowd.step: the real per-frame call of a game (every character's power in,
+metabolic state advanced at 60 fps, weights out).
 
 Goal (issue 9): 1000 characters in <= 16 ms.
 
@@ -51,6 +53,7 @@ def _default_table():
 def main():
     from sklearn.svm import SVR
 
+    from exertion.trainer.crowd import Crowd
     from exertion.trainer.metabolic import MetabolicConstants
     from exertion.trainer.predict import load_default_model
 
@@ -80,7 +83,7 @@ def main():
     except ImportError:
         sess = None
     print(f"{'characters':>10s} {'ours p50':>9s} {'p95':>6s} {'sklearn p50':>11s} "
-          f"{'loop p50':>9s} {'ONNX RT p50':>11s}  (ms per frame)")
+          f"{'loop p50':>9s} {'ONNX RT p50':>11s} {'Crowd.step':>10s} {'p95':>6s}  (ms per frame)")
     for n in (1, 100, 1000):
         X = lo + rng.uniform(0, 1, (n, len(lo))) * (hi - lo)
         rcn = rng.uniform(0, 1, n)
@@ -106,7 +109,12 @@ def main():
         d50 = timeit(lambda: sess.run(None, {"inputs": X32, "expressivity": gain}))[0] \
             if sess else float("nan")
         check = max(float(np.max(np.abs(ours()[ch] - v))) for ch, v in zip(m.channels, sklearn()))
-        print(f"{n:10d} {a50:9.3f} {a95:6.3f} {b50:11.3f} {c50:9.2f} {d50:11.3f}   "
+        crowd = Crowd(m, rng.integers(0, 11, n), rng.uniform(18, 70, n), rng.random(n) < 0.5,
+                      rng.uniform(150, 200, n), rng.uniform(50, 110, n))
+        power = rng.uniform(0, 400, n)
+        e50, e95 = timeit(lambda: crowd.step(power, 1 / 60), 120)
+        print(f"{n:10d} {a50:9.3f} {a95:6.3f} {b50:11.3f} {c50:9.2f} {d50:11.3f} "
+              f"{e50:10.3f} {e95:6.3f}   "
               f"(max |ours - sklearn| {check:.1e})")
     print("goal: 1000 characters <= 16 ms")
 

@@ -194,3 +194,39 @@ def test_onnx_export_computes_what_the_model_does(tmp_path):
     assert np.abs(got - np.column_stack([want[c] for c in m.channels])).max() < 1e-6
     bad = run("onnx", tmp_path, "-o", tmp_path / "x.onnx")
     assert bad.returncode == 2 and "no manifest.json" in bad.stderr
+
+
+def test_the_crowd_advances_as_predict_does_frame_by_frame(generated_motion):
+    from exertion.io.bvh import read_bvh
+    from exertion.session import Participant
+    from exertion.trainer.biomech import energies, work
+    from exertion.trainer.crowd import Crowd
+    from exertion.trainer.predict import load_default_model, metabolic_rcn, predict_motion
+
+    m = load_default_model()
+    motion = read_bvh(generated_motion)
+    p = Participant("c", "male", 30, 178, 75, 5)
+    offline = predict_motion(m, motion, p)
+    e = energies(motion, 1.78, 75, "male")
+    _, _, power_s, per_frame = work(e, 1.0, "between")
+    rcn_s = metabolic_rcn(m, power_s, 5, 0.05)
+    # three characters: the same body twice (one at half expressivity), and a fitter one
+    crowd = Crowd(m, [5, 5, 9], 30, True, 178, 75,
+                  expressivity=[[1, 1, 1, 1], [0.5, 0.5, 0.5, 0.5], [1, 1, 1, 1]])
+    dt = e.time[1] - e.time[0]
+    frames, rcn_at_seconds = [], []
+    for i in range(1, len(e.time)):
+        frames.append(crowd.step(np.full(3, per_frame[i]), dt))
+        if crowd.seconds > len(rcn_at_seconds):
+            rcn_at_seconds.append(crowd.rcn.copy())
+    W = np.array(frames)
+    R = np.array(rcn_at_seconds)
+    n = min(len(R), len(rcn_s))
+    assert n >= len(rcn_s) - 1
+    assert np.abs(R[:n, 0] - rcn_s[:n]).max() < 1e-3      # the same metabolic state
+    assert (R[n // 2:, 2] < R[n // 2:, 0]).mean() > 0.8   # the fitter one works less hard
+    assert np.all((W >= 0) & (W <= 1))
+    assert np.allclose(W[:, 1], 0.5 * W[:, 0], atol=1e-9)   # gains below 1 never clip
+    for j, ch in enumerate(m.channels):
+        assert abs(W[:, 0, j].mean() - offline.curves[ch][1:].mean()) < 0.06, ch
+    assert crowd.hr.shape == (3,) and np.all(crowd.hr > 60)

@@ -1,0 +1,130 @@
+"""Real-time synthesis for many characters at once (a game's per-frame
+call): each frame brings every character's mechanical power (W, e.g. the
+per-frame power of trainer.biomech from a live skeleton) and the frame's
+length; out come the channel weights, with heart rate, rcn, EPOC and
+respiration to read.
+
+The state advances as ``predict_motion`` computes offline: power is
+gathered into 1 s bins, and at each completed second the metabolic part
+takes one step (published formula: the trailing 60 s mean power; or the
+model's refit) and EPOC accumulates. The expression inputs use the power
+over the trailing second (the current bin plus the part of the last one
+still inside the window), so the face follows the body within about half a
+second and never looks ahead (offline, each frame sees its own whole second).
+Everything is a numpy operation over characters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exertion.trainer import physiology as phys
+
+EPOC_RISE, EPOC_FLOOR, EPOC_TAU = 0.9, 0.35, 600.0   # as metabolic_outputs
+
+
+class Crowd:
+    def __init__(self, model, training_level, age, male, height_cm, weight_kg,
+                 expressivity=None, rcn0: float = 0.05):
+        from exertion.trainer.metabolic import MetabolicConstants, TrendModel
+
+        self.model = model
+        tl = np.atleast_1d(np.asarray(training_level, dtype=float))
+        n = len(tl)
+        self.n = n
+
+        def per(v):
+            return np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
+        age, male, h, w = per(age), per(male).astype(bool), per(height_cm), per(weight_kg)
+        meta = model.manifest.get("metabolic") or {}
+        tr = meta.get("trend")
+        trend = TrendModel(tuple(tr["s"]), tuple(tr["c_up"]), tuple(tr["c_down"])) if tr \
+            else TrendModel.published()
+        ks = [trend.constants(x) for x in tl]
+        self.s = np.array([k.s for k in ks])
+        self.c_up = np.maximum([k.c_up for k in ks], 0.0)
+        self.c_down = np.maximum([k.c_down for k in ks], 0.0)
+        self.fitted = meta.get("model") == "fitted"
+        self.window = max(1, int(round(float(meta.get("step_s", 60.0)))))
+        self.hr_max = 208.0 - 0.7 * age
+        bmi = w / (h / 100.0) ** 2
+        vo2max = 56.363 + 1.921 * 0.7 * tl - 0.381 * age - 0.754 * bmi + 10.987 * male
+        self.hr_rest = phys.hr_rest_uth(self.hr_max, vo2max)
+        self.vo2max = vo2max
+        self.gain = np.ones((n, len(model.channels)))
+        if expressivity is not None:
+            self.gain[:] = np.asarray(expressivity, dtype=float)
+        self.row_step = float(model.manifest.get("provenance", {}).get("row_step_s", 1.0))
+        self.rcn = np.full(n, float(rcn0))
+        self.epoc = np.zeros(n)
+        self.clock = 0.0                      # seconds since the start
+        self.bin = np.zeros(n)                # energy gathered in the current second (J)
+        self.last_power = np.zeros(n)         # power of the last completed second (W)
+        self.ring = np.zeros((n, self.window))  # the trailing seconds' power
+        self.seconds = 0
+        self._idx = [model.inputs.index(k) if k in model.inputs else -1
+                     for k in ("work_j", "power_w", "rcn", "epoc")]
+
+    # -- state -----------------------------------------------------------------
+    @property
+    def hr(self):
+        return self.hr_rest + self.rcn * (self.hr_max - self.hr_rest)
+
+    @property
+    def respiration(self):
+        return phys.respiration_from_rcn(self.rcn)
+
+    @property
+    def vo2(self):
+        return phys.vo2_from_rcn(self.rcn, self.vo2max)
+
+    def _second(self, power):
+        """One completed second of ``power`` for every character."""
+        self.last_power = power
+        if self.fitted and self.window == 1:
+            w = power
+            frac = 1.0
+        else:
+            self.ring[:, self.seconds % self.window] = power
+            have = min(self.seconds + 1, self.window)
+            w = self.ring.sum(axis=1) / have
+            frac = 1.0 / self.window
+        r = self.rcn
+        d = np.where(w > self.s, self.c_up * (w - self.s) * (1 - r) ** 2,
+                     self.c_down * (w - self.s) * r)
+        self.rcn = np.clip(r + frac * d, 0.0, 1.0)
+        self.epoc = np.maximum(self.epoc + EPOC_RISE * np.maximum(self.rcn - EPOC_FLOOR, 0) ** 2
+                               - self.epoc / EPOC_TAU, 0.0)
+        self.seconds += 1
+
+    # -- the per-frame call ----------------------------------------------------------
+    def step(self, power_w, dt: float) -> np.ndarray:
+        """Advance every character by ``dt`` seconds at ``power_w`` (W, one
+        per character); returns the channel weights [characters, channels]."""
+        p = np.broadcast_to(np.asarray(power_w, dtype=float), (self.n,))
+        t = self.clock
+        end = t + dt
+        while np.floor(t) < np.floor(end - 1e-12):   # a second boundary inside this frame
+            edge = np.floor(t) + 1.0
+            self.bin += p * (edge - t)
+            self._second(self.bin)
+            self.bin = np.zeros(self.n)
+            t = edge
+        self.bin += p * (end - t)
+        self.clock = end
+        return self.weights()
+
+    def trailing_power(self) -> np.ndarray:
+        """Mean power over the last second."""
+        into = self.clock - np.floor(self.clock)
+        return self.bin + self.last_power * (1.0 - into)
+
+    def weights(self) -> np.ndarray:
+        p = self.trailing_power()
+        cols = {"work_j": p * self.row_step, "power_w": p,
+                "rcn": self.rcn, "epoc": self.epoc}
+        X = np.column_stack([cols[k] if k in cols else np.zeros(self.n)
+                             for k in self.model.inputs])
+        out = self.model.predict(X)
+        W = np.column_stack([out[ch] for ch in self.model.channels])
+        return np.clip(W * self.gain, 0.0, 1.0)
