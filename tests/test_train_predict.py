@@ -52,11 +52,12 @@ def test_train_writes_a_model_and_a_report_worth_reading(trained):
         # the learnt model beats the games' ramp on the held-out blocks
         assert by_model["svr"]["blocks"] < by_model["game_rule"]["blocks"], ch
     page = (d / "model" / "report.html").read_text()
-    for part in ("leave one participant out", "contiguous time blocks", "thesis",
+    for part in ("leave one participant out", "contiguous time blocks", "thesis", "What the models learnt",
                  "generated sample sessions", "Heart rate predicted"):
         assert part in page
     imgs = [p for p in (d / "model" / "report").iterdir() if p.suffix == ".png"]
-    assert {p.name for p in imgs} >= {"curves-brows.png", "heart-rate.png", "search.png"}
+    assert {p.name for p in imgs} >= {"curves-brows.png", "heart-rate.png", "search.png",
+                                      "response.png"}
     assert all(p.stat().st_size > 10_000 for p in imgs)
     assert "CV RMSE (0-100), blocks" in r.stdout
     # the refitted formula tracks the measured heart rate of the samples

@@ -111,6 +111,42 @@ def search_plot(res, out: Path) -> Path:
     return p
 
 
+def response_plot(res, out: Path) -> Path | None:
+    """What each SVR learnt: the channel against power at three levels of
+    rcn (EPOC at its training median, work from power), inside the span
+    predictions hold inputs to."""
+    if "power_w" not in res.inputs or "rcn" not in res.inputs:
+        return None
+    plt = _plt()
+    lo = {k: v[0] for k, v in res.ranges.items()}
+    hi = {k: v[1] for k, v in res.ranges.items()}
+    power = np.linspace(lo["power_w"], hi["power_w"], 120)
+    levels = np.quantile(np.linspace(lo["rcn"], hi["rcn"], 3), [0, 0.5, 1])
+    n = len(res.fits)
+    fig, axes = plt.subplots(1, n, figsize=(3.3 * n, 3.0), squeeze=False, sharey=True)
+    for ax, f in zip(axes[0], res.fits):
+        for r, style in zip(levels, ("-", "--", ":")):
+            cols = {"power_w": power, "work_j": power * res.row_step_s,
+                    "rcn": np.full_like(power, r)}
+            for k in res.inputs:
+                cols.setdefault(k, np.full_like(power, (lo[k] + hi[k]) / 2))
+            if "epoc" in res.inputs:
+                cols["epoc"] = np.full_like(power, res.medians.get("epoc", lo["epoc"]))
+            X = np.column_stack([cols[k] for k in res.inputs])
+            y = np.clip(f.svr.predict(f.scaler.transform(X)), 0, 1)
+            ax.plot(power, 100 * y, style, color=COLOURS["svr"], label=f"rcn {r:.2f}")
+        ax.set_title(f.channel, fontsize=10)
+        ax.set_xlabel("power (W)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("0-100 (expressivity 1)")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    p = out / "response.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    return p
+
+
 def _f(x, d=1):
     return "–" if x is None or not np.isfinite(x) else f"{x:.{d}f}"
 
@@ -151,6 +187,7 @@ def write_report(res, folder: Path, provenance: dict) -> Path:
     curves = curve_plots(res, out)
     hr = heart_rate_plot(res, out)
     search = search_plot(res, out)
+    response = response_plot(res, out)
 
     def img(p):
         return f'<img src="report/{p.name}" alt="{html.escape(p.stem)}">' if p else ""
@@ -189,6 +226,10 @@ cross-validated, so a model that merely memorises scores worse here than it woul
 <table><tr><th>channel</th><th>C</th><th>gamma</th><th>CV RMSE</th><th>support vectors</th>
 <th>at grid edge</th></tr>{fits}</table>
 {img(search)}
+<h2>What the models learnt</h2>
+<p>Each channel against mechanical power at low, middle and high rcn (EPOC at its median),
+over the span predictions hold their inputs to.</p>
+{img(response)}
 <h2>Predicted against keyed, over time</h2>
 {''.join(img(c) for c in curves)}
 <h2>Heart rate predicted from motion against measured</h2>

@@ -38,6 +38,7 @@ class TrainResult:
     multi_output_params: tuple
     heart_rate: list = field(default_factory=list)   # per session: measured vs predicted
     row_step_s: float = 1.0   # the tables' time step (work_j is work per row)
+    medians: dict = field(default_factory=dict)      # input -> median in training
     notes: list = field(default_factory=list)
     seconds: float = 0.0
 
@@ -151,6 +152,7 @@ def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=N
               for i, c in enumerate(use)}
     res = TrainResult(use, chans, fits, sel, list(schemes), cv, oof, rows, ranges, len(df),
                       usable, mo, notes=notes)
+    res.medians = {c: float(np.median(X[:, i])) for i, c in enumerate(use)}
     res.heart_rate = heart_rate_check(df)
     steps = [np.median(np.diff(g["video_time_s"].to_numpy(float)))
              for _, g in df.groupby("_key") if len(g) > 1]
