@@ -52,7 +52,8 @@ def test_train_writes_a_model_and_a_report_worth_reading(trained):
         # the learnt model beats the games' ramp on the held-out blocks
         assert by_model["svr"]["blocks"] < by_model["game_rule"]["blocks"], ch
     page = (d / "model" / "report.html").read_text()
-    for part in ("leave one participant out", "contiguous time blocks", "thesis", "What the models learnt",
+    for part in ("leave one participant out", "contiguous time blocks", "thesis",
+                 "What the models learnt",
                  "generated sample sessions", "Heart rate predicted"):
         assert part in page
     imgs = [p for p in (d / "model" / "report").iterdir() if p.suffix == ".png"]

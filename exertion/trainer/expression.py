@@ -148,7 +148,8 @@ def fit_channel(X, y, folds, channel: str, jobs: int = 1) -> ChannelFit:
     Xs = scaler.transform(X)
     C, gamma, err, tried = search(Xs, y, folds, jobs)
     lc, lg = np.log10(C), np.log10(gamma)
-    edge = bool(np.isclose(lc, COARSE_C[[0, -1]]).any() or np.isclose(lg, COARSE_GAMMA[[0, -1]]).any())
+    edge = bool(np.isclose(lc, COARSE_C[[0, -1]]).any()
+                or np.isclose(lg, COARSE_GAMMA[[0, -1]]).any())
     svr = _svr(C, gamma).fit(Xs, y)
     return ChannelFit(channel, C, gamma, err, svr, scaler, tried, edge)
 

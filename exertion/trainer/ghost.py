@@ -39,7 +39,8 @@ def session_ghost(session, annotation, log, fps: float, frames: int, model) -> G
     t = np.asarray(cols["video_time_s"], dtype=float)
     out = model.predict(np.where(ok[:, None], X, 0.0))
     normalised = {ch: np.where(ok, v, np.nan) for ch, v in out.items()}
-    note = "" if ok.all() else f"no prediction where inputs are missing ({100 * (~ok).mean():.0f} %)"
+    note = "" if ok.all() else \
+        f"no prediction where inputs are missing ({100 * (~ok).mean():.0f} %)"
     return Ghost(t, normalised, note)
 
 

@@ -206,7 +206,8 @@ def heart_rate_check(df) -> list[dict]:
         d_hr, d_r, d_e = stats(default)
         f_hr, f_r, f_e = stats(refit)
         out.append({"session": key, "participant": p.id,
-                    "training_level": p.training_level, "time": t, "measured": hr, "default": d_hr, "refit": f_hr,
+                    "training_level": p.training_level, "time": t, "measured": hr,
+                    "default": d_hr, "refit": f_hr,
                     "default_r": d_r, "default_rmse_bpm": d_e, "refit_r": f_r,
                     "refit_rmse_bpm": f_e, "step_s": dt,
                     "refit_constants": {"s": fit.constants.s, "c_up": fit.constants.c_up,
