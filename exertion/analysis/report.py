@@ -10,14 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from exertion.io.atomic import atomic_write_text
+from exertion.io.figures import pyplot, save
 
 
 def bland_altman(ag, out: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     files = []
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for (i, a), (j, b) in itertools.combinations(enumerate(ag.annotators), 2):
@@ -39,11 +36,7 @@ def bland_altman(ag, out: Path) -> list[Path]:
         ax.set_xlabel("mean of the two (0-100)")
         ax.set_ylabel(f"{a} - {b} (0-100)")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        f = out / f"bland-altman-{a}-{b}.png"
-        fig.savefig(f, dpi=110)
-        plt.close(fig)
-        files.append(f)
+        files.append(save(fig, out / f"bland-altman-{a}-{b}.png", dpi=110))
     return files
 
 

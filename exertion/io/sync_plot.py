@@ -6,12 +6,10 @@ import numpy as np
 
 
 def plot_beep(audio, result, path, span_s: float = 0.6) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from exertion.io.figures import pyplot, save
     from exertion.io.sync import envelope
+
+    plt = pyplot()
 
     t0 = result.onset_s - span_s / 3
     a = max(0, int((t0 - audio.start_s) * audio.rate))
@@ -33,6 +31,4 @@ def plot_beep(audio, result, path, span_s: float = 0.6) -> None:
     ax3.set_xlabel("video time (s)")
     for ax in (ax1, ax2, ax3):
         ax.axvline(result.onset_s, color="#d62728", lw=1.2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path, dpi=110)

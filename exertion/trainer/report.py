@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from exertion.io.atomic import atomic_write_text
+from exertion.io.figures import pyplot
+from exertion.io.figures import save
 from exertion.trainer.training import MODEL_LABELS, MODELS
 
 THESIS_RMSE = {"mouth_open": 17.14, "mouth_stretch": 17.83, "eye_squint": 21.6, "brows": 25.78}
@@ -19,19 +21,10 @@ COLOURS = {"keyed": "#222222", "svr": "#1f77b4", "game_rule": "#d62728",
            "boosted_trees": "#2ca02c", "multi_output": "#9467bd"}
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def curve_plots(res, out: Path) -> list[Path]:
     """Per channel: keyed against out-of-fold predictions over time, one
     panel per session (the selection scheme's folds)."""
-    plt = _plt()
+    plt = pyplot()
     files = []
     keys = list(dict.fromkeys(res.rows["key"]))
     t = res.rows["video_time_s"]
@@ -54,18 +47,14 @@ def curve_plots(res, out: Path) -> list[Path]:
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("video time (s)")
         axes[0, 0].legend(fontsize=7, ncol=3, loc="upper left")
-        fig.tight_layout()
-        f = out / f"curves-{ch}.png"
-        fig.savefig(f, dpi=100)
-        plt.close(fig)
-        files.append(f)
+        files.append(save(fig, out / f"curves-{ch}.png"))
     return files
 
 
 def heart_rate_plot(res, out: Path) -> Path | None:
     if not res.heart_rate:
         return None
-    plt = _plt()
+    plt = pyplot()
     n = len(res.heart_rate)
     fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n), squeeze=False)
     for ax, h in zip(axes[:, 0], res.heart_rate):
@@ -82,15 +71,11 @@ def heart_rate_plot(res, out: Path) -> Path | None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
     axes[-1, 0].set_xlabel("video time (s)")
-    fig.tight_layout()
-    f = out / "heart-rate.png"
-    fig.savefig(f, dpi=100)
-    plt.close(fig)
-    return f
+    return save(fig, out / "heart-rate.png")
 
 
 def search_plot(res, out: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     n = len(res.fits)
     fig, axes = plt.subplots(1, n, figsize=(3.3 * n, 3.2), squeeze=False)
     for ax, f in zip(axes[0], res.fits):
@@ -104,11 +89,7 @@ def search_plot(res, out: Path) -> Path:
         ax.set_ylabel("log10 C")
         ax.set_title(f"{f.channel}: CV RMSE (best {100 * f.cv_rmse:.1f})", fontsize=10)
         fig.colorbar(sc, ax=ax, shrink=0.8, extend="max")
-    fig.tight_layout()
-    p = out / "search.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    return p
+    return save(fig, out / "search.png")
 
 
 def response_plot(res, out: Path) -> Path | None:
@@ -117,7 +98,7 @@ def response_plot(res, out: Path) -> Path | None:
     predictions hold inputs to."""
     if "power_w" not in res.inputs or "rcn" not in res.inputs:
         return None
-    plt = _plt()
+    plt = pyplot()
     lo = {k: v[0] for k, v in res.ranges.items()}
     hi = {k: v[1] for k, v in res.ranges.items()}
     power = np.linspace(lo["power_w"], hi["power_w"], 120)
@@ -140,11 +121,7 @@ def response_plot(res, out: Path) -> Path | None:
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("0-100 (expressivity 1)")
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    p = out / "response.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    return p
+    return save(fig, out / "response.png")
 
 
 def _f(x, d=1):
