@@ -15,6 +15,8 @@ import time
 import numpy as np
 from PySide6.QtCore import QObject, Signal
 
+from exertion.latest import Latest
+
 
 class _LatestWorker(QObject):
     """Runs ``self.work(request)`` on a thread for the newest request."""
@@ -23,23 +25,17 @@ class _LatestWorker(QObject):
 
     def __init__(self, name: str):
         super().__init__()
-        self._cond = threading.Condition()
-        self._request = None
-        self._stopped = False
+        self._box = Latest()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     def start(self):
         self._thread.start()
 
     def request(self, req) -> None:
-        with self._cond:
-            self._request = req
-            self._cond.notify()
+        self._box.put(req)
 
     def stop(self) -> None:
-        with self._cond:
-            self._stopped = True
-            self._cond.notify()
+        self._box.stop()
         self._thread.join(timeout=5)
 
     def _run(self):
@@ -49,13 +45,7 @@ class _LatestWorker(QObject):
             self.failed.emit(f"{type(e).__name__}: {e}")
             return
         try:
-            while True:
-                with self._cond:
-                    while self._request is None and not self._stopped:
-                        self._cond.wait()
-                    if self._stopped:
-                        return
-                    req, self._request = self._request, None
+            while (req := self._box.take()) is not None:
                 try:
                     self.work(req)
                 except Exception as e:

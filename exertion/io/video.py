@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from exertion.errors import InputError
+from exertion.latest import Latest
 
 
 class VideoError(InputError):
@@ -463,35 +464,23 @@ class _Prefetcher:
     def __init__(self, source: VideoSource, frames: int):
         self.source = source
         self.frames = frames
-        self._want = None
-        self._cond = threading.Condition()
-        self._stopped = False
+        self._box = Latest()
         self._thread = threading.Thread(target=self._run, name="video-prefetch", daemon=True)
         self._thread.start()
 
     def hint(self, i: int, direction: int) -> None:
-        with self._cond:
-            self._want = (i, 1 if direction >= 0 else -1)
-            self._cond.notify()
+        self._box.put((i, 1 if direction >= 0 else -1))
 
     def stop(self) -> None:
-        with self._cond:
-            self._stopped = True
-            self._cond.notify()
+        self._box.stop()
         self._thread.join(timeout=5)
 
     def _run(self):
         src = self.source
         dec = _Decoder(src.decode_path, src._decode_index, src.rotation)
         try:
-            while True:
-                with self._cond:
-                    while self._want is None and not self._stopped:
-                        self._cond.wait()
-                    if self._stopped:
-                        return
-                    i, direction = self._want
-                    self._want = None
+            while (want := self._box.take()) is not None:
+                i, direction = want
                 n = len(src.index)
                 if direction > 0:
                     targets = range(i + 1, min(i + 1 + self.frames, n))
@@ -500,9 +489,9 @@ class _Prefetcher:
                 missing = [j for j in targets if not src.cached(j)]
                 if not missing:
                     continue
-                stale = lambda: self._want is not None or self._stopped  # noqa: E731
                 try:
-                    dec.decode_range(max(missing), src._cache, stop=stale,
+                    dec.decode_range(max(missing), src._cache,
+                                     stop=lambda: self._box.newer_waiting,
                                      keep_from=min(missing))
                 except VideoError:
                     continue

@@ -1,0 +1,40 @@
+"""A mailbox that keeps only the newest request: a worker thread serving it
+never falls behind a burst (fader moves, seeks, playhead hints), it always
+works on what is wanted now."""
+
+from __future__ import annotations
+
+import threading
+
+
+class Latest:
+    def __init__(self):
+        self._cond = threading.Condition()
+        self._item = None
+        self._stopped = False
+
+    def put(self, item) -> None:
+        """Replace whatever is waiting."""
+        with self._cond:
+            self._item = item
+            self._cond.notify()
+
+    def take(self):
+        """Wait for a request; None once stopped."""
+        with self._cond:
+            while self._item is None and not self._stopped:
+                self._cond.wait()
+            if self._stopped:
+                return None
+            item, self._item = self._item, None
+            return item
+
+    @property
+    def newer_waiting(self) -> bool:
+        """A newer request (or stop) arrived: the current work is stale."""
+        return self._item is not None or self._stopped
+
+    def stop(self) -> None:
+        with self._cond:
+            self._stopped = True
+            self._cond.notify()
