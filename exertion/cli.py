@@ -717,7 +717,7 @@ def onnx_cmd(model_dir, output):
     click.echo(f"  out: channels [N, {len(model.channels)}] float32 in [0, 1] = "
                f"{', '.join(model.channels)}")
     if model.provenance.get("generated_data"):
-        click.echo("  (the bundled model: trained on generated sample sessions)")
+        click.echo("  (this model was trained on generated sample sessions, not real participants)")
 
 
 def _parse_expressivity(text, channels) -> dict[str, float] | None:
