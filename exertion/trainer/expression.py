@@ -154,12 +154,24 @@ def fit_channel(X, y, folds, channel: str, jobs: int = 1) -> ChannelFit:
     return ChannelFit(channel, C, gamma, err, svr, scaler, tried, edge)
 
 
-def rbf_predict(X, mean, scale, support, dual, intercept, gamma):
-    """Prediction from the model's plain arrays (no scikit-learn object)."""
+def rbf_predict(X, mean, scale, support, dual, intercept, gamma, support_sq=None, work=None):
+    """Prediction from the model's plain arrays (no scikit-learn object).
+    ``support_sq`` (the support vectors' squared norms) may be precomputed;
+    ``work`` is an (rows x support vectors) buffer to reuse: a fresh kernel
+    matrix per call costs page faults (a third of the time at 1000 rows)."""
     Xs = (np.asarray(X, dtype=float) - mean) / scale
-    d2 = (np.sum(Xs ** 2, axis=1)[:, None] + np.sum(support ** 2, axis=1)[None, :]
-          - 2 * Xs @ support.T)
-    return np.exp(-gamma * np.maximum(d2, 0)) @ dual + intercept
+    if support_sq is None:
+        support_sq = np.sum(support * support, axis=1)
+    shape = (len(Xs), len(support))
+    d2 = work if work is not None and work.shape == shape else np.empty(shape)
+    np.matmul(Xs, support.T, out=d2)
+    d2 *= -2.0
+    d2 += np.sum(Xs * Xs, axis=1)[:, None]
+    d2 += support_sq[None, :]
+    np.maximum(d2, 0, out=d2)
+    np.multiply(d2, -gamma, out=d2)
+    np.exp(d2, out=d2)
+    return d2 @ dual + intercept
 
 
 # -- baselines -----------------------------------------------------------------

@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,7 @@ class Model:
         self.inputs = manifest["inputs"]
         self.channels = list(manifest["channels"])
         self._a = arrays
+        self._local = threading.local()
         r = manifest.get("input_ranges") or {}
         self.lo = np.array([r.get(k, [-np.inf, np.inf])[0] for k in self.inputs], float)
         self.hi = np.array([r.get(k, [-np.inf, np.inf])[1] for k in self.inputs], float)
@@ -105,14 +107,17 @@ class Model:
             if len(gain) != len(self.channels):
                 raise ValueError(f"expressivity has {len(gain)} values for "
                                  f"{len(self.channels)} channels ({', '.join(self.channels)})")
+        from exertion.trainer.expression import rbf_predict
+
+        work = getattr(self._local, "work", None)     # per thread: predict stays reentrant
+        if work is None:
+            work = self._local.work = {}
         out = {}
         for (ch, mean, scale, sv, sv2, dual, b, gamma), k in zip(self._ch, gain):
-            Xs = (X - mean) / scale
-            d2 = np.sum(Xs * Xs, axis=1)[:, None] + sv2[None, :] - 2.0 * (Xs @ sv.T)
-            np.maximum(d2, 0, out=d2)
-            np.multiply(d2, -gamma, out=d2)
-            np.exp(d2, out=d2)
-            out[ch] = np.clip(k * (d2 @ dual + b), 0, 1)
+            buf = work.get(ch)
+            if buf is None or buf.shape != (len(X), len(sv)):
+                buf = work[ch] = np.empty((len(X), len(sv)))
+            out[ch] = np.clip(k * rbf_predict(X, mean, scale, sv, dual, b, gamma, sv2, buf), 0, 1)
         return out
 
 
