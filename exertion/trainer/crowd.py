@@ -19,15 +19,17 @@ from __future__ import annotations
 import numpy as np
 
 from exertion.trainer import physiology as phys
+from exertion.trainer.metabolic import d_rcn
+from exertion.trainer.predict import expression_inputs, model_constants
 
-EPOC_RISE, EPOC_FLOOR, EPOC_TAU = 0.9, 0.35, 600.0   # as metabolic_outputs
+# what a crowd can feed the expression models
+INPUTS = ("work_j", "power_w", "rcn", "epoc", "hr", "vo2", "respiration")
 
 
 class Crowd:
     def __init__(self, model, training_level, age, male, height_cm, weight_kg,
                  expressivity=None, rcn0: float = 0.05):
-        from exertion.trainer.metabolic import MetabolicConstants, TrendModel
-
+        expression_inputs(model, dict.fromkeys(INPUTS))   # refuses a model it cannot feed
         self.model = model
         tl = np.atleast_1d(np.asarray(training_level, dtype=float))
         n = len(tl)
@@ -37,20 +39,15 @@ class Crowd:
             return np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
         age, male, h, w = per(age), per(male).astype(bool), per(height_cm), per(weight_kg)
         meta = model.manifest.get("metabolic") or {}
-        tr = meta.get("trend")
-        trend = TrendModel(tuple(tr["s"]), tuple(tr["c_up"]), tuple(tr["c_down"])) if tr \
-            else TrendModel.published()
-        ks = [trend.constants(x) for x in tl]
+        ks = [model_constants(model, x) for x in tl]
         self.s = np.array([k.s for k in ks])
-        self.c_up = np.maximum([k.c_up for k in ks], 0.0)
-        self.c_down = np.maximum([k.c_down for k in ks], 0.0)
+        self.c_up = np.array([k.c_up for k in ks])
+        self.c_down = np.array([k.c_down for k in ks])
         self.fitted = meta.get("model") == "fitted"
         self.window = max(1, int(round(float(meta.get("step_s", 60.0)))))
-        self.hr_max = 208.0 - 0.7 * age
-        bmi = w / (h / 100.0) ** 2
-        vo2max = 56.363 + 1.921 * 0.7 * tl - 0.381 * age - 0.754 * bmi + 10.987 * male
-        self.hr_rest = phys.hr_rest_uth(self.hr_max, vo2max)
-        self.vo2max = vo2max
+        self.hr_max = phys.hr_max_tanaka(age)
+        self.vo2max = phys.vo2max_jackson(age, w / (h / 100.0) ** 2, male, tl)
+        self.hr_rest = phys.hr_rest_uth(self.hr_max, self.vo2max)
         self.gain = np.ones((n, len(model.channels)))
         if expressivity is not None:
             self.gain[:] = np.asarray(expressivity, dtype=float)
@@ -62,8 +59,6 @@ class Crowd:
         self.last_power = np.zeros(n)         # power of the last completed second (W)
         self.ring = np.zeros((n, self.window))  # the trailing seconds' power
         self.seconds = 0
-        self._idx = [model.inputs.index(k) if k in model.inputs else -1
-                     for k in ("work_j", "power_w", "rcn", "epoc")]
 
     # -- state -----------------------------------------------------------------
     @property
@@ -89,12 +84,9 @@ class Crowd:
             have = min(self.seconds + 1, self.window)
             w = self.ring.sum(axis=1) / have
             frac = 1.0 / self.window
-        r = self.rcn
-        d = np.where(w > self.s, self.c_up * (w - self.s) * (1 - r) ** 2,
-                     self.c_down * (w - self.s) * r)
-        self.rcn = np.clip(r + frac * d, 0.0, 1.0)
-        self.epoc = np.maximum(self.epoc + EPOC_RISE * np.maximum(self.rcn - EPOC_FLOOR, 0) ** 2
-                               - self.epoc / EPOC_TAU, 0.0)
+        d = d_rcn(w, self.rcn, self.s, self.c_up, self.c_down)
+        self.rcn = np.clip(self.rcn + frac * d, 0.0, 1.0)
+        self.epoc = phys.epoc_step(self.epoc, self.rcn, 1.0)
         self.seconds += 1
 
     # -- the per-frame call ----------------------------------------------------------
@@ -121,10 +113,8 @@ class Crowd:
 
     def weights(self) -> np.ndarray:
         p = self.trailing_power()
-        cols = {"work_j": p * self.row_step, "power_w": p,
-                "rcn": self.rcn, "epoc": self.epoc}
-        X = np.column_stack([cols[k] if k in cols else np.zeros(self.n)
-                             for k in self.model.inputs])
-        out = self.model.predict(X)
+        cols = {"work_j": p * self.row_step, "power_w": p, "rcn": self.rcn, "epoc": self.epoc,
+                "hr": self.hr, "vo2": self.vo2, "respiration": self.respiration}
+        out = self.model.predict(expression_inputs(self.model, cols))
         W = np.column_stack([out[ch] for ch in self.model.channels])
         return np.clip(W * self.gain, 0.0, 1.0)

@@ -26,16 +26,19 @@ class MetabolicConstants:
 
     @classmethod
     def published(cls, training_level: float) -> "MetabolicConstants":
-        tl = float(training_level)
-        return cls(71.134 - 0.42 * tl, 0.0056 - 0.00043 * tl, 0.0009 + 0.00025 * tl)
+        return TrendModel.published().constants(training_level)
+
+
+def d_rcn(w, rcn, s, c_up, c_down):
+    """The formula's change of rcn in one step of work ``w`` (scalars, or
+    arrays of characters)."""
+    if np.ndim(w) == 0 and np.ndim(rcn) == 0 and np.ndim(s) == 0:
+        return c_up * (w - s) * (1.0 - rcn) ** 2 if w > s else c_down * (w - s) * rcn
+    return np.where(w > s, c_up * (w - s) * (1.0 - rcn) ** 2, c_down * (w - s) * rcn)
 
 
 def step_rcn(rcn: float, w: float, k: MetabolicConstants) -> float:
-    if w > k.s:
-        d = k.c_up * (w - k.s) * (1.0 - rcn) ** 2
-    else:
-        d = k.c_down * (w - k.s) * rcn
-    return float(np.clip(rcn + d, 0.0, 1.0))
+    return float(np.clip(rcn + d_rcn(w, rcn, k.s, k.c_up, k.c_down), 0.0, 1.0))
 
 
 def simulate_rcn(w, k: MetabolicConstants, rcn0: float = 0.0) -> np.ndarray:
@@ -147,11 +150,7 @@ def metabolic_outputs(rcn, participant, step_s: float = 1.0) -> dict[str, np.nda
     vo2max = phys.vo2max_jackson(p.age, p.bmi, male, p.training_level)
     hr_rest = phys.hr_rest_uth(hr_max, vo2max)
     hr = hr_rest + r * (hr_max - hr_rest)
-    epoc = np.empty(len(r))
-    e = 0.0
-    for i, x in enumerate(r):  # dE/dt = 0.9 max(rcn - 0.35, 0)^2 - E / 600 s
-        e = max(e + step_s * (0.9 * max(x - 0.35, 0.0) ** 2 - e / 600.0), 0.0)
-        epoc[i] = e
+    epoc = phys.epoc_series(r, step_s)
     return {"hr": hr, "rcn": r, "vo2": phys.vo2_from_rcn(r, vo2max), "epoc": epoc,
             "respiration": phys.respiration_from_rcn(r),
             "energy": phys.energy_keytel(hr, p.weight_kg, p.age, male)}
@@ -184,12 +183,8 @@ def rcn_from_power(power_w, k: MetabolicConstants, rcn0: float = 0.0,
     out = np.empty(len(p))
     r = rcn0
     frac = dt / step_s
-    for i, wi in enumerate(w):
-        if wi > k.s:
-            d = k.c_up * (wi - k.s) * (1.0 - r) ** 2
-        else:
-            d = k.c_down * (wi - k.s) * r
-        r = float(np.clip(r + frac * d, 0.0, 1.0))
+    for i, wi in enumerate(w.tolist()):
+        r = float(np.clip(r + frac * d_rcn(wi, r, k.s, k.c_up, k.c_down), 0.0, 1.0))
         out[i] = r
     return out
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
+from exertion.trainer.metabolic import TrendModel
 
 FORMAT = "exertion-model"
 VERSION = 1
@@ -24,10 +25,12 @@ class ModelError(InputError):
     pass
 
 
+_PUBLISHED = TrendModel.published()
 METABOLIC_DEFAULT = {
     "model": "published", "work_method": "between", "step_s": 60.0,
     # constants as (intercept, slope) over the training level TL (system.md)
-    "trend": {"s": [71.134, -0.42], "c_up": [0.0056, -0.00043], "c_down": [0.0009, 0.00025]},
+    "trend": {"s": list(_PUBLISHED.s), "c_up": list(_PUBLISHED.c_up),
+              "c_down": list(_PUBLISHED.c_down)},
     "note": "the thesis's published constants from the training level; w = between-segment "
             "mechanical power averaged over the trailing 60 s (trainer/metabolic.py)"}
 

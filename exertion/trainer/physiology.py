@@ -27,9 +27,11 @@ def hr_max_gellish(age: float) -> float:
 
 
 def vo2max_jackson(age: float, bmi: float, male: bool, training_level: float) -> float:
-    """Jackson 1990 non-exercise VO2max, with PA-R = 0.7 x activity class."""
+    """Jackson 1990 non-exercise VO2max, with PA-R = 0.7 x activity class
+    (scalars, or arrays of characters)."""
     par = 0.7 * training_level
-    return 56.363 + 1.921 * par - 0.381 * age - 0.754 * bmi + 10.987 * (1.0 if male else 0.0)
+    sex = np.asarray(male, dtype=float) if np.ndim(male) else (1.0 if male else 0.0)
+    return 56.363 + 1.921 * par - 0.381 * age - 0.754 * bmi + 10.987 * sex
 
 
 def hr_rest_uth(hr_max: float, vo2max: float) -> float:
@@ -56,6 +58,33 @@ def respiration_from_rcn(rcn, rest: float = 14.0, peak: float = 45.0):
     """Breaths/min normalised between rest and exhaustion in proportion to rcn
     (the thesis's approach; bounds after Nicolo 2017)."""
     return rest + np.clip(rcn, 0, 1) * (peak - rest)
+
+
+# EPOC, a first-order (Firstbeat-style) accumulation: it grows with the square
+# of rcn above a floor and decays with a 10 min time constant,
+#   dE/dt = 0.9 max(rcn - 0.35, 0)^2 - E / 600 s,   E >= 0
+EPOC_RISE, EPOC_FLOOR, EPOC_TAU = 0.9, 0.35, 600.0
+
+
+def epoc_step(e, rcn, dt):
+    """EPOC after ``dt`` seconds at ``rcn`` (scalars, or arrays of characters)."""
+    if isinstance(e, float) and isinstance(rcn, float):   # the per-row loop: plain floats
+        x = max(rcn - EPOC_FLOOR, 0.0)
+        return max(e + dt * (EPOC_RISE * x ** 2 - e / EPOC_TAU), 0.0)
+    x = np.maximum(rcn - EPOC_FLOOR, 0.0)
+    return np.maximum(e + dt * (EPOC_RISE * x ** 2 - e / EPOC_TAU), 0.0)
+
+
+def epoc_series(rcn, dt) -> np.ndarray:
+    """EPOC along a series of rcn, from 0; ``dt`` the step(s) in s."""
+    rcn = np.asarray(rcn, dtype=float)
+    dt = np.broadcast_to(np.asarray(dt, dtype=float), rcn.shape)
+    out = np.empty(len(rcn))
+    e = 0.0
+    for i, (r, d) in enumerate(zip(rcn.tolist(), dt.tolist())):
+        e = epoc_step(e, r, d)
+        out[i] = e
+    return out
 
 
 def energy_keytel(hr, weight_kg: float, age: float, male: bool):

@@ -41,17 +41,37 @@ class Prediction:
     notes: list[str]
 
 
+def model_constants(model: Model, training_level: float):
+    """The formula's constants for a training level, from the model's
+    metabolic part (its trend lines; the published ones if it has none),
+    rates kept >= 0 (a refitted line may cross zero at extreme levels)."""
+    from exertion.trainer.metabolic import MetabolicConstants, TrendModel
+
+    tr = (model.manifest.get("metabolic") or {}).get("trend")
+    trend = TrendModel(tuple(tr["s"]), tuple(tr["c_up"]), tuple(tr["c_down"])) if tr \
+        else TrendModel.published()
+    k = trend.constants(training_level)
+    return MetabolicConstants(k.s, max(k.c_up, 0.0), max(k.c_down, 0.0))
+
+
+def expression_inputs(model: Model, columns: dict) -> np.ndarray:
+    """The model's input matrix from named columns (a ModelError naming what
+    is missing, never a silent stand-in)."""
+    missing = [k for k in model.inputs if k not in columns]
+    if missing:
+        from exertion.trainer.modelfile import ModelError
+
+        raise ModelError(f"the model needs inputs a motion cannot give: {', '.join(missing)}")
+    return np.column_stack([columns[k] for k in model.inputs])
+
+
 def metabolic_rcn(model: Model, power_s: np.ndarray, training_level: float,
                   rcn0: float) -> np.ndarray:
     """rcn after each 1 s step of power, by the model's metabolic part."""
-    from exertion.trainer.metabolic import (MetabolicConstants, TrendModel, rcn_from_power,
-                                            simulate_rcn)
+    from exertion.trainer.metabolic import rcn_from_power, simulate_rcn
 
     meta = model.manifest.get("metabolic") or {}
-    tr = meta.get("trend")
-    k = (TrendModel(tuple(tr["s"]), tuple(tr["c_up"]), tuple(tr["c_down"]))
-         .constants(training_level) if tr else MetabolicConstants.published(training_level))
-    k = MetabolicConstants(k.s, max(k.c_up, 0.0), max(k.c_down, 0.0))
+    k = model_constants(model, training_level)
     if meta.get("model") == "fitted":
         step = float(meta.get("step_s", 1.0))
         n = max(1, int(round(step / STEP_S)))
@@ -89,12 +109,7 @@ def predict_motion(model: Model, motion, participant: Participant, loads=None,
                "rcn": state["rcn"], "epoc": state["epoc"], "hr": state["hr"],
                "vo2": state["vo2"], "respiration": state["respiration"],
                "energy": state["energy"]}
-    missing = [k for k in model.inputs if k not in columns]
-    if missing:
-        from exertion.trainer.modelfile import ModelError
-
-        raise ModelError(f"the model needs inputs a motion cannot give: {', '.join(missing)}")
-    X = np.column_stack([columns[k] for k in model.inputs])
+    X = expression_inputs(model, columns)
     clipped = int(model.outside(X).sum())
     notes = list(e.notes)
     if clipped:

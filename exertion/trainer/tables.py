@@ -77,15 +77,6 @@ def synced_span(session: Session, log, video_duration: float) -> tuple[float, fl
     return a, b
 
 
-def _epoc(rcn: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    out = np.empty(len(rcn))
-    e = 0.0
-    for i, (r, d) in enumerate(zip(rcn, dt)):
-        e = max(e + d * (0.9 * max(r - 0.35, 0.0) ** 2 - e / 600.0), 0.0)
-        out[i] = e
-    return out
-
-
 def build_table(session: Session, annotation: Annotation, log, fps: float, frames: int,
                 rate="hr") -> Table:
     video_duration = frames / fps
@@ -151,7 +142,7 @@ def build_table(session: Session, annotation: Annotation, log, fps: float, frame
     cols["rcn"] = rcn
     sources["rcn"] = "derived"
     cols["vo2"] = from_log("vo2", lambda: phys.vo2_from_rcn(rcn, vo2max))
-    cols["epoc"] = from_log("epoc", lambda: _epoc(rcn, dt))
+    cols["epoc"] = from_log("epoc", lambda: phys.epoc_series(rcn, dt))
     cols["respiration"] = from_log("respiration", lambda: phys.respiration_from_rcn(rcn))
     cols["ventilation"] = from_log("ventilation", None)
     cols["energy"] = from_log("energy", lambda: phys.energy_keytel(hr, p.weight_kg, p.age, male))
