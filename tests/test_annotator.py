@@ -268,7 +268,7 @@ def test_a_models_prediction_shows_as_ghost_curves_scaled_by_the_keyed_maximum(q
         # nothing keyed yet: the model's own units; the run (45-125 s) above the walk
         run, walk = v[(t > 100) & (t < 124)], v[(t > 10) & (t < 40)]
         assert np.nanmean(run) > np.nanmean(walk) + 0.1
-        expected = w.timeline._ghost[1]["mouth_open"]
+        expected = w.timeline._ghost.normalised["mouth_open"]
         assert np.allclose(v, expected, equal_nan=True)
         # a key sets the annotator's maximum: the ghost scales to it
         w.seek(60.0)

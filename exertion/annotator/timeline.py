@@ -114,7 +114,7 @@ class Timeline(pg.PlotWidget):
         self.scene().sigMouseClicked.connect(self._clicked)
         p.getViewBox().sigXRangeChanged.connect(lambda *_: self._redraw_curves())
         self._preview = None
-        self._ghost = None          # (times, {channel: normalised prediction})
+        self._ghost = None          # a trainer.ghost.Ghost: the model's normalised prediction
         self.ghost_curves = {}
         for ch in channels:
             c = QColor(ch.colour)
@@ -154,10 +154,11 @@ class Timeline(pg.PlotWidget):
             self.hr_view.setYRange(lo - 5, hi + 5)
         self._sync_views()
 
-    def set_ghost(self, times, normalised: dict | None):
-        """A model's prediction beside the keyed curves, drawn dashed in each
-        channel's colour, scaled by the channel's current keyed maximum."""
-        self._ghost = (np.asarray(times, dtype=float), normalised) if normalised else None
+    def set_ghost(self, ghost):
+        """A model's prediction (trainer.ghost.Ghost, or None) beside the keyed
+        curves, drawn dashed in each channel's colour, scaled by the channel's
+        current keyed maximum."""
+        self._ghost = ghost
         self._redraw_ghosts()
 
     def show_ghost(self, on: bool):
@@ -169,15 +170,15 @@ class Timeline(pg.PlotWidget):
         return self._ghost is not None and any(i.isVisible() for i in self.ghost_curves.values())
 
     def _redraw_ghosts(self):
-        from exertion.trainer.ghost import Ghost, scaled
+        from exertion.trainer.ghost import scaled
 
+        g = self._ghost
         for cid, item in self.ghost_curves.items():
-            if self._ghost is None or cid not in self._ghost[1]:
+            if g is None or cid not in g.normalised:
                 item.setData([], [])
                 continue
             tr = self._tracks.get(cid)
             top = float(tr.values.max()) if tr is not None and len(tr) else None
-            g = Ghost(self._ghost[0], self._ghost[1])
             item.setData(g.times, scaled(g, cid, top), connect="finite")
 
     def set_tracks(self, tracks: dict):

@@ -211,7 +211,7 @@ class AnnotatorWindow(QMainWindow):
             raise InputError("no heart-rate log: the model's inputs come from it")
         g = session_ghost(self.session, self.store.annotation, self.hr_log, self.video.fps,
                           self.video.frame_count, model)
-        self.timeline.set_ghost(g.times, g.normalised)
+        self.timeline.set_ghost(g)
         self.timeline.show_ghost(True)
         return f"dashed curves: {label}'s prediction (G hides them)" + \
             (f"; {g.note}" if g.note else "")

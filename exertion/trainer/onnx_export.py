@@ -37,8 +37,9 @@ def to_onnx(model) -> bytes:
 
     nodes, inits = [], []
 
-    def const(name, value):
-        inits.append(numpy_helper.from_array(np.asarray(value, dtype=np.float64), name))
+    def const(name, value, dtype=np.float64):
+        if not any(t.name == name for t in inits):
+            inits.append(numpy_helper.from_array(np.asarray(value, dtype=dtype), name))
         return name
 
     def node(op, ins, out, **kw):
@@ -55,7 +56,7 @@ def to_onnx(model) -> bytes:
     for ch, mean, scale, sv, sv2, dual, b, gamma in model._ch:
         xs = node("Div", [node("Sub", [x, const(f"{ch}_mean", mean)], f"{ch}_c"),
                           const(f"{ch}_scale", scale)], f"{ch}_xs")
-        x2 = node("ReduceSum", [node("Mul", [xs, xs], f"{ch}_sq"), const_i64("axes1", [1], inits)],
+        x2 = node("ReduceSum", [node("Mul", [xs, xs], f"{ch}_sq"), const("axes1", [1], np.int64)],
                   f"{ch}_x2", keepdims=1)
         cross = node("MatMul", [xs, const(f"{ch}_svT", sv.T)], f"{ch}_cross")
         d2 = node("Sub", [node("Add", [x2, const(f"{ch}_sv2", sv2[None, :])], f"{ch}_n"),
@@ -84,14 +85,6 @@ def to_onnx(model) -> bytes:
         m.metadata_props.append(onnx.StringStringEntryProto(key=k_, value=v))
     onnx.checker.check_model(m)
     return m.SerializeToString()
-
-
-def const_i64(name, value, inits):
-    from onnx import numpy_helper
-
-    if not any(t.name == name for t in inits):
-        inits.append(numpy_helper.from_array(np.asarray(value, dtype=np.int64), name))
-    return name
 
 
 def export_onnx(model, path) -> Path:

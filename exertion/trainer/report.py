@@ -102,7 +102,7 @@ def response_plot(res, out: Path) -> Path | None:
     lo = {k: v[0] for k, v in res.ranges.items()}
     hi = {k: v[1] for k, v in res.ranges.items()}
     power = np.linspace(lo["power_w"], hi["power_w"], 120)
-    levels = np.quantile(np.linspace(lo["rcn"], hi["rcn"], 3), [0, 0.5, 1])
+    levels = np.linspace(lo["rcn"], hi["rcn"], 3)
     n = len(res.fits)
     fig, axes = plt.subplots(1, n, figsize=(3.3 * n, 3.0), squeeze=False, sharey=True)
     for ax, f in zip(axes[0], res.fits):
