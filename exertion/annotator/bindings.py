@@ -7,10 +7,10 @@ any of them. Keys are Qt key-sequence strings ("Shift+Left", "Ctrl+Z").
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 from exertion.errors import InputError
+from exertion.tomlfile import read_toml
 
 # action: (default keys, description); several keys may share an action
 DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
@@ -63,10 +63,7 @@ def load_bindings(path: Path | None) -> dict[str, str]:
     """key string -> action, defaults overridden by the user's file."""
     actions = {a: list(keys) for a, (keys, _) in DEFAULTS.items()}
     if path is not None and path.is_file():
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise InputError(f"{path}: not valid TOML: {e}") from None
+        data = read_toml(path)
         for action, keys in (data.get("keys") or {}).items():
             if action not in DEFAULTS:
                 raise InputError(f"{path}: keys.{action}: unknown action (known: "

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from exertion.devices.events import TRANSPORT
 from exertion.errors import InputError
+from exertion.tomlfile import read_toml
 
 HERE = Path(__file__).with_name("profiles")
 
@@ -48,12 +48,7 @@ class Profile:
 
 def load_profile(path: str | Path) -> Profile:
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: cannot read ({e})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{path}: not valid TOML: {e}") from None
+    data = read_toml(path)
     transport = data.pop("transport", {}) or {}
     bad = [k for k in transport if k not in TRANSPORT]
     if bad:

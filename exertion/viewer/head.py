@@ -226,16 +226,12 @@ def load_mapping(path, head: Head) -> Mapping:
         mouth_open = { jawOpen = 1.0 }
         brows = { browDown_L = 1.0, browDown_R = 1.0, browInnerUp_L = -0.3 }
     """
-    import tomllib
     from pathlib import Path
 
+    from exertion.tomlfile import read_toml
+
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise HeadError(f"{path}: cannot read ({e})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise HeadError(f"{path}: not valid TOML: {e}") from None
+    data = read_toml(path, HeadError)
     table = data.get("channels")
     if not isinstance(table, dict):
         raise HeadError(f"{path}: expected a [channels] table")
