@@ -70,9 +70,13 @@ class Editor:
     def end_gesture(self, gesture=None) -> None:
         self.history.end_gesture(gesture)
 
-    def replay(self, op: str, changes: list[Change], gesture=None) -> None:
+    def replay(self, op: str, changes: list[Change], gesture=None) -> str | None:
         """Re-apply a journaled operation: its recorded changes are the truth;
-        the undo stack is rebuilt as far as it reaches."""
+        the undo stack is rebuilt as far as it reaches. An operation that does
+        not fit the annotation is skipped whole: the reason is returned."""
+        reason = edits.check_changes(self.annotation, changes)
+        if reason is not None:
+            return reason
         self._apply(changes)
         if op == "do":
             self.history.record(changes, gesture)
@@ -80,6 +84,7 @@ class Editor:
             self.history.pop_undo()
         elif op == "redo" and self.history.can_redo:
             self.history.pop_redo()
+        return None
 
     def _apply(self, changes: list[Change]) -> None:
         for c in changes:

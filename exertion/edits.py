@@ -17,6 +17,7 @@ from exertion.annotation import Annotation
 from exertion.interpolation import Interpolation
 from exertion.thinning import thin_mask
 
+
 def _empty() -> np.ndarray:
     return np.zeros(0)
 
@@ -86,6 +87,41 @@ def _arr(x) -> np.ndarray:
     return np.asarray(x, dtype=np.float64).reshape(-1)
 
 
+def check_changes(annotation: Annotation, changes: list[Change]) -> str | None:
+    """Why ``changes`` cannot apply to the annotation as it is now (None when
+    they can): an unknown channel, a time or value that is not finite, a key
+    before 0 s or outside the channel's range, a removed key that is not
+    there, an added key where one already is. Replayed journals use it so a
+    bad entry is skipped, never applied half-way."""
+    ids = {c.id for c in annotation.channels}
+    scratch: dict = {}
+    for c in changes:
+        if c.channel not in ids:
+            return f"unknown channel {c.channel!r}"
+        if isinstance(c, InterpolationChange):
+            continue
+        if len(c.removed_t) != len(c.removed_v) or len(c.added_t) != len(c.added_v):
+            return "key times and values differ in number"
+        if not all(np.all(np.isfinite(a)) for a in (c.removed_t, c.removed_v, c.added_t,
+                                                     c.added_v)):
+            return "a key time or value is not a finite number"
+        ch = annotation.channel(c.channel)
+        if len(c.added_t) and c.added_t.min() < 0:
+            return f"a key at {c.added_t.min():.3f} s, before the video's start"
+        if len(c.added_v) and (c.added_v.min() < ch.minimum - 1e-9
+                               or c.added_v.max() > ch.maximum + 1e-9):
+            return f"a {c.channel} value outside {ch.minimum:g}-{ch.maximum:g}"
+        track = scratch.get(c.channel)
+        if track is None:
+            track = scratch[c.channel] = annotation.track(c.channel).copy()
+        try:
+            track._remove(c.removed_t)
+            track._insert(c.added_t, c.added_v)
+        except KeyError as e:
+            return f"{c.channel}: {str(e).strip(chr(39))}"
+    return None
+
+
 # -- edits: each returns the changes that perform it ----------------------
 
 def write_keys(annotation: Annotation, channel: str, times, values,
@@ -98,12 +134,15 @@ def write_keys(annotation: Annotation, channel: str, times, values,
     """
     track = annotation.track(channel)
     ch = annotation.channel(channel)
-    t = np.atleast_1d(track.snap(np.asarray(times, dtype=np.float64)))
-    v = np.atleast_1d(ch.clip(np.asarray(values, dtype=np.float64)))
+    t = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    v = np.atleast_1d(np.asarray(values, dtype=np.float64))
     if t.shape != v.shape:
         raise ValueError("times and values differ in length")
     if not np.all(np.isfinite(t)) or not np.all(np.isfinite(v)):
         raise ValueError("key times and values must be finite numbers")
+    # keys live at or after the video's start, inside the channel's range
+    t = np.atleast_1d(track.snap(np.maximum(t, 0.0)))
+    v = np.atleast_1d(ch.clip(v))
     # One key per time: the last written value for a time wins.
     order = np.argsort(t, kind="stable")
     t, v = t[order], v[order]
@@ -157,15 +196,19 @@ def move_keys(annotation: Annotation, channel: str, times, dt: float = 0.0,
     """Move the keys at ``times`` by dt seconds and dv in value.
 
     Moved keys are snapped to frames and clipped to the channel range; a
-    moved key landing on a key that is not moved replaces it.
+    move stops at 0 s (the keys keep their spacing); a moved key landing on a
+    key that is not moved replaces it.
     """
     track = annotation.track(channel)
     idx = track.find(times)
     idx = np.unique(idx[idx >= 0])
     if len(idx) == 0:
         return []
+    if not (np.isfinite(dt) and np.isfinite(dv)):
+        raise ValueError("a move must be by finite numbers")
     src_t, src_v = track.times[idx].copy(), track.values[idx].copy()
-    new_t = track.snap(src_t + dt)
+    dt = max(float(dt), -float(src_t.min()))
+    new_t = np.maximum(track.snap(src_t + dt), 0.0)
     new_v = annotation.channel(channel).clip(src_v + dv)
     if len(np.unique(new_t)) != len(new_t):
         raise ValueError("moving these keys would put two of them on one frame")

@@ -3,8 +3,9 @@
 Every edit is appended (and handed to the kernel with one ``write``) before
 it is applied, so a killed process loses at most the edit it was writing.
 Lines are ``<crc32 hex> <json>``; the first line is a header naming the
-generation of the saved annotation the journal continues. A torn or
-damaged line ends the replay there (and is reported).
+generation of the saved annotation the journal continues and the process
+writing it (pid, host). A torn or damaged line is skipped and reported; the
+lines after it are still read (the store validates each entry on replay).
 
 Durability: each entry reaches the kernel at once (survives a crash or
 kill of the program); it is fsynced when ``fsync_interval_s`` has passed
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import threading
 import time
 import zlib
@@ -32,6 +34,11 @@ def _line(obj: dict) -> bytes:
     return b"%08x " % zlib.crc32(body) + body + b"\n"
 
 
+def _header(annotator: str, generation: int) -> bytes:
+    return _line({"journal": "exertion", "version": JOURNAL_VERSION, "annotator": annotator,
+                  "generation": generation, "pid": os.getpid(), "host": socket.gethostname()})
+
+
 @dataclass
 class Entry:
     seq: int
@@ -44,11 +51,15 @@ class Entry:
 class JournalContents:
     generation: int | None
     entries: list[Entry] = field(default_factory=list)
-    damaged: str | None = None
+    damaged: str | None = None      # what was wrong, if anything
+    damaged_lines: int = 0          # lines damaged beyond a torn last one (a killed write)
+    header: dict = field(default_factory=dict)
 
 
 def read_journal(path: str | Path) -> JournalContents:
-    """Entries of a journal up to its first torn or damaged line."""
+    """Every intact entry of a journal. Each line carries its own checksum,
+    so a damaged line (or header) costs only itself: later lines are still
+    read, and every damage is described."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -57,26 +68,32 @@ def read_journal(path: str | Path) -> JournalContents:
     lines = raw.split(b"\n")
     complete = lines[:-1]  # the piece after the last newline is torn (or empty)
     out = JournalContents(None)
-    if lines[-1]:
-        out.damaged = f"line {len(lines)} is incomplete (cut off while writing)"
+    problems = []
     for n, line in enumerate(complete, start=1):
         obj = _parse(line)
-        if obj is None:
-            out.damaged = f"line {n} is damaged; {len(complete) - n} later lines ignored"
-            break
         if n == 1:
-            if obj.get("journal") != "exertion" or not isinstance(obj.get("generation"), int):
-                out.damaged = "line 1 is not an exertion journal header"
-                break
-            out.generation = obj["generation"]
+            if isinstance(obj, dict) and obj.get("journal") == "exertion" \
+                    and isinstance(obj.get("generation"), int) \
+                    and not isinstance(obj.get("generation"), bool):
+                out.generation = obj["generation"]
+                out.header = obj
+                continue
+            problems.append("line 1 is not an exertion journal header")
+            if not (isinstance(obj, dict) and "seq" in obj):
+                continue
+        if obj is None:
+            problems.append(f"line {n} is damaged")
             continue
         try:
             changes = [change_from_json(c) for c in obj["changes"]]
             out.entries.append(Entry(int(obj["seq"]), str(obj["op"]), changes,
                                      obj.get("gesture")))
-        except (KeyError, TypeError, ValueError) as e:
-            out.damaged = f"line {n} is not a valid entry ({e}); later lines ignored"
-            break
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            problems.append(f"line {n} is not a valid entry ({type(e).__name__})")
+    out.damaged_lines = len(problems)      # damage beyond a torn last line
+    if lines[-1]:
+        problems.append(f"line {len(lines)} is incomplete (cut off while writing)")
+    out.damaged = "; ".join(problems) or None
     return out
 
 
@@ -88,7 +105,7 @@ def _parse(line: bytes):
         if int(line[:8], 16) != zlib.crc32(body):
             return None
         return json.loads(body)
-    except ValueError:
+    except (ValueError, RecursionError):
         return None
 
 
@@ -106,15 +123,8 @@ class JournalWriter:
     def start(self, generation: int, annotator: str) -> None:
         """Begin an empty journal continuing saved generation ``generation``."""
         self.close()
-        header = _line({"journal": "exertion", "version": JOURNAL_VERSION,
-                        "annotator": annotator, "generation": generation})
-        atomic_write_bytes(self.path, header)
+        atomic_write_bytes(self.path, _header(annotator, generation))
         self._open(generation, 0)
-
-    def resume(self, generation: int, seq: int) -> None:
-        """Keep appending to an existing journal after replaying it."""
-        self.close()
-        self._open(generation, seq)
 
     def _open(self, generation, seq):
         flags = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
@@ -157,20 +167,14 @@ class JournalWriter:
         """The save of ``generation`` is durable: continue in a new journal of
         that generation, holding the entries made while it was written."""
         with self._lock:
-            header = _line({"journal": "exertion", "version": JOURNAL_VERSION,
-                            "annotator": annotator, "generation": generation})
-            atomic_write_bytes(self.path, header + b"".join(self._pending or []))
+            atomic_write_bytes(self.path, _header(annotator, generation)
+                               + b"".join(self._pending or []))
             self._pending = None
             if self._fd is not None:
                 os.close(self._fd)
             flags = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
             self._fd = os.open(self.path, flags)
             self.generation = generation
-            self._last_sync = time.monotonic()
-
-    def sync(self) -> None:
-        if self._fd is not None:
-            os.fsync(self._fd)
             self._last_sync = time.monotonic()
 
     def close(self) -> None:

@@ -20,14 +20,18 @@ generation's journal.
 from __future__ import annotations
 
 import time
+from datetime import datetime
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import os
+import socket
+import threading
 
 from exertion.annotation import Annotation
 from exertion.editor import Editor
 from exertion.edits import Change
-import threading
-
+from exertion.errors import LockedError
 from exertion.io.annotation_file import (annotation_text, check_annotator_name,
                                          read_annotation, write_annotation)
 from exertion.io.atomic import atomic_write_text
@@ -42,6 +46,7 @@ class Recovery:
     """What opening found beyond the last save."""
 
     replayed: int = 0
+    skipped: list[str] = field(default_factory=list)   # why each skipped entry did not fit
     damaged: str | None = None
     stale_lock: str | None = None
     notes: list[str] = field(default_factory=list)
@@ -51,6 +56,10 @@ class Recovery:
         if self.replayed:
             out.append(f"recovered {self.replayed} unsaved edit"
                        f"{'s' if self.replayed != 1 else ''} from the journal")
+        if self.skipped:
+            out.append(f"skipped {len(self.skipped)} journal entr"
+                       f"{'ies' if len(self.skipped) != 1 else 'y'} that did not fit the keys "
+                       f"(first: {self.skipped[0]})")
         if self.damaged:
             out.append(f"journal: {self.damaged}")
         if self.stale_lock:
@@ -69,8 +78,8 @@ class AnnotationStore:
         folder = session.annotations_dir
         self.path = session.annotation_path(annotator)
         self.journal_path = folder / f"{annotator}.journal"
-        self.lock = AnnotatorLock(folder / f".{annotator}.lock",
-                                  what=f"annotations/{annotator}.json")
+        self.what = f"annotations/{annotator}.json"
+        self.lock = AnnotatorLock(folder / f".{annotator}.lock", what=self.what)
         self.journal = JournalWriter(self.journal_path, fsync_interval_s)
         self.recovery = Recovery()
         self.editor: Editor | None = None
@@ -79,6 +88,7 @@ class AnnotationStore:
         self._last_save = time.monotonic()
         self._saver: threading.Thread | None = None
         self.save_error: str | None = None
+        self.lock_note: str | None = None   # the lock file vanished and was re-created
 
     # -- opening and closing ---------------------------------------------
     @classmethod
@@ -102,28 +112,26 @@ class AnnotationStore:
             else:
                 annotation = Annotation(self.annotator, self.session.channels,
                                         frame_rate=self.frame_rate)
-            saved_seq = getattr(annotation, "journal_seq", 0)
             self.editor = Editor(annotation, before_apply=self._journal_edit)
             self.editor.subscribe(lambda changes: self.maybe_autosave())
             contents = read_journal(self.journal_path)
-            entries = []
-            if contents.generation == self.generation:
-                entries = contents.entries
-            elif contents.generation is not None and contents.generation == self.generation - 1:
-                # the file was saved from this journal: what came after it is new
-                entries = [e for e in contents.entries if e.seq > saved_seq]
-            if entries:
-                for e in entries:
-                    self.editor.replay(e.op, e.changes, e.gesture)
-                self.recovery.replayed = len(entries)
+            if self.lock.created:
+                refuse_live_journal(contents, self.journal_path, self.what)
+            if contents.damaged_lines:
+                kept = keep_damaged(self.journal_path)
+                self.recovery.damaged = f"{contents.damaged} (kept as {kept.name})"
+            elif contents.damaged:
                 self.recovery.damaged = contents.damaged
-            elif contents.generation is not None and contents.generation > self.generation:
+            entries, orphan = pending_entries(contents, self.generation, annotation)
+            if entries:
+                self.recovery.replayed, self.recovery.skipped = replay(self.editor, entries)
+            elif orphan:
                 self.recovery.notes.append(
                     f"journal belongs to a newer save (generation {contents.generation}) than "
                     f"{self.path.name} ({self.generation}); it was kept as "
                     f"{self.journal_path.name}.orphan")
                 self.journal_path.replace(self.journal_path.with_suffix(".journal.orphan"))
-            if self.recovery.replayed or not self.path.exists():
+            if self.recovery.replayed or self.recovery.damaged or not self.path.exists():
                 self.save()
             else:
                 self.journal.start(self.generation, self.annotator)
@@ -204,4 +212,105 @@ class AnnotationStore:
             self._saver = None
 
     def _journal_edit(self, op: str, changes: list[Change], gesture) -> None:
+        note = self.lock.verify()
+        if note:
+            self.recovery.notes.append(note)
+            self.lock_note = note
         self.journal.append(op, changes, gesture)
+
+
+# -- the journal beyond the last save ---------------------------------------
+
+def pending_entries(contents, generation: int, annotation) -> tuple[list, bool]:
+    """The journal entries not yet in the saved file, and whether the journal
+    belongs to a newer save than the file (an orphan to keep aside).
+
+    A journal of the file's generation holds only newer edits; one a
+    generation older holds what the file already has up to its
+    ``journal_seq``; one whose header is damaged is taken as the file's own
+    (each entry is validated when it is replayed)."""
+    saved_seq = getattr(annotation, "journal_seq", 0)
+    g = contents.generation
+    if g is None:
+        return list(contents.entries), False
+    if g == generation:
+        return list(contents.entries), False
+    if g == generation - 1:
+        return [e for e in contents.entries if e.seq > saved_seq], False
+    return [], g > generation
+
+
+def replay(editor: Editor, entries) -> tuple[int, list[str]]:
+    """Replay entries through the editor, skipping (and naming) those that do
+    not fit: (replayed, reasons skipped)."""
+    done, skipped = 0, []
+    for e in entries:
+        reason = editor.replay(e.op, e.changes, e.gesture)
+        if reason is None:
+            done += 1
+        else:
+            skipped.append(f"entry {e.seq}: {reason}")
+    return done, skipped
+
+
+def keep_damaged(journal_path: Path) -> Path:
+    """Keep a damaged journal beside, as it was, before a new one replaces it."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    target = journal_path.with_name(f"{journal_path.name}.damaged-{stamp}")
+    n = 1
+    while target.exists():
+        n += 1
+        target = journal_path.with_name(f"{journal_path.name}.damaged-{stamp}-{n}")
+    target.write_bytes(journal_path.read_bytes())
+    return target
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def refuse_live_journal(contents, journal_path: Path, what: str) -> None:
+    """The lock file was missing: if the journal's writer is still running
+    on this host (its lock file was deleted while it held it), refuse."""
+    h = contents.header or {}
+    pid, host = h.get("pid"), h.get("host")
+    if not isinstance(pid, int) or pid == os.getpid() or host != socket.gethostname():
+        return
+    if _alive(pid):
+        raise LockedError(f"{what} is open in another exertion (pid {pid} on host {host}, "
+                          "whose lock file was deleted); close it there first")
+
+
+@dataclass
+class CurrentKeys:
+    """An annotator's keys as they stand: the saved file plus the journal."""
+
+    annotation: Annotation
+    journal_edits: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+def current_keys(session: Session, annotator: str, frame_rate: float | None = None) \
+        -> CurrentKeys:
+    """Read an annotator's keys with the unsaved journal edits replayed, without
+    taking the lock or writing anything (for info, check and export)."""
+    path = session.annotation_path(check_annotator_name(annotator))
+    annotation, generation, notes = read_annotation(path, session.channels, frame_rate)
+    contents = read_journal(path.with_suffix(".journal"))
+    entries, _ = pending_entries(contents, generation, annotation)
+    out = CurrentKeys(annotation, 0, list(notes))
+    if entries:
+        editor = Editor(annotation)
+        out.journal_edits, skipped = replay(editor, entries)
+        if skipped:
+            out.notes.append(f"{len(skipped)} journal entries do not fit the keys and are "
+                             f"left out (first: {skipped[0]})")
+    if contents.damaged:
+        out.notes.append(f"{path.with_suffix('.journal').name}: {contents.damaged}")
+    return out
