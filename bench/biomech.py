@@ -15,7 +15,7 @@ import numpy as np
 
 from exertion.io.bvh import read_bvh
 from exertion.trainer.biomech import energies, work
-from exertion.trainer.skeleton import _rot
+from exertion.trainer.kinematics import _rot
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "motion" / "cmu-01_01-jumps.bvh"
 

@@ -6,6 +6,7 @@ import pytest
 
 from exertion.io.bvh import MotionError, read_bvh
 from exertion.trainer.biomech import energies, work
+from exertion.trainer.skeleton import map_skeleton
 from conftest import shared
 
 # a small CMU-named skeleton: (name, parent, offset)
@@ -74,8 +75,7 @@ def test_real_cmu_files_read_with_their_tpose_detected():
 
 
 @pytest.mark.parametrize("edit,message", [
-    (lambda t: t.rsplit("\n", 3)[0] + "\n", "truncated: 'Frames: 200' but 198 frame lines"),
-    (lambda t: t.replace("Frame Time", "Frame Tim"), "expected 'Frames: N' and 'Frame Time: s'"),
+    (lambda t: t.replace("Frame Time", "Frame Tim"), "expected 'Frame Time: ...' after MOTION"),
     (lambda t: t.replace("\n0.00000 0.00000", "\n0.00000 nan", 1), "NaN or infinite value"),
     (lambda t: t.replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation", 1),
      "CHANNELS says 3, lists 1"),
@@ -98,10 +98,32 @@ def test_wrong_channel_count_on_a_frame_line(tmp_path):
         read_bvh(f)
 
 
-def test_missing_segment_is_named_with_the_joints_found(tmp_path):
+def test_a_truncated_file_is_read_with_a_warning(tmp_path):
+    f = write_bvh(tmp_path / "ok.bvh", np.zeros((200, 3)))
+    f.write_text(f.read_text().rsplit("\n", 3)[0] + "\n")
+    m = read_bvh(f)
+    assert len(m.frames) == 198
+    assert "'Frames: 200' but 198 frame lines: read 198 (the file may be truncated)" in m.notes
+
+
+def test_joints_are_found_by_the_hierarchy_whatever_their_names(tmp_path):
     f = write_bvh(tmp_path / "x.bvh", np.zeros((10, 3)))
     f.write_text(f.read_text().replace("LeftForeArm", "LeftElbowThing"))
-    with pytest.raises(MotionError, match=r"no joint for l_elbow .*joints found: Hips, "):
+    sk = map_skeleton(read_bvh(f))
+    assert sk.where("l_elbow") == "LeftElbowThing" and sk.where("r_elbow") == "RightForeArm"
+
+
+def test_a_body_without_arms_is_named_with_the_joints_found(tmp_path):
+    global SKELETON
+    keep = SKELETON
+    try:
+        SKELETON = [j for j in SKELETON if "Arm" not in j[0] and "Hand" not in j[0]
+                    and "Finger" not in j[0]]
+        f = write_bvh(tmp_path / "x.bvh", np.zeros((10, 3)))
+    finally:
+        SKELETON = keep
+    with pytest.raises(MotionError, match=r"cannot find two pairs of left and right limbs in "
+                                          r"the skeleton \(joints: Hips, LeftUpLeg"):
         energies(read_bvh(f), 1.8, 80, "male")
 
 

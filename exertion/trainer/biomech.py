@@ -30,8 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from exertion.io.bvh import Motion
-from exertion.trainer.skeleton import forward_kinematics, map_points, point_tracks, standing_height
+from exertion.io.atomic import atomic_write_text
+from exertion.io.bvh import Motion, MotionError
+from exertion.trainer.kinematics import forward_kinematics
+from exertion.trainer.skeleton import Skeleton, map_skeleton
 
 G = 9.81
 
@@ -71,6 +73,21 @@ class Energies:
     scale: float
     glitch: np.ndarray                    # (n,) bool
     notes: list[str] = field(default_factory=list)
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    skeleton: Skeleton | None = None
+
+    def height(self, p: np.ndarray) -> np.ndarray:
+        """Height of points (n, 3) along the up axis."""
+        return p @ self.up
+
+    def travel(self, every_s: float = 0.5) -> float:
+        """The horizontal path of the centre of mass (m), sampled every
+        ``every_s`` (a walk there and back counts both ways; sway does not)."""
+        h = self.com - np.outer(self.com @ self.up, self.up)
+        dt = self.time[1] - self.time[0] if len(self.time) > 1 else 1.0
+        step = max(1, int(round(every_s / dt)))
+        pts = np.vstack([h[::step], h[-1:]])
+        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
 
 
 def _savgol(x, dt, window_s=0.1):
@@ -98,22 +115,27 @@ def segments_of(points: dict) -> list[tuple[str, str, str, str]]:
 
 
 def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
-             loads: dict[str, float] | None = None, mapping_file=None) -> Energies:
-    points = map_points(motion, mapping_file)
-    h_units = standing_height(motion, points)
+             loads: dict[str, float] | None = None, mapping_file=None,
+             skeleton: Skeleton | None = None) -> Energies:
+    if len(motion.frames) < 2:
+        raise MotionError(f"{motion.source}: {len(motion.frames)} frame: a motion needs at "
+                          "least two frames to move")
+    sk = skeleton or map_skeleton(motion, mapping_file)
+    points = sk.points
+    h_units = sk.height_units
     scale = height_m / h_units if h_units > 0 else 1.0
-    needed = {i for kind, i in points.values()}
+    needed = {i for kind, i in points.values()} | set(sk.orient.values())
     pos, rot, ends = forward_kinematics(motion, scale=scale, needed=needed)
-    tr = point_tracks(motion, pos, ends, points)
+    tr = {p: (pos[:, i] if kind == "joint" else ends[i]) for p, (kind, i) in points.items()}
     dt = motion.frame_time
     n = len(pos)
     t = np.arange(n) * dt
-    up = 1  # BVH: Y up
+    up = sk.up_vector
     k = 0 if sex == "male" else 1
     pe, ke_t, ke_r = {}, {}, {}
     glitch = np.zeros(n, bool)
     com = np.zeros((n, 3))
-    joint_of = {name: idx for name, (kind, idx) in points.items() if kind == "joint"}
+    joint_of = dict(sk.orient)
     for seg, side, a, b in segments_of(points):
         _, _, mass_pct, cm_pct, radii = DE_LEVA[seg]
         m = weight_kg * mass_pct[k] / 100.0
@@ -143,7 +165,7 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
         I_perp = m * Lm ** 2 * (r_sag ** 2 + r_trans ** 2) / 2
         I_long = m * (r_long * Lm) ** 2
         name = f"{side}_{seg}" if side else seg
-        pe[name] = m * G * c[:, up]
+        pe[name] = m * G * (c @ up)
         ke_t[name] = 0.5 * m * speed ** 2
         ke_r[name] = 0.5 * (I_perp * w_perp2 + I_long * w_long ** 2)
         com += m * c
@@ -160,7 +182,7 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
         else:
             raise ValueError(f"load place {where!r}: use left, right or back")
         v = _savgol(p, dt)
-        pe[f"load_{where}"] = kg * G * p[:, up]
+        pe[f"load_{where}"] = kg * G * (p @ up)
         ke_t[f"load_{where}"] = 0.5 * kg * np.sum(v * v, axis=1)
         ke_r[f"load_{where}"] = np.zeros(n)
         com += kg * p
@@ -168,11 +190,12 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
     com /= sum(weight_kg * DE_LEVA[s][2][k] / 100.0 * (1 if s in ("head", "trunk") else 2)
                for s in DE_LEVA) + sum((loads or {}).values())
     notes = [f"skeleton scaled by {scale:.5f} m per file unit (standing height "
-             f"{h_units:.2f} units -> {height_m:.2f} m)"] + list(motion.notes)
+             f"{h_units:.2f} units, {sk.units}, {sk.height_method} -> {height_m:.2f} m; up "
+             f"{sk.up_name})"] + list(motion.notes) + list(sk.notes)
     if glitch.any():
         notes.append(f"{int(glitch.sum())} frames with impossible segment speeds (tracking "
                      "glitches): their energy changes are left out")
-    return Energies(t, pe, ke_t, ke_r, com, tr["hips"], total, scale, glitch, notes)
+    return Energies(t, pe, ke_t, ke_r, com, tr["hips"], total, scale, glitch, notes, up, sk)
 
 
 def work(e: Energies, step_s: float = 1.0, method: str = "segments"):
@@ -191,7 +214,7 @@ def work(e: Energies, step_s: float = 1.0, method: str = "segments"):
     else:  # the whole mass at the centre of mass, or at the hips
         c = e.com if method == "com" else e.hips
         v = _savgol(c, dt)
-        total = e.mass * G * c[:, 1] + 0.5 * e.mass * np.sum(v * v, axis=1)
+        total = e.mass * G * e.height(c) + 0.5 * e.mass * np.sum(v * v, axis=1)
         inc = np.maximum(np.diff(total), 0)
     inc = np.where(e.glitch[1:] | e.glitch[:-1], 0.0, inc)
     per_frame = np.concatenate([[0.0], inc]) / dt
@@ -199,3 +222,54 @@ def work(e: Energies, step_s: float = 1.0, method: str = "segments"):
     idx = np.minimum((e.time[1:] / step_s).astype(int), steps - 1)
     w = np.bincount(idx, inc, minlength=steps)[:steps]
     return np.arange(steps) * step_s, w, w / step_s, per_frame
+
+
+@dataclass
+class WorkResult:
+    """A motion's work and power with what ``exertion motion`` reports."""
+
+    source: str
+    rate_hz: float
+    energies: Energies
+    method: str
+    step_s: float
+    time_s: np.ndarray        # step starts
+    work_j: np.ndarray        # per step
+    power_w: np.ndarray       # per step
+    frame_power_w: np.ndarray
+    weight_kg: float
+
+    def summary(self, with_steps: bool = False) -> dict:
+        e = self.energies
+        dist = e.travel()
+        out = {"file": self.source, "frames": len(e.time), "rate_hz": round(self.rate_hz, 3),
+               "duration_s": round(float(e.time[-1]), 3), "method": self.method,
+               "step_s": self.step_s, "scale_m_per_unit": e.scale,
+               "up_axis": e.skeleton.up_name if e.skeleton else "+Y",
+               "work_j": round(float(self.work_j.sum()), 2),
+               "mean_power_w": round(float(self.power_w.mean()), 2),
+               "peak_frame_power_w": round(float(self.frame_power_w.max()), 1),
+               "distance_m": round(dist, 3),
+               "work_j_per_kg_per_m": round(float(self.work_j.sum() / self.weight_kg / dist), 3)
+               if dist > 0.5 else None,
+               "glitch_frames": int(e.glitch.sum()), "notes": e.notes}
+        if with_steps:
+            out["per_step"] = {"time_s": self.time_s.tolist(),
+                               "work_j": np.round(self.work_j, 3).tolist(),
+                               "power_w": np.round(self.power_w, 3).tolist()}
+        return out
+
+
+def motion_work(motion: Motion, height_m: float, weight_kg: float, sex: str, loads=None,
+                mapping_file=None, step_s: float = 1.0, method: str = "segments") -> WorkResult:
+    e = energies(motion, height_m, weight_kg, sex, loads or None, mapping_file)
+    t, w, p, per_frame = work(e, step_s, method)
+    return WorkResult(motion.source, motion.rate, e, method, step_s, t, w, p, per_frame,
+                      weight_kg)
+
+
+def write_work_csv(r: WorkResult, path) -> None:
+    """The per-step work log (time_s, work_j, power_w) a session's [motion] reads."""
+    lines = ["time_s,work_j,power_w"] + [f"{t:.6g},{w:.6g},{p:.6g}" for t, w, p in
+                                         zip(r.time_s, r.work_j, r.power_w)]
+    atomic_write_text(path, "\n".join(lines) + "\n")

@@ -1,188 +1,517 @@
-"""Forward kinematics of a BVH motion and the mapping of its joints to the
-body segments the biomechanical model needs.
+"""Which joints of a skeleton are the body points the biomechanical model
+needs: mapped by the hierarchy first, names second.
 
-Joint names of CMU, Mixamo (``mixamorig:``), MotionBuilder/HumanIK and
-Unity humanoid skeletons are recognised; a mapping file (TOML, point =
-"JointName") overrides. A missing required point is a clear error naming
-it and the joints found.
+Exporters name and build skeletons their own way (``LeftShoulder`` is the
+clavicle in MotionBuilder/HumanIK files and the upper arm in MocapBank
+ones; Maya rigs say ``L_upArm_jnt``, Poser ``lShldr``), so names alone
+break on the next file. Instead:
+
+1. Sides from markers in the names (Left/Right, a leading ``l``/``L``
+   before a capital or ``_``, a trailing ``_l``/``.L``; namespaces such as
+   ``mixamorig:`` stripped), or from the rest pose (+X is left) where no
+   name says.
+2. Limbs are pairs of left/right child chains of one joint; the two longest
+   pairs are the legs (attached nearer the root) and the arms.
+3. Along each limb's longest chain, zero-length bones collapsed, the
+   hip-knee-ankle (shoulder-elbow-wrist) triple is the pair of consecutive
+   bones that is longest, with names breaking ties and the wrist being where
+   the hand branches into fingers.
+4. The head is the longest unsided chain above the arms; the hips are where
+   the legs attach.
+5. The up axis from the motion (head above feet), the standing height in
+   file units from the rest pose where it stands upright (else from the bone
+   lengths), and the units guessed from that height.
+
+A mapping file (TOML) wins: ``[points] l_shoulder = "LeftArm"`` (a joint),
+``head_top = "Head/end"`` (its End Site), and ``up = "z"`` (or ``-y``).
 """
 
 from __future__ import annotations
 
 import re
-import tomllib
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from exertion.io.bvh import Motion, MotionError
+from exertion.tomlfile import read_toml
+from exertion.trainer.kinematics import forward_kinematics
 
-# point -> candidate joint names (lower case, namespace stripped); "<end>" =
-# the joint's End Site.
-POINTS = {
-    "head_top": ["head<end>", "head_end<joint>", "headtop_end<joint>", "head_top<joint>"],
-    "neck": ["neck", "neck1"],
-    "hips": ["hips", "pelvis", "root"],
-    "l_shoulder": ["leftarm", "leftupperarm", "l_upperarm"],
-    "l_elbow": ["leftforearm", "leftlowerarm", "l_forearm"],
-    "l_wrist": ["lefthand", "l_hand"],
-    "l_hand_end": ["leftfingerbase", "lefthandmiddle1", "lefthand<end>", "lefthandindex1"],
-    "r_shoulder": ["rightarm", "rightupperarm", "r_upperarm"],
-    "r_elbow": ["rightforearm", "rightlowerarm", "r_forearm"],
-    "r_wrist": ["righthand", "r_hand"],
-    "r_hand_end": ["rightfingerbase", "righthandmiddle1", "righthand<end>", "righthandindex1"],
-    "l_hip": ["leftupleg", "leftupperleg", "l_thigh"],
-    "l_knee": ["leftleg", "leftlowerleg", "l_calf"],
-    "l_ankle": ["leftfoot", "l_foot"],
-    "l_toe_end": ["lefttoebase<end>", "lefttoes<end>", "lefttoe_end<joint>", "lefttoebase"],
-    "r_hip": ["rightupleg", "rightupperleg", "r_thigh"],
-    "r_knee": ["rightleg", "rightlowerleg", "r_calf"],
-    "r_ankle": ["rightfoot", "r_foot"],
-    "r_toe_end": ["righttoebase<end>", "righttoes<end>", "righttoe_end<joint>", "righttoebase"],
+SIDES = ("l", "r")
+LIMB = {"leg": ("hip", "knee", "ankle", "toe_end"), "arm": ("shoulder", "elbow", "wrist",
+                                                            "hand_end")}
+POINTS = ("head_top", "neck", "hips") + tuple(f"{s}_{p}" for s in SIDES for limb in LIMB
+                                              for p in LIMB[limb])
+END_POINTS = ("head_top", "l_hand_end", "r_hand_end", "l_toe_end", "r_toe_end")
+ANKLE_HEIGHT = 0.039      # of the standing height (Drillis & Contini 1966)
+HAND_REACH = 0.45         # the hand's end: at most this share of the forearm past the wrist
+AXES = "xyz"
+
+# role -> (names that say it, names that say it is something else)
+ROLE_WORDS = {
+    "hip": (r"upleg|upperleg|thigh|femur|hip", r"knee|shin|calf|foot"),
+    "knee": (r"knee|shin|calf|lowleg|lowerleg|^leg$", r"upleg|upperleg|thigh|hip"),
+    "ankle": (r"foot|ankle", r"knee|shin|calf|^leg$|toe"),
+    "shoulder": (r"upperarm|uparm|^arm$|shldr|humerus", r"collar|clav|forearm|hand"),
+    "elbow": (r"elbow|forearm|lowarm|lowerarm|radius", r"upperarm|uparm|^arm$|shldr|hand"),
+    "wrist": (r"hand|wrist|palm", r"forearm|lowarm|elbow"),
 }
+LEG_WORDS = r"leg|thigh|knee|shin|calf|foot|ankle|toe|hip"
+ARM_WORDS = r"arm|shoulder|shldr|collar|clav|elbow|hand|wrist|finger"
 
 
-def _plain(name: str) -> str:
+def plain(name: str) -> str:
+    """A joint name without namespace, lower case, no spaces."""
     return re.split(r"[:|]", name)[-1].lower().replace(" ", "")
 
 
-def _rot(axis: str, deg: np.ndarray) -> np.ndarray:
-    """Rotation matrices about one axis, (n, 3, 3)."""
-    return np.moveaxis(_rot_soa(axis, deg), -1, 0)
+def side_of(name: str) -> str | None:
+    """'l', 'r' or None from the side markers in a joint's name."""
+    bare = re.split(r"[:|]", name)[-1]
+    low = bare.lower()
+    if "left" in low and "right" not in low:
+        return "l"
+    if "right" in low and "left" not in low:
+        return "r"
+    m = re.match(r"^([lLrR])(?=[A-Z_.\-])", bare) or re.search(r"[_.\-]([lLrR])$", bare) \
+        or re.search(r"[_.\-]([lLrR])[_.\-]", bare)
+    return m.group(1).lower() if m else None
 
 
-def _rot_soa(axis: str, deg: np.ndarray) -> np.ndarray:
-    """Rotation matrices about one axis, components first: (3, 3, n)."""
-    a = np.radians(deg)
-    c, s = np.cos(a), np.sin(a)
-    m = np.zeros((3, 3) + a.shape, dtype=a.dtype)
-    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
-    k = 3 - i - j
-    m[k, k] = 1
-    m[i, i] = c
-    m[j, j] = c
-    m[i, j] = -s
-    m[j, i] = s
-    return m
+def role_name(name: str) -> str:
+    """A name stripped of side markers and rig decoration, for role words."""
+    bare = re.split(r"[:|]", name)[-1]
+    bare = re.sub(r"(?i)left|right", "", bare)
+    bare = re.sub(r"^[lLrR](?=[A-Z_.\-])", "", bare)
+    bare = re.sub(r"[_.\-][lLrR](?=$|[_.\-])", "", bare)
+    bare = re.sub(r"(?i)(_?jnt|_?joint|_bind|_def)$", "", bare)
+    return re.sub(r"[^a-z0-9]", "", bare.lower())
 
 
-def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Products of (3, 3, n) rotation stacks, written out per component:
-    numpy's matmul loops slowly over many tiny matrices."""
-    out = np.empty((3, 3, a.shape[-1]), dtype=np.result_type(a, b))
-    for i in range(3):
-        a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
-        for j in range(3):
-            np.multiply(a0, b[0, j], out=out[i, j])
-            out[i, j] += a1 * b[1, j]
-            out[i, j] += a2 * b[2, j]
+@dataclass
+class Skeleton:
+    """How a motion's joints became body points, and what the file is."""
+
+    points: dict[str, tuple[str, int]]   # point -> ("joint", i) | ("end", i)
+    orient: dict[str, int]               # point -> the joint whose rotation orients what
+    #                                       follows it (the last of a zero-length run)
+    up: int                              # 0, 1, 2
+    up_sign: float
+    up_detected: bool
+    height_units: float                  # standing height in file units
+    height_method: str
+    units: str
+    how: dict[str, str] = field(default_factory=dict)   # point -> "hierarchy" | "mapping file"
+    notes: list[str] = field(default_factory=list)
+    joint_names: list[str] = field(default_factory=list)
+
+    @property
+    def up_vector(self) -> np.ndarray:
+        v = np.zeros(3)
+        v[self.up] = self.up_sign
+        return v
+
+    @property
+    def up_name(self) -> str:
+        return ("-" if self.up_sign < 0 else "+") + AXES[self.up].upper()
+
+    @property
+    def horizontal(self) -> tuple[int, int]:
+        return tuple(a for a in range(3) if a != self.up)
+
+    def where(self, point: str) -> str:
+        kind, i = self.points[point]
+        name = self.joint_names[i]
+        return f"{name} end site" if kind == "end" else name
+
+    def describe(self) -> dict[str, str]:
+        return {p: f"{self.where(p)} ({self.how.get(p, 'hierarchy')})" for p in POINTS}
+
+    def to_dict(self) -> dict:
+        return {"up_axis": self.up_name, "up_detected": self.up_detected,
+                "height_units": round(self.height_units, 4), "height_method": self.height_method,
+                "units": self.units, "points": {p: self.where(p) for p in POINTS},
+                "how": {p: self.how.get(p, "hierarchy") for p in POINTS}, "notes": self.notes}
+
+
+# -- the tree ---------------------------------------------------------------
+
+class _Tree:
+    def __init__(self, motion: Motion):
+        self.m = motion
+        self.J = len(motion.joints)
+        self.kids = [[] for _ in range(self.J)]
+        for i, j in enumerate(motion.joints):
+            if j.parent >= 0:
+                self.kids[j.parent].append(i)
+        self.bone = np.array([np.linalg.norm(j.offset) for j in motion.joints])
+        self.end = np.array([np.linalg.norm(j.end_site) if j.end_site is not None else 0.0
+                             for j in motion.joints])
+        # reach: the longest path from a joint down to a leaf (bone lengths)
+        self.reach = np.zeros(self.J)
+        for i in reversed(range(self.J)):
+            below = [self.bone[k] + self.reach[k] for k in self.kids[i]]
+            self.reach[i] = max(below + [self.end[i]])
+        rest = np.zeros((1, motion.frames.shape[1]))
+        pos, _, ends = forward_kinematics(motion, rest)
+        self.rest = pos[0].astype(float)
+        self.rest_end = {k: v[0].astype(float) for k, v in ends.items()}
+        self.side = [side_of(j.name) for j in motion.joints]
+
+    def ancestors(self, i: int) -> list[int]:
+        out = []
+        while i >= 0:
+            out.append(i)
+            i = self.m.joints[i].parent
+        return out
+
+    def subtree_side(self, i: int) -> str | None:
+        """A child chain's side: its own name's, else its descendants' majority."""
+        if self.side[i]:
+            return self.side[i]
+        votes = {"l": 0, "r": 0}
+        stack = list(self.kids[i])
+        while stack:
+            k = stack.pop()
+            if self.side[k]:
+                votes[self.side[k]] += 1
+            stack += self.kids[k]
+        if votes["l"] != votes["r"]:
+            return "l" if votes["l"] > votes["r"] else "r"
+        return None
+
+    def longest_path(self, i: int) -> list[int]:
+        path = [i]
+        while self.kids[path[-1]]:
+            # the farthest reach; on a tie, a real bone over a zero-length one
+            k = max(self.kids[path[-1]], key=lambda c: (self.bone[c] + self.reach[c],
+                                                        self.bone[c]))
+            if self.bone[k] + self.reach[k] <= self.end[path[-1]]:
+                break   # the End Site reaches farther than any child
+            path.append(k)
+        return path
+
+
+@dataclass
+class _Pair:
+    attach: int
+    kids: dict[str, int]     # side -> child
+    reach: float
+    named: bool
+
+
+def _pairs(t: _Tree) -> list[_Pair]:
+    """Left/right child chains of one joint, by name markers, else mirrored
+    rest offsets (+X left, the BVH convention)."""
+    out = []
+    for p in range(t.J):
+        by_side: dict[str, list[int]] = {"l": [], "r": []}
+        for k in t.kids[p]:
+            s = t.subtree_side(k)
+            if s:
+                by_side[s].append(k)
+        if by_side["l"] and by_side["r"]:
+            kids = {s: max(v, key=lambda c: t.bone[c] + t.reach[c]) for s, v in by_side.items()}
+            out.append(_Pair(p, kids, min(t.bone[c] + t.reach[c] for c in kids.values()), True))
+    if len(out) >= 2:
+        return out
+    taken = {k for pair in out for k in pair.kids.values()}
+    for p in range(t.J):   # no names say the side: mirrored children
+        ks = t.kids[p]
+        for a in range(len(ks)):
+            for b in range(a + 1, len(ks)):
+                ka, kb = ks[a], ks[b]
+                if ka in taken or kb in taken:
+                    continue
+                oa, ob = t.m.joints[ka].offset, t.m.joints[kb].offset
+                ra, rb = t.bone[ka] + t.reach[ka], t.bone[kb] + t.reach[kb]
+                if min(ra, rb) <= 0 or abs(ra - rb) > 0.1 * max(ra, rb):
+                    continue
+                if oa[0] * ob[0] < 0 and np.linalg.norm(oa[1:] - ob[1:]) < \
+                        0.25 * max(np.linalg.norm(oa), np.linalg.norm(ob), 1e-9):
+                    left, right = (ka, kb) if oa[0] > 0 else (kb, ka)
+                    out.append(_Pair(p, {"l": left, "r": right}, min(ra, rb), False))
     return out
 
 
-def _apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(3, 3, n) rotations applied to one vector -> (n, 3)."""
-    out = np.empty((r.shape[-1], 3), dtype=r.dtype)
-    for i in range(3):
-        out[:, i] = r[i, 0] * v[0] + r[i, 1] * v[1] + r[i, 2] * v[2]
+def _words(t: _Tree, joints, pattern) -> int:
+    return sum(bool(re.search(pattern, role_name(t.m.joints[j].name))) for j in joints)
+
+
+def _subtree(t: _Tree, i: int) -> list[int]:
+    out, stack = [], [i]
+    while stack:
+        k = stack.pop()
+        out.append(k)
+        stack += t.kids[k]
     return out
 
 
-def forward_kinematics(motion: Motion, frames: np.ndarray | None = None, scale: float = 1.0,
-                       needed: set[int] | None = None):
-    """Global joint positions (n, J, 3), rotations {joint: (3, 3, n)} and End
-    Site positions {joint: (n, 3)}, in the file's units x ``scale``; only the
-    ``needed`` joints and their ancestors when given."""
-    f = motion.frames if frames is None else frames
-    # single precision: half the memory traffic, still 0.1 um on a 2 m body
-    f = np.asarray(f, dtype=np.float32)
-    n = len(f)
-    J = len(motion.joints)
-    if needed is not None:
-        keep = set()
-        for j in needed:
-            while j >= 0 and j not in keep:
-                keep.add(j)
-                j = motion.joints[j].parent
-    pos = np.zeros((n, J, 3), np.float32)
-    rot: dict[int, np.ndarray] = {}
-    ends = {}
-    for j, joint in enumerate(motion.joints):
-        if needed is not None and j not in keep:
+# -- a limb's chain -----------------------------------------------------------
+
+@dataclass
+class _Point:
+    kind: str            # "joint" | "end"
+    index: int           # the first joint of a zero-length run (or the End Site's joint)
+    run: list[int]       # every joint at this place
+    at: float            # distance along the chain from its start
+
+
+def _chain(t: _Tree, start: int, first: int) -> list[_Point]:
+    """The longest chain from ``start`` through ``first``, zero-length bones
+    collapsed into runs."""
+    joints = [start] + t.longest_path(first)
+    tol = 1e-4 * max(t.reach[start], 1e-9)
+    pts: list[_Point] = []
+    at = 0.0
+    for j in joints:
+        step = t.bone[j] if pts else 0.0
+        if pts and step <= tol:
+            pts[-1].run.append(j)
             continue
-        local = None
-        trans = np.zeros((n, 3))
-        for k, ch in enumerate(joint.channels):
-            col = f[:, joint.first_channel + k]
-            c = ch.lower()
-            if c.endswith("rotation"):
-                r = _rot_soa(c[0], col)
-                local = r if local is None else _mul(local, r)
-            elif c.endswith("position"):
-                trans[:, "xyz".index(c[0])] = col
-        if local is None:
-            local = np.broadcast_to(np.eye(3, dtype=np.float32)[:, :, None], (3, 3, n)).copy()
-        off = (joint.offset * scale).astype(np.float32)
-        if joint.parent < 0:
-            pos[:, j] = off + trans * scale
-            rot[j] = local
-        else:
-            p = joint.parent
-            pos[:, j] = pos[:, p] + _apply(rot[p], off)
-            rot[j] = _mul(rot[p], local)
-        if joint.end_site is not None:
-            ends[j] = pos[:, j] + _apply(rot[j], joint.end_site * scale)
-    return pos, rot, ends
+        at += step
+        pts.append(_Point("joint", j, [j], at))
+    last = joints[-1]
+    if t.m.joints[last].end_site is not None and t.end[last] > tol:
+        pts.append(_Point("end", last, [last], at + t.end[last]))
+    return pts
 
 
-def map_points(motion: Motion, mapping_file: str | Path | None = None) -> dict[str, tuple]:
-    """point -> ("joint", index) or ("end", index)."""
-    names = {_plain(j.name): i for i, j in enumerate(motion.joints)}
-    override = {}
-    if mapping_file is not None:
-        try:
-            override = tomllib.loads(Path(mapping_file).read_text(encoding="utf-8"))
-            override = override.get("points", override)
-        except (OSError, tomllib.TOMLDecodeError) as e:
-            raise MotionError(f"{mapping_file}: cannot read the mapping ({e})") from None
-    out = {}
-    for point, cands in POINTS.items():
-        if point in override:
-            cands = [_plain(override[point])] + [_plain(override[point]) + "<end>"]
-        for c in cands:
-            is_end = c.endswith("<end>")
-            base = c.replace("<end>", "").replace("<joint>", "")
-            if base in names:
-                i = names[base]
-                if is_end:
-                    if motion.joints[i].end_site is None:
-                        # a child joint stands where the End Site would be
-                        kids = [k for k, jj in enumerate(motion.joints) if jj.parent == i]
-                        if kids:
-                            out[point] = ("joint", kids[0])
-                            break
-                        continue
-                    out[point] = ("end", i)
-                else:
-                    out[point] = ("joint", i)
-                break
-        else:
-            raise MotionError(f"{motion.source}: no joint for {point} (looked for "
-                              f"{', '.join(c.replace('<end>', ' end site').replace('<joint>', '') for c in cands)}); "
-                              f"joints found: {', '.join(j.name for j in motion.joints)}. "
-                              "Give a mapping file: [points] " + point + ' = "JointName"')
-    return out
+def _role_score(t: _Tree, role: str, pt: _Point, nxt: _Point | None) -> float:
+    yes, no = ROLE_WORDS[role]
+    names = [role_name(t.m.joints[j].name) for j in pt.run] if pt.kind == "joint" else []
+    score = 0.0
+    if any(re.search(yes, n) for n in names):
+        score += 0.25
+    if any(re.search(no, n) for n in names):
+        score -= 0.25
+    # 'shoulder' is the upper arm when an elbow follows, the clavicle when an arm does
+    if role == "shoulder" and nxt is not None and any(n == "shoulder" for n in names):
+        after = [role_name(t.m.joints[j].name) for j in nxt.run]
+        if any(re.search(ROLE_WORDS["elbow"][0], n) for n in after):
+            score += 0.25
+        elif any(re.search(r"^arm$|upperarm|uparm", n) for n in after):
+            score -= 0.25
+    return score
 
 
-def point_tracks(motion, pos, ends, points) -> dict[str, np.ndarray]:
-    return {p: (pos[:, i] if kind == "joint" else ends[i]) for p, (kind, i) in points.items()}
+def _hand_hub(t: _Tree, pt: _Point, pts: list[_Point]) -> bool:
+    """Where a hand branches into fingers, or the chain's last joint."""
+    if pt is pts[-1] or (pts[-1].kind == "end" and pt is pts[-2]):
+        return True
+    grown = [k for j in pt.run for k in t.kids[j] if k not in pt.run
+             and t.bone[k] + t.reach[k] > 0]
+    return len(grown) >= 2
 
 
-def standing_height(motion: Motion, points) -> float:
-    """Head top to the lowest foot point in the rest pose (offsets only), in
-    file units."""
-    rest = np.zeros((1, motion.frames.shape[1]))
-    pos, _, ends = forward_kinematics(motion, rest)
-    tr = point_tracks(motion, pos, ends, points)
-    up = np.argmax(np.abs(tr["head_top"][0] - tr["hips"][0]))
-    low = min(tr[p][0, up] for p in ("l_ankle", "r_ankle", "l_toe_end", "r_toe_end"))
-    return float(tr["head_top"][0, up] - low)
+def _limb_points(t: _Tree, pts: list[_Point], limb: str):
+    """(upper, middle, lower, end) points of a chain."""
+    roles = LIMB[limb][:3]
+    total = max(pts[-1].at, 1e-9)
+    best, best_score = None, -np.inf
+    for i in range(len(pts) - 3):   # a wrist and an ankle need a point after them
+        a, b, c = pts[i], pts[i + 1], pts[i + 2]
+        if "end" in (a.kind, b.kind, c.kind):
+            continue
+        b1, b2 = b.at - a.at, c.at - b.at
+        if min(b1, b2) < 0.08 * total:
+            continue
+        s = (b1 + b2) / total
+        s += sum(_role_score(t, r, p, q) for r, p, q in zip(roles, (a, b, c), (b, c, None)))
+        if limb == "arm" and _hand_hub(t, c, pts):
+            s += 0.3
+        if s > best_score:
+            best, best_score = i, s
+    if best is None:
+        return None
+    a, b, c = pts[best], pts[best + 1], pts[best + 2]
+    after = pts[best + 3:]
+    if limb == "arm":
+        limit = c.at + HAND_REACH * (c.at - b.at)
+        within = [p for p in after if p.at <= limit]
+        end = within[-1] if within else after[0]
+    else:
+        end = after[-1]
+    return a, b, c, end
+
+
+# -- the whole body -------------------------------------------------------
+
+def _override(mapping_file) -> tuple[dict[str, str], str | None]:
+    if mapping_file is None:
+        return {}, None
+    data = read_toml(mapping_file, MotionError)
+    pts = data.get("points", data)
+    up = data.get("up")
+    if not isinstance(pts, dict) or (up is not None and not isinstance(up, str)):
+        raise MotionError(f"{mapping_file}: expected [points] point = \"JointName\" and "
+                          "optionally up = \"y\"")
+    unknown = [k for k in pts if k not in POINTS and k != "up"]
+    if unknown:
+        raise MotionError(f"{mapping_file}: unknown point {unknown[0]!r} (points: "
+                          f"{', '.join(POINTS)})")
+    bad = [k for k, v in pts.items() if k != "up" and not isinstance(v, str)]
+    if bad:
+        raise MotionError(f"{mapping_file}: {bad[0]}: expected a joint name in quotes")
+    return {k: v for k, v in pts.items() if k != "up"}, up
+
+
+def _resolve(motion: Motion, point: str, name: str, source) -> tuple[str, int]:
+    want_end = name.lower().endswith("/end")
+    base = plain(name[:-4] if want_end else name)
+    for i, j in enumerate(motion.joints):
+        if plain(j.name) == base:
+            if want_end:
+                if j.end_site is None:
+                    raise MotionError(f"{source}: {point} = {name!r}: {j.name} has no End Site")
+                return ("end", i)
+            return ("joint", i)
+    raise MotionError(f"{source}: {point} = {name!r}: no such joint (joints: "
+                      f"{', '.join(j.name for j in motion.joints)[:400]})")
+
+
+def _fail(motion: Motion, what: str):
+    raise MotionError(f"{motion.source}: cannot find {what} in the skeleton (joints: "
+                      f"{', '.join(j.name for j in motion.joints)[:400]}); give a mapping file: "
+                      "[points] l_shoulder = \"JointName\" ...")
+
+
+def _neck(t: _Tree, pts: list[_Point]) -> _Point:
+    """The base of the neck: a joint named neck at or just above the arms,
+    else the first joint above them."""
+    for p in pts[:2]:
+        for j in p.run:
+            if p.kind == "joint" and "neck" in role_name(t.m.joints[j].name):
+                return _Point("joint", j, p.run[p.run.index(j):], p.at)
+    return pts[1] if len(pts) > 1 else pts[0]
+
+
+def _by_hierarchy(t: _Tree):
+    """point -> _Point, from the hierarchy."""
+    pairs = sorted(_pairs(t), key=lambda p: -p.reach)
+    if len(pairs) < 2:
+        _fail(t.m, "two pairs of left and right limbs")
+    a, b = pairs[0], pairs[1]
+    named = a.named and b.named
+    if a.attach in t.ancestors(b.attach) and a.attach != b.attach:
+        legs, arms = a, b
+    elif b.attach in t.ancestors(a.attach) and a.attach != b.attach:
+        legs, arms = b, a
+    else:
+        def leggy(p):
+            js = [j for k in p.kids.values() for j in _subtree(t, k)]
+            return _words(t, js, LEG_WORDS) - _words(t, js, ARM_WORDS)
+        legs, arms = (a, b) if leggy(a) >= leggy(b) else (b, a)
+    found: dict[str, _Point] = {}
+    for limb, pair in (("leg", legs), ("arm", arms)):
+        for side, kid in pair.kids.items():
+            pts = _chain(t, pair.attach, kid)
+            got = _limb_points(t, pts, limb)
+            if got is None:
+                _fail(t.m, f"the {'left' if side == 'l' else 'right'} {limb}'s joints")
+            for role, p in zip(LIMB[limb], got):
+                found[f"{side}_{role}"] = p
+    found["hips"] = _Point("joint", legs.attach, [legs.attach], 0.0)
+    # the head: the longest unsided chain above the arms
+    chest = arms.attach
+    up_kids = [k for k in t.kids[chest] if t.subtree_side(k) is None]
+    if not up_kids:
+        _fail(t.m, "the neck and head above the arms")
+    neck = max(up_kids, key=lambda k: t.bone[k] + t.reach[k])
+    pts = _chain(t, chest, neck)
+    found["neck"] = _neck(t, pts)
+    found["head_top"] = pts[-1]
+    notes = [] if named else ["no joint names say left or right: sides taken from the rest "
+                              "pose (+X is left)"]
+    return found, notes
+
+
+def _up_axis(tr: dict, motion: Motion, forced: str | None, source) -> tuple[int, float, bool,
+                                                                             str | None]:
+    if forced is not None:
+        f = forced.strip().lower()
+        m = re.fullmatch(r"([+-]?)([xyz])", f)
+        if not m:
+            raise MotionError(f"{source}: up = {forced!r}: use x, y or z (with - for down)")
+        return AXES.index(m.group(2)), -1.0 if m.group(1) == "-" else 1.0, False, None
+    v = tr["head_top"] - 0.5 * (tr["l_ankle"] + tr["r_ankle"])
+    med = np.median(v, axis=0)
+    axis = int(np.argmax(np.abs(med)))
+    if np.abs(med[axis]) >= 0.6 * np.linalg.norm(med):
+        return axis, float(np.sign(med[axis]) or 1.0), True, None
+    return 1, 1.0, False, "the motion does not show which way is up (head above the feet): " \
+        "Y taken as up (say up = \"z\" in a mapping file otherwise)"
+
+
+def _units(h: float) -> str:
+    for lo, hi, name in ((1.2, 2.3, "metres"), (20, 45, "CMU-style units of about 5.6 cm"),
+                         (48, 90, "inches"), (115, 235, "centimetres"),
+                         (1150, 2350, "millimetres")):
+        if lo <= h <= hi:
+            return name
+    return "units not recognised by the height"
+
+
+def map_skeleton(motion: Motion, mapping_file=None) -> Skeleton:
+    """Map a motion's joints to the body points (see the module docstring)."""
+    if len(motion.joints) < 5:
+        _fail(motion, "a body (a head, two arms and two legs)")
+    override, up_forced = _override(mapping_file)
+    t = _Tree(motion)
+    how: dict[str, str] = {}
+    notes: list[str] = []
+    try:
+        found, notes = _by_hierarchy(t)
+        points = {p: (q.kind, q.index) for p, q in found.items()}
+        orient = {p: q.run[-1] for p, q in found.items() if q.kind == "joint"}
+    except MotionError:
+        if len(override) < len(POINTS):
+            raise
+        points, orient = {}, {}
+    for point, name in override.items():
+        points[point] = _resolve(motion, point, name, mapping_file)
+        if points[point][0] == "joint":
+            orient[point] = points[point][1]
+        how[point] = "mapping file"
+    # the motion's frames (a sample) for the up axis and the standing height
+    n = len(motion.frames)
+    sample = motion.frames[np.unique(np.linspace(0, n - 1, min(n, 240)).astype(int))]
+    needed = {i for _, i in points.values()}
+    pos, _, ends = forward_kinematics(motion, sample, needed=needed)
+    tr = {p: (pos[:, i] if k == "joint" else ends[i]).astype(float)
+          for p, (k, i) in points.items()}
+    up, sign, detected, note = _up_axis(tr, motion, up_forced, mapping_file)
+    if note:
+        notes.append(note)
+    height, method = _standing_height(t, points, tr, up, sign)
+    return Skeleton(points, orient, up, sign, detected, height, method, _units(height), how,
+                    notes, [j.name for j in motion.joints])
+
+
+def _rest(t: _Tree, point) -> np.ndarray:
+    kind, i = point
+    return t.rest_end[i] if kind == "end" else t.rest[i]
+
+
+def _standing_height(t: _Tree, points, tr, up: int, sign: float) -> tuple[float, str]:
+    """Head top to the soles, in file units: from the rest pose when it
+    stands upright along the up axis, else from the bone lengths."""
+    u = np.zeros(3)
+    u[up] = sign
+    rest = {p: _rest(t, q) for p, q in points.items()}
+    legs = [np.linalg.norm(rest[f"{s}_hip"] - rest[f"{s}_knee"])
+            + np.linalg.norm(rest[f"{s}_knee"] - rest[f"{s}_ankle"]) for s in SIDES]
+    drop = [float((rest[f"{s}_hip"] - rest[f"{s}_ankle"]) @ u) for s in SIDES]
+    head_up = float((rest["head_top"] - rest["hips"]) @ u)
+    upright = min(d / max(L, 1e-9) for d, L in zip(drop, legs)) >= 0.9 and head_up > 0
+    if upright:
+        low = min(float(rest[p] @ u) for p in ("l_ankle", "r_ankle", "l_toe_end", "r_toe_end"))
+        return float(rest["head_top"] @ u) - low, "from the rest pose"
+    med = lambda v: float(np.median(np.linalg.norm(v, axis=1)))  # noqa: E731
+    trunk = med(tr["neck"] - tr["hips"])
+    head = med(tr["head_top"] - tr["neck"])
+    hip_drop = float(np.median(np.maximum(
+        ((tr["hips"] - 0.5 * (tr["l_hip"] + tr["r_hip"])) @ u), 0.0)))
+    h = (float(np.mean(legs)) + hip_drop + trunk + head) / (1 - ANKLE_HEIGHT)
+    return h, "from the bone lengths (the rest pose does not stand upright)"
