@@ -5,8 +5,7 @@ edits); ``exertion.io`` reads and writes files; the GUI lives in
 ``exertion.annotator`` only.
 """
 
-__version__ = "0.1.0"
-
+from exertion._version import __version__  # noqa: E402
 from exertion.errors import ExertionError, InputError  # noqa: E402
 from exertion.channels import Channel, DEFAULT_CHANNELS  # noqa: E402
 from exertion.track import Track, Interpolation  # noqa: E402

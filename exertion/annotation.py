@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
+from exertion._version import __version__
 from exertion.channels import DEFAULT_CHANNELS, Channel
 from exertion.track import Track
 
@@ -27,8 +28,6 @@ class Annotation:
     tool_version: str = ""
 
     def __post_init__(self):
-        from exertion import __version__
-
         self.channels = tuple(self.channels)
         ids = [c.id for c in self.channels]
         if len(set(ids)) != len(ids):
@@ -62,7 +61,5 @@ class Annotation:
         return {c.id: len(self.tracks[c.id]) for c in self.channels}
 
     def touch(self) -> None:
-        from exertion import __version__
-
         self.modified = now_iso()
         self.tool_version = __version__

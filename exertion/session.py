@@ -77,6 +77,7 @@ class Session:
     motion_offset_s: float = 0.0       # the motion clock's 0 on the video clock
     format_version: int = 1
     title: str = ""
+    generated: bool = False            # made by a program (samples), not recorded from a person
 
     @property
     def annotations_dir(self) -> Path:

@@ -100,7 +100,7 @@ def test_generated_mocap_session_has_motion_and_a_heart_rate_that_follows_it(tmp
     from exertion.samples.mocap import generate
 
     d = generate(tmp_path / "mocap")
-    session, problems = check_session(d)
+    session, problems, _ = check_session(d)
     assert problems == [] and "generated" in session.title
     assert {e.name for e in session.exercises} == {"run", "squat", "curl"}
     log = read_hr_log(session.hr_log)

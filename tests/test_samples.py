@@ -12,8 +12,9 @@ from conftest import SAMPLES
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_bundled_samples_pass_check(name):
-    session, problems = check_session(SAMPLES / name)
-    assert problems == []
+    session, problems, notes = check_session(SAMPLES / name)
+    assert problems == [] and notes == []
+    assert session.generated
     assert session.participant.id == SCENARIOS[name].participant.id
 
 

@@ -14,6 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exertion.errors import InputError
+from exertion.io.inspect import video_info
+from exertion.io.poses import load_pose_set, pose_sets
+from exertion.io.store import current_keys
 
 
 def icc(ratings: np.ndarray) -> dict[str, float]:
@@ -125,3 +128,33 @@ def curve_agreement(annotations: dict, channels: list[str], fps: float) -> dict:
                 "seconds": float(hi - lo), "mad_pct": float(100 * np.mean(np.abs(va - vb))),
                 "r": r}
     return out
+
+
+def pose_set_keyers(annotations: dict, poses, channels) -> dict:
+    """The annotators who keyed a pose set: at least half of its poses on
+    some channel."""
+    return {n: a for n, a in annotations.items()
+            if max(int(np.sum(a.tracks[c].find(poses) >= 0)) for c in channels)
+            >= len(poses) / 2}
+
+
+def session_agreement(session, pose_name: str | None = None):
+    """Agreement on one of a session's pose sets (the only one when not
+    named), with whole-curve agreement between full keyings; -> (Agreement,
+    the pose set's name). Unsaved journal edits count."""
+    sets = pose_sets(session)
+    if pose_name is None:
+        if len(sets) != 1:
+            raise InputError(f"{session.folder}: {len(sets)} pose sets "
+                             f"({', '.join(sets) or 'none; make one with exertion poses'}): "
+                             "choose one with --poses")
+        pose_name = sets[0]
+    times = load_pose_set(session, pose_name)
+    fps = video_info(session).fps if session.video else None
+    anns = {n: current_keys(session, n, fps).annotation for n in session.annotators()}
+    channels = [c.id for c in session.channels]
+    ag = compute(pose_set_keyers(anns, times, channels), times, channels)
+    ag.curves = curve_agreement({n: a for n, a in anns.items()
+                                 if sum(len(t) for t in a.tracks.values()) > 4 * len(times)},
+                                channels, fps or 30.0)
+    return ag, pose_name

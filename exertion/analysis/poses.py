@@ -11,13 +11,9 @@ Times are snapped to frames.
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 
 from exertion.errors import InputError
-from exertion.io.atomic import atomic_write_text
 
 
 def session_effort(session, log, duration_s: float):
@@ -86,14 +82,3 @@ def pick_poses(session, fps: float, duration: float, count: int = 18, effort=Non
         for i in sorted(chosen):
             poses.append((round(float(grid[i]) * fps) / fps, name, float(e[i])))
     return sorted(poses)
-
-
-def save_pose_set(session, name: str, poses, method: str) -> Path:
-    folder = session.folder / "poses"
-    folder.mkdir(exist_ok=True)
-    path = folder / f"{name}.json"
-    atomic_write_text(path, json.dumps({
-        "name": name, "method": method,
-        "poses": [{"time_s": t, "stratum": s, "effort": round(e, 4)} for t, s, e in poses],
-    }, indent=2) + "\n")
-    return path

@@ -17,6 +17,8 @@ from pathlib import Path
 import platformdirs
 
 from exertion.errors import InputError
+from exertion.io.session_file import load_session
+from exertion.io.sync import sync_session
 
 APP = "exertion"
 
@@ -223,11 +225,4 @@ def prepare_demo(name: str = "cardio") -> Path:
 def _sync_demo(folder: Path) -> None:
     """The demo shows the heart-rate curve: find its beep once, as
     ``exertion sync`` does."""
-    from exertion.io.audio import read_audio
-    from exertion.io.session_file import load_session, update_session_file
-    from exertion.io.sync import detect_beep
-
-    s = load_session(folder)
-    r = detect_beep(read_audio(s.video))
-    update_session_file(folder, "sync", {"hr_offset_s": round(r.onset_s, 6), "method": "auto",
-                                         "confidence": round(r.confidence, 3)})
+    sync_session(load_session(folder))

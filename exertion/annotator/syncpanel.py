@@ -9,6 +9,7 @@ import threading
 from PySide6.QtCore import QTimer, Signal
 from PySide6.QtWidgets import QDoubleSpinBox, QHBoxLayout, QLabel, QPushButton, QWidget
 
+from exertion.io.session_file import save_sync
 from exertion.session import Sync
 
 
@@ -79,12 +80,7 @@ class SyncPanel(QWidget):
         self._save_timer.start()
 
     def save(self):
-        from exertion.io.session_file import update_session_file
-
-        s = self.session.sync
-        update_session_file(self.session.folder, "sync",
-                            {"hr_offset_s": s.hr_offset_s, "method": s.method,
-                             "confidence": s.confidence})
+        save_sync(self.session.folder, self.session.sync)
 
     def detect(self):
         self.detect_button.setEnabled(False)

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import queue
 
-from exertion.devices.midi import MidiSurface
+from exertion.devices.midi import MidiSurface, quiet_alsa
 from exertion.devices.spacemouse import SpaceMouse
 
 
@@ -47,3 +48,26 @@ class Devices:
 
     def status_text(self) -> str:
         return f"{self.midi.status.text} · {self.mouse.status.text}"
+
+    def report(self) -> list[tuple[str, str]]:
+        """What ``exertion devices`` prints: (what, state) rows."""
+        rows = [("MIDI backend", os.environ.get("MIDO_BACKEND",
+                                                "mido.backends.rtmidi (default)"))]
+        system = self.midi.system()
+        if system is not None:
+            try:
+                ins = quiet_alsa(system.input_names)
+                outs = quiet_alsa(system.output_names)
+                rows += [("MIDI inputs", ", ".join(ins) or "none"),
+                         ("MIDI outputs", ", ".join(outs) or "none")]
+            except (SystemError, OSError, RuntimeError) as e:
+                rows.append(("MIDI", f"no MIDI system ({str(e).splitlines()[0]})"))
+        self.midi.poll()
+        rows.append(("MIDI surface", self.midi.status.text))
+        hid = self.mouse.hid_module()
+        if hid is not None:
+            found = self.mouse.find()
+            rows.append(("HID devices", f"{len(hid.enumerate())} found"
+                         + (f"; 3D mouse: {found[1]['name']} ({found[1]['layout']} reports)"
+                            if found else "; no 3D mouse among them")))
+        return rows

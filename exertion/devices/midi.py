@@ -67,7 +67,7 @@ class MidiSystem:
         return self.mido.open_output(name)
 
 
-def _quiet_alsa(fn):
+def quiet_alsa(fn):
     """ALSA prints its own complaint to stderr when there is no sequencer;
     the status bar says it better."""
     try:
@@ -138,7 +138,7 @@ class MidiSurface:
         if system is None:
             return
         try:
-            names = _quiet_alsa(system.input_names)
+            names = quiet_alsa(system.input_names)
         except (SystemError, OSError, RuntimeError) as e:
             self._close()
             msg = str(e)
@@ -163,7 +163,7 @@ class MidiSurface:
             self.profile, self.port_name = prof, name
             self._out = None
             if prof.leds:
-                outs = [n for n in _quiet_alsa(system.output_names) if prof.matches(n)]
+                outs = [n for n in quiet_alsa(system.output_names) if prof.matches(n)]
                 if outs:
                     try:
                         self._out = system.open_output(outs[0])

@@ -99,7 +99,7 @@ class SpaceMouse:
             self.status = Status("3d mouse", text, ok)
             self.events.put(self.status)
 
-    def _module(self):
+    def hid_module(self):
         if self._hid is None:
             try:
                 import hid
@@ -110,7 +110,7 @@ class SpaceMouse:
         return self._hid
 
     def find(self):
-        hid = self._module()
+        hid = self.hid_module()
         if hid is None:
             return None
         for info in hid.enumerate():

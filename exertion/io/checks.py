@@ -93,6 +93,15 @@ class Checker:
             return default
         return value
 
+    def flag(self, data: dict, key: str, field: str, default: bool = False) -> bool:
+        value = data.get(key, _MISSING)
+        if value is _MISSING:
+            return default
+        if not isinstance(value, bool):
+            self.problem(field, f"expected true or false, got {shown(value)}")
+            return default
+        return value
+
     def unknown(self, data: dict, known, field: str = "") -> None:
         for key in data:
             if key not in known:

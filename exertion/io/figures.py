@@ -28,3 +28,14 @@ def save(fig, path, dpi: int = 100) -> Path:
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
     return path
+
+
+def save_image(rgb, path) -> Path:
+    """An RGB(A) image array as a PNG, atomically."""
+    from PIL import Image
+
+    path = Path(path)
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="PNG")
+    atomic_write_bytes(path, buf.getvalue())
+    return path

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from exertion.errors import InputError, SessionError
-from exertion.io.annotation_file import read_annotation
+from exertion.io.store import current_keys
 from exertion.io.bvh import read_bvh
 from exertion.io.hr import read_hr_log
 from exertion.io.session_file import load_session
@@ -20,22 +22,48 @@ def video_info(session: Session):
         return v.info
 
 
-def check_session(folder: str | Path) -> tuple[Session, list[str]]:
-    """Every problem in a session folder. session.toml problems raise
-    (nothing else can be checked without it); others are collected."""
+def coverage_warning(session: Session, log, video_duration: float | None) -> str | None:
+    """The synced log ends well before the span it should cover (the video,
+    or its last exercise): rows past its end cannot be exported."""
+    if log is None or session.sync.hr_offset_s is None or not len(log.hr.times):
+        return None
+    ends = [video_duration] if video_duration else []
+    ends += [e.end_s for e in session.exercises]
+    if not ends:
+        return None
+    should = min(video_duration, max(ends)) if video_duration else max(ends)
+    ends_at = session.sync.log_to_video(log.span[1])
+    step = float(np.median(np.diff(log.hr.times))) if len(log.hr.times) > 1 else 1.0
+    if ends_at < should - max(2 * step, 2.0):
+        return (f"heart_rate.log: the log ends at {ends_at:.1f} s of the video, "
+                f"{should - ends_at:.1f} s before the span it should cover ends "
+                f"({should:.1f} s): no training rows after it")
+    return None
+
+
+def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
+    """Every problem in a session folder, and warnings. session.toml problems
+    raise (nothing else can be checked without it); others are collected."""
     session = load_session(folder)
     problems: list[str] = []
-    fps = None
+    notes: list[str] = []
+    fps = duration = log = None
     if session.video is not None:
         try:
-            fps = video_info(session).fps
+            v = video_info(session)
+            fps, duration = v.fps, v.duration_s
         except InputError as e:
             problems.append(f"media.video: {e}")
     if session.hr_log is not None:
         try:
-            read_hr_log(session.hr_log, session.hr_format)
+            log = read_hr_log(session.hr_log, session.hr_format)
+            notes += [f"heart_rate.log: {w}" for w in log.warnings if "impossible" in w
+                      or "shorter" in w]
         except InputError as e:
             problems.append(f"heart_rate.log: {e}")
+    w = coverage_warning(session, log, duration)
+    if w:
+        notes.append(w)
     if session.motion_work is not None:
         try:
             read_work_log(session.motion_work)
@@ -48,10 +76,19 @@ def check_session(folder: str | Path) -> tuple[Session, list[str]]:
             problems.append(f"motion.bvh: {e}")
     for name in session.annotators():
         try:
-            read_annotation(session.annotation_path(name), session.channels, fps)
+            keys = current_keys(session, name, fps)
         except SessionError as e:
             problems.extend(e.problems)
-    return session, problems
+            continue
+        except InputError as e:
+            problems.append(str(e))
+            continue
+        if keys.journal_edits:
+            notes.append(f"annotations/{name}.json: {keys.journal_edits} edit"
+                         f"{'s' if keys.journal_edits != 1 else ''} in the journal not yet "
+                         "saved (exertion annotate saves them; export includes them)")
+        notes += [f"annotations/{name}.json: {n}" for n in keys.notes]
+    return session, problems, notes
 
 
 def session_info(folder: str | Path) -> dict:
@@ -70,6 +107,7 @@ def session_info(folder: str | Path) -> dict:
                        "load_kg": e.load_kg, "where": e.where} for e in session.exercises],
         "channels": [c.id for c in session.channels],
         "annotators": {},
+        "warnings": [],
     }
     fps = None
     if session.video is not None:
@@ -87,8 +125,15 @@ def session_info(folder: str | Path) -> dict:
         if session.sync.hr_offset_s is not None:
             hr["span_video_s"] = [session.sync.log_to_video(t0), session.sync.log_to_video(t1)]
         info["heart_rate"] = hr
+        w = coverage_warning(session, log, info["media"]["duration_s"] if info["media"]
+                             else None)
+        if w:
+            info["warnings"].append(w)
     for name in session.annotators():
-        a, _, _ = read_annotation(session.annotation_path(name), session.channels, fps)
+        keys = current_keys(session, name, fps)
+        a = keys.annotation
         info["annotators"][name] = {"keys": a.key_count, "by_channel": a.key_counts(),
-                                    "modified": a.modified}
+                                    "modified": a.modified,
+                                    "journal_edits": keys.journal_edits}
+        info["warnings"] += [f"annotations/{name}.json: {n}" for n in keys.notes]
     return info

@@ -4,6 +4,7 @@ Layout (format_version 1; docs/session-format.md has the whole story)::
 
     format_version = 1
     title = "..."
+    generated = true  (optional: made by a program, not recorded from a person)
     [participant]   id, sex, age, height_cm, weight_kg, training_level,
                     resting_metabolism_kcal (optional)
     [media]         video = "video.mp4"            (optional table)
@@ -33,7 +34,7 @@ SESSION_FILE = "session.toml"
 FORMAT_VERSION = 1
 HR_FORMATS = ("auto", "sdf", "table", "fit", "tcx", "hrm", "sml", "movescount")
 
-_TOP = ("format_version", "title", "participant", "media", "heart_rate", "sync", "exercises",
+_TOP = ("format_version", "title", "generated", "participant", "media", "heart_rate", "sync", "exercises",
         "channels", "motion")
 _PARTICIPANT = ("id", "sex", "age", "height_cm", "weight_kg", "training_level",
                 "resting_metabolism_kcal")
@@ -69,6 +70,7 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
                            f"exertion understands ({FORMAT_VERSION}); update exertion")
     c.unknown(data, _TOP)
     title = c.string(data, "title", "title", required=False, default="")
+    generated = c.flag(data, "generated", "generated")
 
     participant = None
     p = c.table(data, "participant", "participant")
@@ -138,6 +140,7 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
         raise SessionError(c.problems)
     return Session(folder=folder, participant=participant, video=video, hr_log=hr_log,
                    hr_format=hr_format, exercises=exercises, sync=sync, channels=channels,
+                   generated=generated,
                    motion=motion, motion_work=motion_work, motion_offset_s=motion_offset or 0.0,
                    format_version=version, title=title)
 
@@ -218,6 +221,8 @@ def session_document(session: Session) -> tomlkit.TOMLDocument:
     doc.add("format_version", FORMAT_VERSION)
     if session.title:
         doc.add("title", session.title)
+    if session.generated:
+        doc.add("generated", True)
     p = session.participant
     pt = tomlkit.table()
     for k in _PARTICIPANT:
@@ -285,3 +290,13 @@ def update_session_file(folder: str | Path, table: str, values: dict) -> None:
         else:
             doc[table][k] = v
     atomic_write_text(path, tomlkit.dumps(doc))
+
+
+def save_sync(folder: str | Path, sync: Sync) -> None:
+    """Store a sync in ``session.toml`` (the one place a sync is written):
+    offsets to the microsecond, a confidence only for a found beep."""
+    update_session_file(folder, "sync", {
+        "hr_offset_s": None if sync.hr_offset_s is None else round(sync.hr_offset_s, 6),
+        "method": sync.method,
+        "confidence": None if sync.confidence is None or sync.method != "auto"
+        else round(sync.confidence, 3)})

@@ -25,7 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exertion.errors import InputError
-from exertion.io.audio import Audio
+from exertion.io.audio import Audio, read_audio
+from exertion.io.session_file import save_sync
+from exertion.session import Sync
 
 BAND = (1000.0, 5000.0)
 THRESHOLD_DB = 12.0
@@ -243,3 +245,15 @@ def _onset(env: np.ndarray, s: int, plateau: float, floor: float, rate: int) -> 
         if a > 0:
             return float((floor - b) / a) / rate
     return float(s) / rate
+
+
+def sync_session(session, frequency: float | None = None, window=None,
+                 pick: int | None = None, audio: Audio | None = None) -> BeepResult:
+    """Find the beep in a session's video and store the offset (method auto)."""
+    if session.video is None:
+        raise InputError(f"{session.folder}: session.toml has no [media] video")
+    if audio is None:
+        audio = read_audio(session.video, tuple(window) if window else None)
+    r = detect_beep(audio, frequency, tuple(window) if window else None, pick)
+    save_sync(session.folder, Sync(r.onset_s, "auto", r.confidence))
+    return r

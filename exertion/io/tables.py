@@ -67,3 +67,39 @@ def write_table(table, path: str | Path, fmt: str | None = None) -> list[Path]:
         atomic_write_text(path, text)
         return [path]
     raise InputError(f"unknown format {fmt!r} (csv, parquet or arff)")
+
+
+def _table_meta(path: Path) -> dict:
+    """The metadata written beside or inside a table ({} when it has none)."""
+    try:
+        if path.suffix.lower() == ".parquet":
+            import pyarrow.parquet as pq
+
+            raw = (pq.read_schema(path).metadata or {}).get(b"exertion")
+            return json.loads(raw) if raw else {}
+        side = path.with_suffix(path.suffix + ".json")
+        return json.loads(side.read_text(encoding="utf-8")) if side.is_file() else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def read_tables(paths) -> tuple["object", list[dict]]:
+    """Training tables (CSV or Parquet) as one DataFrame, with the metadata of
+    every part they were exported from (session, annotator, generated, ...)."""
+    import pandas as pd
+    import pyarrow as pa
+
+    frames, parts = [], []
+    for p in map(Path, paths):
+        kind = p.suffix.lower()
+        if kind not in (".parquet", ".csv"):
+            raise InputError(f"{p}: use a .parquet or .csv training table")
+        try:
+            frames.append(pd.read_parquet(p) if kind == ".parquet" else pd.read_csv(p))
+        except (OSError, ValueError, pa.ArrowException) as e:
+            first = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise InputError(f"{p}: not a readable training table ({first})") from None
+        meta = _table_meta(p)
+        parts += [m for m in meta.get("parts", []) if isinstance(m, dict)] \
+            if isinstance(meta, dict) else []
+    return pd.concat(frames, ignore_index=True), parts

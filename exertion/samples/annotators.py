@@ -6,10 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from exertion.analysis.poses import pick_poses, session_effort
 from exertion.annotation import Annotation
 from exertion.editor import Editor
 from exertion.io.annotation_file import write_annotation
-from exertion.io.session_file import load_session, update_session_file
+from exertion.io.hr import read_hr_log
+from exertion.io.poses import save_pose_set
+from exertion.io.session_file import load_session
+from exertion.io.sync import sync_session
 from exertion.samples.effort import FPS, Truth
 from exertion.samples.scenarios import Scenario
 
@@ -25,15 +29,7 @@ def _stamp(sc: Scenario) -> str:
 
 
 def add_annotations(folder, sc: Scenario, truth: Truth) -> None:
-    from exertion.analysis.poses import pick_poses, save_pose_set, session_effort
-    from exertion.io.audio import read_audio
-    from exertion.io.hr import read_hr_log
-    from exertion.io.sync import detect_beep
-
-    s = load_session(folder)
-    r = detect_beep(read_audio(s.video))
-    update_session_file(folder, "sync", {"hr_offset_s": round(r.onset_s, 6), "method": "auto",
-                                         "confidence": round(r.confidence, 3)})
+    sync_session(load_session(folder))
     s = load_session(folder)
     rng = np.random.default_rng(sc.seed + 99)
     stamp = _stamp(sc)

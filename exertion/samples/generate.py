@@ -109,7 +109,7 @@ def generate(sc: Scenario, out: Path, video: bool = True) -> Path:
         write_participant_video(sc, truth, video_path)
     session = Session(folder=folder, participant=sc.participant, video=video_path,
                       hr_log=folder / "hr.sdf", hr_format="auto", exercises=list(sc.exercises),
-                      sync=Sync(), title=sc.title, motion_work=folder / "work.csv")
+                      sync=Sync(), title=sc.title, generated=True, motion_work=folder / "work.csv")
     write_session(session)
     if video:
         from exertion.samples.annotators import add_annotations

@@ -177,7 +177,7 @@ def generate(out: Path, minutes: float | None = None, seed: int = 7, rate: float
               header={"GENERATED_BY": "exertion.samples.mocap"}, interval=2)
     s = Session(out, p, hr_log=out / "hr.sdf", exercises=exercises, motion=out / "motion.bvh",
                 sync=Sync(0.0, "manual", None),
-                title="Motion capture: run, squats, curls (generated sample)")
+                title="Motion capture: run, squats, curls (generated sample)", generated=True)
     write_session(s)
     return out
 

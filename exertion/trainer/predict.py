@@ -9,14 +9,21 @@ expressivity, in [0, 1].
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from exertion.io.atomic import atomic_write_text
+from exertion.io.bvh import repeat as repeat_motion
 from exertion.session import Participant
-from exertion.trainer.modelfile import Model, load_model
+from exertion.trainer.biomech import energies, work
+from exertion.trainer.metabolic import (MetabolicConstants, TrendModel, metabolic_outputs,
+                                        rcn_from_power, simulate_rcn)
+from exertion.trainer.modelfile import Model, ModelError, load_model
+from exertion.trainer.skeleton import map_skeleton
 
 STEP_S = 1.0
 REST_RCN = 0.05     # a character starts rested unless told otherwise
@@ -32,21 +39,68 @@ def load_default_model() -> Model:
     return load_model(default_model_path())
 
 
+STATE = ("hr", "rcn", "vo2", "epoc", "respiration", "energy", "power_w")
+UNITS = {"hr": "bpm", "rcn": "fraction of the heart-rate reserve", "vo2": "ml/kg/min",
+         "epoc": "ml/kg", "respiration": "breaths/min", "energy": "kcal/min", "power_w": "W",
+         "channels": "0-1"}
+
+
 @dataclass
 class Prediction:
+    """Per-frame curves of a motion, and the metabolic state behind them."""
+
     time_s: np.ndarray              # per frame
     curves: dict[str, np.ndarray]   # channel -> [0, 1] per frame
     state: dict[str, np.ndarray]    # hr, rcn, vo2, epoc, respiration, energy, power_w per frame
     clipped_frames: int             # frames whose inputs lay outside the training span
     notes: list[str]
 
+    def columns(self) -> dict[str, np.ndarray]:
+        """time_s, frame, each channel, then the state, per frame."""
+        cols = {"time_s": self.time_s, "frame": np.arange(len(self.time_s))}
+        cols.update(self.curves)
+        cols.update({k: self.state[k] for k in STATE})
+        return cols
+
+    def document(self, motion: str, model: Model, character: dict) -> dict:
+        """The JSON document ``predict -o curves.json`` writes."""
+        return {"motion": motion, "model": str(model.folder), "provenance": model.provenance,
+                "character": character, "units": UNITS,
+                "frames": {k: np.round(np.asarray(v, float), 5).tolist()
+                           for k, v in self.columns().items()}}
+
+    def summary(self) -> dict:
+        """Heart rate and rcn from start to end; each channel's first and last
+        quarter and peak (0-1)."""
+        n = len(self.time_s)
+        q = max(1, n // 4)
+        return {"frames": n, "duration_s": float(self.time_s[-1]) if n else 0.0,
+                "hr": (float(self.state["hr"][0]), float(self.state["hr"][-1]),
+                       float(self.state["hr"].max())),
+                "rcn": (float(self.state["rcn"][0]), float(self.state["rcn"][-1])),
+                "channels": {ch: (float(v[:q].mean()), float(v[-q:].mean()), float(v.max()))
+                             for ch, v in self.curves.items()}}
+
+
+def write_prediction(pred: Prediction, path, motion: str, model: Model, character: dict) \
+        -> Path:
+    """Write the curves as CSV or JSON (by the file's ending), atomically."""
+    import pandas as pd
+
+    path = Path(path)
+    if path.suffix.lower() == ".csv":
+        atomic_write_text(path, pd.DataFrame(pred.columns()).to_csv(index=False,
+                                                                     float_format="%.5g"))
+    else:
+        atomic_write_text(path, json.dumps(pred.document(motion, model, character),
+                                           allow_nan=False) + "\n")
+    return path
+
 
 def model_constants(model: Model, training_level: float):
     """The formula's constants for a training level, from the model's
     metabolic part (its trend lines; the published ones if it has none),
     rates kept >= 0 (a refitted line may cross zero at extreme levels)."""
-    from exertion.trainer.metabolic import MetabolicConstants, TrendModel
-
     tr = (model.manifest.get("metabolic") or {}).get("trend")
     trend = TrendModel(tuple(tr["s"]), tuple(tr["c_up"]), tuple(tr["c_down"])) if tr \
         else TrendModel.published()
@@ -59,8 +113,6 @@ def expression_inputs(model: Model, columns: dict) -> np.ndarray:
     is missing, never a silent stand-in)."""
     missing = [k for k in model.inputs if k not in columns]
     if missing:
-        from exertion.trainer.modelfile import ModelError
-
         raise ModelError(f"the model needs inputs a motion cannot give: {', '.join(missing)}")
     return np.column_stack([columns[k] for k in model.inputs])
 
@@ -68,8 +120,6 @@ def expression_inputs(model: Model, columns: dict) -> np.ndarray:
 def metabolic_rcn(model: Model, power_s: np.ndarray, training_level: float,
                   rcn0: float) -> np.ndarray:
     """rcn after each 1 s step of power, by the model's metabolic part."""
-    from exertion.trainer.metabolic import rcn_from_power, simulate_rcn
-
     meta = model.manifest.get("metabolic") or {}
     k = model_constants(model, training_level)
     if meta.get("model") == "fitted":
@@ -89,12 +139,14 @@ def metabolic_rcn(model: Model, power_s: np.ndarray, training_level: float,
 
 
 def predict_motion(model: Model, motion, participant: Participant, loads=None,
-                   expressivity=None, rcn0: float = REST_RCN, mapping_file=None) -> Prediction:
-    from exertion.trainer.biomech import energies, work
-    from exertion.trainer.metabolic import metabolic_outputs
-
+                   expressivity=None, rcn0: float = REST_RCN, mapping_file=None,
+                   repeat: int = 1) -> Prediction:
+    """The curves of a motion (played ``repeat`` times back to back, its
+    horizontal travel carried on) for a participant."""
     p = participant
-    e = energies(motion, p.height_cm / 100, p.weight_kg, p.sex, loads or None, mapping_file)
+    sk = map_skeleton(motion, mapping_file)
+    motion = repeat_motion(motion, repeat, sk.horizontal)
+    e = energies(motion, p.height_cm / 100, p.weight_kg, p.sex, loads or None, skeleton=sk)
     t_s, _, power_s, _ = work(e, STEP_S, "between")
     rcn_s = metabolic_rcn(model, power_s, p.training_level, rcn0)
     # the state at 0 and at the end of each step; frames in between interpolate
@@ -116,4 +168,9 @@ def predict_motion(model: Model, motion, participant: Participant, loads=None,
         notes.append(f"{clipped} of {len(t)} frames had inputs outside the model's training "
                      "span; they were held at its edge")
     curves = model.predict(X, expressivity)
+    bad = [k for k, v in {**curves, **state}.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise ModelError(f"{model.folder}: the prediction of {', '.join(bad)} is not a finite "
+                         "number on every frame (the model or the motion holds values it "
+                         "cannot use); nothing written")
     return Prediction(t, curves, state, clipped, notes)

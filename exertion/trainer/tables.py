@@ -169,6 +169,7 @@ def build_table(session: Session, annotation: Annotation, log, fps: float, frame
             np.full(n, np.nan)
     meta = {
         "session": session.folder.name, "annotator": annotation.annotator,
+        "generated": session.generated,
         "rate": rate, "span_video_s": [a, b], "sync": {"hr_offset_s": session.sync.hr_offset_s,
                                                        "method": session.sync.method},
         "hr_rest_bpm": round(hr_rest, 2), "hr_max_bpm": round(hr_max, 2),

@@ -1,0 +1,61 @@
+"""``annotate`` and ``demo``: the keying window (Qt is imported only when
+one of them runs)."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from exertion.cli.params import Number
+from exertion.io.guard import check_output
+from exertion.io.session_file import load_session
+
+
+def _app():
+    from exertion.annotator import app  # Qt: only for the commands that open a window
+
+    return app
+
+
+@click.command()
+@click.argument("session", type=click.Path(file_okay=False))
+@click.option("--annotator", help="Your name (remembered for next time).")
+@click.option("--poses", "poses_name", help="Blind mode on a pose set (exertion poses).")
+@click.option("--screenshot", type=click.Path(dir_okay=False),
+              help="Save a screenshot of the window (with --quit-after).")
+@click.option("--quit-after", type=Number(0, 86400, "s"), help="Close after this many seconds.")
+@click.option("--model", metavar="DIR|default",
+              help="Show this model's prediction as dashed ghost curves (G toggles them).")
+def annotate(session, annotator, poses_name, screenshot, quit_after, model):
+    """Key a session: the participant video beside the avatar.
+
+    Every change of a channel at the current time becomes a key; work is
+    journaled edit by edit and autosaved. Keys: F1 in the window. Key
+    bindings file: the keys.toml in exertion's config folder
+    (e.g. ~/.config/exertion/keys.toml): [keys] undo = "Ctrl+Z".
+    """
+    if screenshot:
+        check_output(screenshot, sessions=[load_session(session, check_files=False)],
+                     suffixes=(".png",), what="--screenshot")
+    sys.exit(_app().run(session, annotator, poses_name, screenshot, quit_after, model))
+
+
+@click.command()
+@click.option("--annotator", help="Your name (remembered for next time).")
+@click.option("--sample", default="cardio", type=click.Choice(["cardio", "strength"]),
+              show_default=True)
+@click.option("--screenshot", type=click.Path(dir_okay=False))
+@click.option("--quit-after", type=Number(0, 86400, "s"))
+def demo(annotator, sample, screenshot, quit_after):
+    """Open a bundled sample session (copied to your data folder) to key."""
+    app = _app()
+    folder = app.prepare_demo(sample)
+    if screenshot:
+        check_output(screenshot, sessions=[load_session(folder, check_files=False)],
+                     suffixes=(".png",), what="--screenshot")
+    click.echo(f"demo session: {folder}")
+    sys.exit(app.run(folder, annotator, None, screenshot, quit_after))
+
+
+COMMANDS = [annotate, demo]

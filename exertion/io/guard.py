@@ -1,0 +1,98 @@
+"""Outputs never land on what a user made.
+
+Every command that writes a file asks here first: an output is refused when
+it is one of the command's own inputs, or one of a session's own files
+(session.toml, its media, heart-rate log, work log and BVH, anything under
+``annotations/`` or ``poses/``: a file put there would be read as an
+annotator's keys or a pose set). A file output needs an existing folder; a
+folder output may not be a session folder or hold one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from exertion.errors import InputError
+from exertion.io.session_file import load_session
+
+SESSION_FILE = "session.toml"
+SESSION_FOLDERS = ("annotations", "poses")
+
+
+def _real(p) -> Path:
+    return Path(p).expanduser().resolve(strict=False)
+
+
+def session_owned(session) -> list[Path]:
+    """The files a session owns (as named in its session.toml)."""
+    own = [session.folder / SESSION_FILE]
+    own += [p for p in (session.video, session.hr_log, session.motion, session.motion_work)
+            if p is not None]
+    return own
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    try:
+        path.relative_to(folder)
+        return True
+    except ValueError:
+        return False
+
+
+def _sessions_around(real: Path, given) -> list:
+    """The sessions given, and any session whose folder holds ``real``."""
+    out = list(given)
+    seen = {_real(s.folder) for s in out}
+    for folder in list(real.parents)[:4]:
+        if folder in seen or not (folder / SESSION_FILE).is_file():
+            continue
+        try:
+            out.append(load_session(folder, check_files=False))
+        except InputError:  # unreadable settings: still guard what every session owns
+            out.append(_Bare(folder))
+        seen.add(folder)
+    return out
+
+
+class _Bare:
+    """A session folder whose session.toml cannot be read."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.video = self.hr_log = self.motion = self.motion_work = None
+
+
+def check_output(path, *, inputs=(), sessions=(), folder: bool = False,
+                 suffixes: tuple[str, ...] | None = None, what: str = "-o") -> Path:
+    """``path`` if a command may write it, else an InputError naming why."""
+    path = Path(path)
+    real = _real(path)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise InputError(f"{path}: {what} writes {' or '.join(suffixes)} files (give a name "
+                         f"ending in {' or '.join(suffixes)})")
+    for p in inputs:
+        if p is not None and _real(p) == real:
+            raise InputError(f"{path}: that is an input of this command; {what} must name "
+                             "another file")
+    for s in _sessions_around(real, sessions):
+        sf = _real(s.folder)
+        if folder and (real == sf or _inside(sf, real)):
+            raise InputError(f"{path}: that folder holds the session {s.folder}; {what} must "
+                             "name another folder")
+        for own in session_owned(s):
+            if _real(own) == real:
+                raise InputError(f"{path}: that is the session's own {own.name}; {what} must "
+                                 "name a file outside the session's files")
+        for sub in SESSION_FOLDERS:
+            if _inside(real, sf / sub):
+                raise InputError(f"{path}: inside the session's {sub}/ folder, which only "
+                                 f"exertion writes; {what} must name a file elsewhere")
+    if folder:
+        if real.exists() and not real.is_dir():
+            raise InputError(f"{path}: a file is there; {what} names a folder to write")
+    else:
+        if real.is_dir():
+            raise InputError(f"{path}: a folder is there; {what} names a file to write")
+        if not real.parent.is_dir():
+            raise InputError(f"{path}: the folder {path.parent} does not exist")
+    return path
