@@ -3,8 +3,10 @@
     python -m exertion.trainer.build_default [--report DIR]
 
 It exports both samples at 2 Hz, trains with the defaults of `exertion
-train`, and writes exertion/trainer/default_model (manifest + arrays; the
-report goes to DIR if asked). The provenance says the data are generated.
+train` (through the library, as the command does), and writes
+exertion/trainer/default_model (manifest + arrays; the report goes to DIR
+if asked). The provenance says the data are generated, because the sample
+sessions say so.
 """
 
 from __future__ import annotations
@@ -14,26 +16,25 @@ import sys
 import tempfile
 from pathlib import Path
 
+from exertion.io.tables import write_table
+from exertion.trainer.build import build_model
+from exertion.trainer.export import export_tables, plan_export
+from exertion.trainer.expression import DEFAULT_INPUTS
+from exertion.trainer.predict import default_model_path
+
 RATE = "2"
+JOBS = 2
 
 
 def build(report_dir: Path | None = None) -> Path:
-    from exertion.cli import main
-    from exertion.trainer.predict import default_model_path
-
     samples = Path(__file__).resolve().parents[2] / "sample_sessions"
     target = default_model_path()
     with tempfile.TemporaryDirectory() as tmp:
-        table = Path(tmp) / "samples.parquet"
+        table_path = Path(tmp) / "samples.parquet"
         model = Path(tmp) / "model"
-        for args in (["export", str(samples / "cardio"), str(samples / "strength"),
-                      "--rate", RATE, "-o", str(table)],
-                     ["train", str(table), "-o", str(model), "--jobs", "2"]):
-            try:
-                main(args)
-            except SystemExit as e:
-                if e.code:
-                    raise
+        table, _ = export_tables(plan_export([samples / "cardio", samples / "strength"]), RATE)
+        write_table(table, table_path)
+        build_model([table_path], model, list(DEFAULT_INPUTS), jobs=JOBS)
         target.mkdir(parents=True, exist_ok=True)
         for name in ("manifest.json", "arrays.npz"):
             shutil.copy2(model / name, target / name)

@@ -2,39 +2,70 @@
 
 from __future__ import annotations
 
+import struct
+import warnings
 import xml.etree.ElementTree as ET
-from datetime import datetime
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import numpy as np
+from defusedxml import DefusedXmlException
+from defusedxml import ElementTree as SafeET
 
-from exertion.io.hr.log import HeartRateLog, HRLogError, Series
-from exertion.io.hr.repair import repair
-from exertion.io.hr.rr import clean_rr, hr_from_rr
-
-
-def _finish(path, fmt, start, t, hr, extra, warnings, rr=None, header=None):
-    cols = {"hr": hr, **{k: v for k, (v, _) in extra.items()}}
-    t, cols = repair(t, cols, warnings)
-    units = {k: u for k, (_, u) in extra.items()}
-    log = HeartRateLog(source=str(path), format=fmt, start=start,
-                       hr=Series(t, cols.pop("hr").astype(float), "bpm"),
-                       rr_ms=rr, header=header or {}, warnings=warnings)
-    log.extra = {k: Series(t, v.astype(float), units[k]) for k, v in cols.items()}
-    return log
-
-
-def _from_rr(path, fmt, start, rr_ms, warnings, header=None):
-    cleaned = clean_rr(rr_ms)
-    warnings.append(cleaned.summary())
-    t, hr = hr_from_rr(cleaned)
-    if len(t) == 0:
-        raise HRLogError(f"{path}: too few R-R intervals to derive a heart rate")
-    warnings.append("heart rate derived from R-R intervals (1 s steps)")
-    return _finish(path, fmt, start, t, hr, {}, warnings, np.asarray(rr_ms, float), header)
+from exertion.io.hr.assemble import finish, from_rr
+from exertion.io.hr.log import HeartRateLog, HRLogError
+from exertion.io.hr.rr import clean_rr, usable_rr
+from exertion.io.hr.table import decode_text
 
 
 # -- FIT ---------------------------------------------------------------------
+
+FIT_EPOCH = datetime(1989, 12, 31, tzinfo=timezone.utc)
+
+
+def _fit_time(ts):
+    """(datetime, is it a real date): fitdecode gives datetimes, but a
+    timestamp below 0x10000000 is seconds since the device started (FIT's
+    relative time), which fitdecode leaves as an integer."""
+    if isinstance(ts, datetime):
+        return ts, True
+    if isinstance(ts, (int, float)) and not isinstance(ts, bool) and 0 <= ts < 2 ** 32:
+        return FIT_EPOCH + timedelta(seconds=float(ts)), ts >= 0x10000000
+    return None, False
+
+
+def _fit_number(v):
+    if isinstance(v, (tuple, list)):
+        v = next((x for x in v if x is not None), None)
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return float(v)
+    return None
+
+
+def _fit_rr(value) -> list[float]:
+    """hrv.time: a tuple of R-R intervals in s, or one value (Suunto)."""
+    vals = value if isinstance(value, (tuple, list)) else (value,)
+    return [float(v) * 1000.0 for v in vals
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and v < 65]
+
+
+def _fit_messages(path, notes):
+    import fitdecode
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            with fitdecode.FitReader(str(path), check_crc=fitdecode.CrcCheck.WARN) as fit:
+                for frame in fit:
+                    if isinstance(frame, fitdecode.FitDataMessage):
+                        yield frame
+        finally:
+            if any("crc" in str(w.message).lower() for w in caught):
+                notes.append("CRC mismatch: the file may be damaged (read anyway)")
+            for w in caught:
+                if "crc" not in str(w.message).lower():
+                    notes.append(f"FIT reader: {str(w.message).splitlines()[0][:120]}")
+
 
 def read_fit(path: str | Path) -> HeartRateLog:
     import fitdecode
@@ -42,49 +73,54 @@ def read_fit(path: str | Path) -> HeartRateLog:
     path = Path(path)
     times, hr, resp, rr = [], [], [], []
     start = None
-    warnings: list[str] = []
+    dated = True
+    notes: list[str] = []
     try:
-        with fitdecode.FitReader(str(path), check_crc=fitdecode.CrcCheck.WARN) as fit:
-            for frame in fit:
-                if not isinstance(frame, fitdecode.FitDataMessage):
+        for frame in _fit_messages(path, notes):
+            if frame.name == "record":
+                ts, real = _fit_time(frame.get_value("timestamp", fallback=None))
+                dated = dated and (real or ts is None)
+                h = _fit_number(frame.get_value("heart_rate", fallback=None))
+                if ts is None:
                     continue
-                if frame.name == "record":
-                    ts = frame.get_value("timestamp", fallback=None)
-                    h = frame.get_value("heart_rate", fallback=None)
-                    if ts is None:
-                        continue
-                    if start is None:
-                        start = ts
-                    if h is None:
-                        continue
-                    times.append((ts - start).total_seconds())
-                    hr.append(float(h))
-                    r = frame.get_value("enhanced_respiration_rate", fallback=None)
-                    resp.append(np.nan if r is None else float(r))
-                elif frame.name == "hrv":
-                    vals = frame.get_value("time", fallback=None) or ()
-                    rr += [float(v) * 1000.0 for v in vals if v is not None and v < 65]
+                if start is None:
+                    start = ts
+                if h is None:
+                    continue
+                times.append((ts - start).total_seconds())
+                hr.append(h)
+                r = _fit_number(frame.get_value("enhanced_respiration_rate", fallback=None))
+                resp.append(np.nan if r is None else r)
+            elif frame.name == "hrv":
+                rr += _fit_rr(frame.get_value("time", fallback=None))
     except fitdecode.FitHeaderError as e:
         raise HRLogError(f"{path}: not a FIT file ({e})") from None
     except fitdecode.FitEOFError:
         raise HRLogError(f"{path}: truncated FIT file: it ends at byte "
                          f"{path.stat().st_size} in the middle of a record") from None
-    except (fitdecode.FitCRCError, fitdecode.FitError) as e:
-        raise HRLogError(f"{path}: damaged FIT file ({type(e).__name__}: {e})") from None
-    start_dt = start if isinstance(start, datetime) else None
+    except (fitdecode.FitError, ValueError, TypeError, KeyError, IndexError, OverflowError,
+            struct.error, UnicodeDecodeError) as e:
+        raise HRLogError(f"{path}: damaged FIT file ({type(e).__name__}: "
+                         f"{str(e).splitlines()[0][:120] if str(e) else 'no detail'})") from None
+    except OSError as e:
+        raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
+    if not dated:
+        notes.append("timestamps count from the device's start (FIT relative time): no "
+                     "calendar start")
+        start = None
     if not times and rr:
-        return _from_rr(path, "fit", start_dt, rr, warnings)
+        return from_rr(path, "fit", start, rr, notes)
     if not times:
         raise HRLogError(f"{path}: no heart-rate records in this FIT file")
     extra = {}
     r = np.asarray(resp)
     if np.isfinite(r).any():
         extra["respiration"] = (r, "1/min")
-    log = _finish(path, "fit", start_dt, times, hr, extra, warnings,
-                  np.asarray(rr) if rr else None)
-    if rr:
-        cleaned = clean_rr(rr)
-        log.warnings.append(cleaned.summary())
+    rr_ok = usable_rr(rr, notes, path) if rr else None
+    log = finish(path, "fit", start, times, hr, extra, notes,
+                  rr_ok if rr_ok is not None and len(rr_ok) else None)
+    if rr_ok is not None and len(rr_ok):
+        log.warnings.append(clean_rr(rr_ok).summary())
     return log
 
 
@@ -94,6 +130,7 @@ def read_tcx(path: str | Path) -> HeartRateLog:
     from tcxreader.tcxreader import TCXReader
 
     path = Path(path)
+    _xml(path)  # refuses entity bombs and external entities before tcxreader parses it
     try:
         data = TCXReader().read(str(path))
     except ET.ParseError as e:
@@ -113,14 +150,24 @@ def read_tcx(path: str | Path) -> HeartRateLog:
         raise HRLogError(f"{path}: no heart-rate values in this TCX file")
     start = points[0].time
     t = [(p.time - start).total_seconds() for p in with_hr]
-    return _finish(path, "tcx", start, t, [float(p.hr_value) for p in with_hr], {}, warnings)
+    return finish(path, "tcx", start, t, [float(p.hr_value) for p in with_hr], {}, warnings)
 
 
 # -- Polar HRM -------------------------------------------------------------------
 
+def _hms(text: str) -> float | None:
+    """``hh:mm:ss.d`` in seconds (None if it is not that)."""
+    try:
+        h, m, sec = text.strip().split(":")
+        return int(h) * 3600 + int(m) * 60 + float(sec)
+    except ValueError:
+        return None
+
+
 def read_hrm(path: str | Path, text: str | None = None) -> HeartRateLog:
     path = Path(path)
-    text = text if text is not None else path.read_text(encoding="latin-1")
+    if text is None:
+        text, _ = decode_text(_read(path), path)
     sections: dict[str, list[tuple[int, str]]] = {}
     current = None
     for n, line in enumerate(text.splitlines(), start=1):
@@ -138,9 +185,12 @@ def read_hrm(path: str | Path, text: str | None = None) -> HeartRateLog:
         params[k.strip()] = v.strip()
     try:
         interval = int(params.get("Interval", "1"))
-        version = int(params.get("Version", "106"))
     except ValueError:
-        raise HRLogError(f"{path}: [Params] Interval/Version are not numbers") from None
+        raise HRLogError(f"{path}: [Params] Interval: {params.get('Interval')!r} is not a "
+                         "whole number") from None
+    if interval != 238 and not 1 <= interval <= 3600:
+        raise HRLogError(f"{path}: [Params] Interval={interval}: expected 1-3600 s between "
+                         "samples, or 238 for R-R data")
     start = None
     if "Date" in params and "StartTime" in params:
         try:
@@ -155,28 +205,50 @@ def read_hrm(path: str | Path, text: str | None = None) -> HeartRateLog:
         try:
             rows.append([float(x) for x in s.split()])
         except ValueError:
-            raise HRLogError(f"{path}: line {n}: expected numbers in [HRData], got {s!r}") \
-                from None
+            raise HRLogError(f"{path}: line {n}: expected numbers in [HRData], got "
+                             f"{s[:60]!r}") from None
     if not rows:
         raise HRLogError(f"{path}: [HRData] is empty")
     warnings: list[str] = []
     if interval == 238:  # R-R recording: first column is the interval in ms
         rr = np.asarray([r[0] for r in rows])
-        return _from_rr(path, "hrm", start, rr, warnings, params)
-    smode = params.get("SMode", "0")
-    del version, smode  # HR is always the first column
-    t = np.arange(len(rows)) * float(interval)
-    return _finish(path, "hrm", start, t, [r[0] for r in rows], {}, warnings, header=params)
+        return from_rr(path, "hrm", start, rr, warnings, params)
+    t = np.arange(len(rows)) * float(interval)   # HR is always the first column
+    _shorter(params.get("Length"), _hms(params.get("Length", "")), float(len(rows) * interval),
+             interval, "[Params] Length", warnings)
+    return finish(path, "hrm", start, t, [r[0] for r in rows], {}, warnings, header=params)
+
+
+def _shorter(said: str | None, said_s: float | None, has_s: float, step: float, where: str,
+             warnings: list[str]) -> None:
+    """Warn when a log holds less time than its header says it does."""
+    if said_s is not None and has_s < said_s - max(2 * step, 2.0):
+        warnings.append(f"the log is shorter than its header says: {has_s:.0f} s of samples, "
+                        f"{where} {said} ({said_s:.0f} s)")
+
+
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as e:
+        raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
 
 
 # -- Suunto Moveslink2 SML and Movescount XML ----------------------------------------
 
 def _xml(path):
+    """The XML root, parsed safely: a file from a stranger can hold entity
+    bombs or external entities (defusedxml refuses them)."""
     try:
-        return ET.parse(str(path)).getroot()
+        return SafeET.parse(str(path)).getroot()
     except ET.ParseError as e:
         raise HRLogError(f"{path}: not valid XML (line {e.position[0]}, column "
                          f"{e.position[1]})") from None
+    except DefusedXmlException as e:
+        raise HRLogError(f"{path}: XML with entities or a DTD, refused "
+                         f"({type(e).__name__})") from None
+    except OSError as e:
+        raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
 
 
 def _strip(tag: str) -> str:
@@ -190,6 +262,7 @@ def read_sml(path: str | Path) -> HeartRateLog:
     t, hr, warnings = [], [], []
     start = None
     rr: list[float] = []
+    bad_samples = 0
     for el in root.iter():
         tag = _strip(el.tag)
         if tag == "DateTime" and start is None and el.text:
@@ -204,16 +277,23 @@ def read_sml(path: str | Path) -> HeartRateLog:
                     t.append(float(vals["Time"]))
                     hr.append(float(vals["HR"]) * 60.0)
                 except ValueError:
-                    warnings.append(f"a sample with unreadable Time/HR skipped: {vals}")
+                    bad_samples += 1
         elif tag == "R-R":
             for c in el:
                 if _strip(c.tag) == "Data" and c.text:
-                    rr += [float(x) for x in c.text.split()]
+                    try:
+                        rr += [float(x) for x in c.text.split()]
+                    except ValueError:
+                        warnings.append("an R-R list that does not parse as numbers: skipped")
+    if bad_samples:
+        warnings.append(f"{bad_samples} samples whose Time or HR is not a number skipped")
     if not t and rr:
-        return _from_rr(path, "sml", start, rr, warnings)
+        return from_rr(path, "sml", start, rr, warnings)
     if not t:
         raise HRLogError(f"{path}: no samples with HR in this SML file")
-    return _finish(path, "sml", start, t, hr, {}, warnings, np.asarray(rr) if rr else None)
+    rr_ok = usable_rr(rr, warnings, path) if rr else None
+    return finish(path, "sml", start, t, hr, {}, warnings,
+                   rr_ok if rr_ok is not None and len(rr_ok) else None)
 
 
 def read_movescount(path: str | Path) -> HeartRateLog:
@@ -231,9 +311,13 @@ def read_movescount(path: str | Path) -> HeartRateLog:
         elif tag in ("SampleRate", "SampleInterval") and el.text:
             try:
                 v = float(el.text)
-                rate = v if tag == "SampleRate" else 1.0 / v
             except ValueError:
-                pass
+                v = float("nan")
+            if np.isfinite(v) and 1e-3 <= v <= 3600:
+                rate = v if tag == "SampleRate" else 1.0 / v
+            else:
+                warnings.append(f"<{tag}> {el.text.strip()[:20]!r} is not a usable sample "
+                                "rate or interval: 1 sample per second taken")
         elif tag in ("Time", "LocalStartTime", "StartTime") and el.text and start is None:
             try:
                 start = datetime.fromisoformat(el.text.strip())
@@ -246,7 +330,7 @@ def read_movescount(path: str | Path) -> HeartRateLog:
     except ValueError:
         raise HRLogError(f"{path}: <HR> holds something other than numbers") from None
     t = np.arange(len(hr)) / rate
-    ok = hr > 0
+    ok = ~(hr == 0)
     if (~ok).any():
         warnings.append(f"{int((~ok).sum())} zero heart-rate samples skipped")
-    return _finish(path, "movescount", start, t[ok], hr[ok], {}, warnings)
+    return finish(path, "movescount", start, t[ok], hr[ok], {}, warnings)

@@ -1,14 +1,39 @@
-"""Sample series as monitors write them: out of order, doubled, with gaps.
-Sorted and de-duplicated, every repair reported; gaps are reported (and
-never bridged by invention)."""
+"""Sample series as monitors write them: out of order, doubled, with gaps,
+with impossible values. Impossible heart rates (outside 20-260 bpm, NaN,
+infinite) are dropped and counted; the rest is sorted and de-duplicated,
+every repair reported; gaps are reported (and never bridged by invention)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+HR_MIN, HR_MAX = 20.0, 260.0       # bpm: no human heart beats outside this
+
+
+def drop_impossible(t, columns: dict, warnings: list[str]):
+    """Samples whose time or heart rate is impossible go; other fields that
+    are not finite become missing. Both are counted in the warnings."""
+    t = np.asarray(t, dtype=float)
+    hr = np.asarray(columns["hr"], dtype=float)
+    ok = np.isfinite(t) & np.isfinite(hr) & (hr >= HR_MIN) & (hr <= HR_MAX)
+    if (~ok).any():
+        warnings.append(f"{int((~ok).sum())} sample{'s' if (~ok).sum() != 1 else ''} with an "
+                        f"impossible heart rate or time (outside {HR_MIN:g}-{HR_MAX:g} bpm, NaN "
+                        "or infinite) dropped")
+    cols = {}
+    for k, v in columns.items():
+        v = np.asarray(v, dtype=float)[ok]
+        if k != "hr":
+            bad = ~np.isfinite(v) & ~np.isnan(v)
+            if bad.any():
+                warnings.append(f"{int(bad.sum())} infinite {k} values set missing")
+                v = np.where(bad, np.nan, v)
+        cols[k] = v
+    return t[ok], cols
+
 
 def repair(times, columns: dict, warnings: list[str]):
-    t = np.asarray(times, dtype=float)
+    t, columns = drop_impossible(times, columns, warnings)
     if len(t) == 0:
         return t, columns
     order = np.argsort(t, kind="stable")

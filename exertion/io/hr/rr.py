@@ -15,7 +15,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exertion.io.hr.log import HRLogError
+
 LOW_MS, HIGH_MS = 250.0, 2000.0
+MAX_SPAN_S = 7 * 86400.0    # no belt records a week without a break: a damaged file
+
+
+def usable_rr(rr_ms, warnings: list[str], path="") -> np.ndarray:
+    """R-R values that can be durations at all (finite, positive): the rest
+    are damage, dropped and counted. Long ones stay (a paused log writes the
+    pause as one interval: it is time, and the cleaning drops it as a beat);
+    a series spanning more than a week is refused."""
+    rr = np.asarray(rr_ms, dtype=float).ravel()
+    ok = np.isfinite(rr) & (rr > 0)
+    if (~ok).any():
+        warnings.append(f"{int((~ok).sum())} R-R values that are not durations (not a "
+                        "positive finite number) dropped")
+    rr = rr[ok]
+    if rr.sum() / 1000.0 > MAX_SPAN_S:
+        raise HRLogError(f"{path}: R-R intervals adding up to {rr.sum() / 3.6e6:.0f} hours: not a "
+                         "recording (a damaged file?)")
+    return rr
 
 
 @dataclass

@@ -15,7 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from exertion.io.hr.log import HeartRateLog, HRLogError, Series
+from exertion.io.hr.repair import repair
+from exertion.io.hr.rr import clean_rr, usable_rr
+from exertion.io.hr.table import decode_text
 
+MAX_ROWS = 10_000_000
 # T6LOG column -> (name, unit); 6 is heart rate.
 COLUMNS = {7: ("epoc", "ml/kg"), 8: ("respiration", "1/min"), 9: ("ventilation", "l/min"),
            10: ("vo2", "ml/kg/min"), 11: ("energy", "kcal/min")}
@@ -36,7 +40,11 @@ def _time(date: str, clock: str, where: str) -> datetime:
 def read_sdf(path: str | Path, text: str | None = None) -> HeartRateLog:
     path = Path(path)
     if text is None:
-        text = path.read_text(encoding="latin-1")
+        try:
+            raw = path.read_bytes()
+        except OSError as e:
+            raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
+        text, _ = decode_text(raw, path)
     section = None
     header: dict[str, str] = {}
     rows: list[tuple[int, list[str]]] = []
@@ -54,15 +62,21 @@ def read_sdf(path: str | Path, text: str | None = None) -> HeartRateLog:
                 raise HRLogError(f"{path}: line {n}: expected KEY=value in [HEADER], got {line!r}")
             header[key.strip().upper()] = value.strip()
         elif section == "POINTS":
-            rows.append((n, next(csv.reader(io.StringIO(line)))))
+            try:
+                rows.append((n, next(csv.reader(io.StringIO(line)))))
+            except csv.Error as e:
+                raise HRLogError(f"{path}: line {n}: not a readable [POINTS] row ({e})") \
+                    from None
         elif section == "CUSTOM1":
             try:
                 rr.append(float(line))
             except ValueError:
                 raise HRLogError(f"{path}: line {n}: expected an R-R interval in ms, "
-                                 f"got {line!r}") from None
+                                 f"got {line[:40]!r}") from None
         else:
             raise HRLogError(f"{path}: line {n}: data before any [SECTION] header")
+        if len(rows) > MAX_ROWS:
+            raise HRLogError(f"{path}: more than {MAX_ROWS} [POINTS] rows: not a t6 log")
     if "STARTTIME" not in header:
         raise HRLogError(f"{path}: [HEADER] has no STARTTIME")
     try:
@@ -82,34 +96,38 @@ def read_sdf(path: str | Path, text: str | None = None) -> HeartRateLog:
         try:
             values = [float(row[6])] + [float(row[k]) for k in COLUMNS]
         except ValueError:
-            raise HRLogError(f"{where}: expected numbers in columns 7-12, got {row[6:12]}") \
-                from None
+            raise HRLogError(f"{where}: expected numbers in columns 7-12, got "
+                             f"{str(row[6:12])[:80]}") from None
         times.append(t)
         hr.append(values[0])
         for k, v in zip(COLUMNS, values[1:]):
             extra[k].append(v)
     if not times:
         raise HRLogError(f"{path}: [POINTS] has no T6LOG samples")
-    t = np.asarray(times)
-    if np.any(np.diff(t) <= 0):
-        order = np.argsort(t, kind="stable")
-        uniq = np.append(np.diff(t[order]) > 0, True)
-        warnings.append(f"{int(np.sum(np.diff(t) <= 0))} samples out of order or duplicated: "
-                        "sorted, duplicates dropped")
-        keep = order[uniq]
-    else:
-        keep = np.arange(len(t))
-    t = t[keep]
-    series = {COLUMNS[k][0]: Series(t, np.asarray(extra[k])[keep], COLUMNS[k][1])
-              for k in COLUMNS}
-    if rr:
-        from exertion.io.hr.rr import clean_rr
-
-        warnings.append(clean_rr(rr).summary())
+    cols = {"hr": hr, **{COLUMNS[k][0]: extra[k] for k in COLUMNS}}
+    t, cols = repair(times, cols, warnings)
+    if not len(t):
+        raise HRLogError(f"{path}: no plausible heart-rate samples ({'; '.join(warnings)})")
+    series = {name: Series(t, cols[name], unit) for name, unit in COLUMNS.values()}
+    rr_ok = usable_rr(rr, warnings, path) if rr else None
+    if rr_ok is not None and len(rr_ok):
+        warnings.append(clean_rr(rr_ok).summary())
+    duration = header.get("DURATION", "")
+    try:
+        said = float(duration.replace(",", "."))
+    except ValueError:
+        said = None
+    step = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    has = float(t[-1] - min(t[0], 0.0) + step)
+    if rr_ok is not None and len(rr_ok):
+        has = max(has, float(np.sum(rr_ok)) / 1000.0)
+    if said is not None and np.isfinite(said) and has < said - max(2 * step, 2.0):
+        warnings.append(f"the log is shorter than its header says: {has:.0f} s of samples, "
+                        f"[HEADER] DURATION={duration} s")
     return HeartRateLog(source=str(path), format="sdf", start=start,
-                        hr=Series(t, np.asarray(hr)[keep], "bpm"),
-                        rr_ms=np.asarray(rr) if rr else None, extra=series,
-                        header=header, warnings=warnings)
+                        hr=Series(t, cols["hr"], "bpm"),
+                        rr_ms=rr_ok if rr_ok is not None and len(rr_ok) else None,
+                        extra=series, header=header, warnings=warnings)
 
 
 def write_sdf(path: str | Path, start: datetime, times, hr, extra: dict, rr_ms=None,

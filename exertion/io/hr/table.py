@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exertion.io.hr.assemble import finish
 from exertion.io.hr.log import HRLogError
 
 # field: (header patterns, unit)
@@ -37,10 +38,13 @@ def _plain(s: str) -> str:
 
 
 def decode_text(raw: bytes, path) -> tuple[str, str]:
+    """Text in whatever encoding a tool wrote it: UTF-16 or UTF-8 by their
+    BOM, else UTF-8, else cp1252. Bytes that do not decode (an odd last byte
+    of UTF-16, bad UTF-8 after a BOM) become U+FFFD, never an exception."""
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        return raw.decode("utf-16"), "utf-16"
+        return raw.decode("utf-16", errors="replace"), "utf-16"
     if raw.startswith(b"\xef\xbb\xbf"):
-        return raw[3:].decode("utf-8"), "utf-8-sig"
+        return raw[3:].decode("utf-8", errors="replace"), "utf-8-sig"
     try:
         return raw.decode("utf-8"), "utf-8"
     except UnicodeDecodeError:
@@ -68,11 +72,13 @@ def _seconds(value: str, where: str) -> float:
 
 
 def read_table(path: str | Path):
-    from exertion.io.hr.formats import _finish
-
     path = Path(path)
-    text, encoding = decode_text(path.read_bytes(), path)
-    lines = [l for l in text.splitlines() if l.strip()]
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
+    text, encoding = decode_text(raw, path)
+    lines = [ln for ln in text.splitlines() if ln.strip()]
     if len(lines) < 2:
         raise HRLogError(f"{path}: a table needs a header line and at least one row")
     try:
@@ -80,7 +86,10 @@ def read_table(path: str | Path):
         sep = dialect.delimiter
     except csv.Error:
         sep = ";" if lines[0].count(";") else ("\t" if "\t" in lines[0] else ",")
-    rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=sep))
+    try:
+        rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=sep))
+    except csv.Error as e:
+        raise HRLogError(f"{path}: not a readable table ({e})") from None
     header = [_plain(h) for h in rows[0]]
     cols: dict[str, int] = {}
     for field, (pattern, _) in FIELDS.items():
@@ -127,7 +136,7 @@ def read_table(path: str | Path):
         warnings.append(f"{int((~ok).sum())} rows without a heart rate skipped")
     t = np.asarray(t)[ok]
     extra = {f: (np.asarray(v)[ok], FIELDS[f][1]) for f, v in values.items()}
-    log = _finish(path, "table", start, t, hr[ok], extra, warnings)
+    log = finish(path, "table", start, t, hr[ok], extra, warnings)
     log.header = {"encoding": encoding, "separator": {";": ";", "\t": "tab", ",": ","}[sep],
                   "decimal": "," if decimal_comma else "."}
     return log
