@@ -135,3 +135,33 @@ def test_sync_without_audio_is_one_clear_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "exertion", "sync", str(d)], capture_output=True,
                        text=True)
     assert r.returncode == 2 and "no audio track, so no beep to sync by" in r.stderr
+
+
+def test_speech_without_a_beep_is_no_beep():
+    """The GRID clip is a talking face: its loudest tonal stretches are vowels,
+    not one steady pitch, so no offset is made up."""
+    with pytest.raises(NoBeep, match="not one steady pitch"):
+        detect_beep(read_audio(shared("video/grid-bbaf2n.mpg")))
+
+
+def _impulsive(seconds, rng, clicks_per_s=30):
+    """Noise with clicks: short decaying bursts 10-30 times its level."""
+    n = int(seconds * RATE)
+    x = rng.normal(0, 0.05, n)
+    for t0 in rng.uniform(0, seconds, int(seconds * clicks_per_s)):
+        i, m = int(t0 * RATE), int(rng.uniform(0.0005, 0.003) * RATE)
+        burst = np.exp(-np.arange(m) / (m / 4)) * rng.normal(1, 0.3, m)
+        x[i:i + m] += rng.choice([-1, 1]) * rng.uniform(0.5, 1.5) * burst[:len(x[i:i + m])]
+    return x
+
+
+@pytest.mark.parametrize("seed", [0, 5, 10])
+def test_abrupt_beep_in_impulsive_noise_through_aac_within_1_ms(tmp_path, seed):
+    rng = np.random.default_rng(seed)
+    x = _impulsive(12, rng)
+    t_beep = float(rng.uniform(3, 9))
+    m = int(0.1 * RATE)
+    i = int(round(t_beep * RATE))
+    x[i:i + m] += 0.05 * 2 * np.sqrt(2) * np.sin(2 * np.pi * 3000 * np.arange(m) / RATE)  # 6 dB
+    r = detect_beep(read_audio(write_mp4(tmp_path / "c.mp4", x.astype(np.float32))))
+    assert abs(r.onset_s - t_beep) * 1000 <= 1.0

@@ -7,12 +7,16 @@ offset``).
 1. Frequency: when not given, the 1-5 kHz band is searched on a 12 kHz
    copy of the sound: per time-frequency cell, power over that frequency's
    median power across time (a tone stands out of the room's own noise).
-2. Detection at that frequency: complex demodulation and a 2 ms zero-phase
-   low-pass (8 ms to detect, 2 ms to time) give the tone's envelope;
+2. Detection at that frequency: complex demodulation and an 8 ms zero-phase
+   low-pass give the tone's envelope;
    stretches 12 dB over the noise floor and 20-400 ms long are candidates,
    scored by their level over the floor.
-3. Onset: a straight line fitted to the rising edge (25-75 % of the plateau)
-   meets the noise floor: sub-millisecond on a clean edge.
+   Candidates must also be one steady pitch: over half of the sound within
+   600 Hz of the tone lies in its spectral peak (``purity``); speech, whose
+   harmonics and formants spread over the band, never is.
+3. Onset at the full rate: the baseband signal fitted by a ramp from
+   silence (start and length free, Huber weights against clicks): within
+   0.2 ms for abrupt onsets in impulsive noise through AAC.
 4. Confidence from the score and from how far the runner-up trails; no
    candidate over the threshold -> ``NoBeep`` with the best one's score,
    never a confident wrong offset.
@@ -33,6 +37,10 @@ BAND = (1000.0, 5000.0)
 THRESHOLD_DB = 12.0
 COARSE_SMOOTH_S = 0.008
 MIN_S, MAX_S = 0.02, 0.4
+MIN_PURITY = 0.5          # a beep's share of the nearby sound in one pitch
+FINE_PRE_S, FINE_POST_S = 0.03, 0.04     # the fine onset's window around the candidate
+FINE_SEARCH_S = 0.012                     # how far from the coarse onset it may move
+FINE_RAMPS_S = (0.0, 0.001, 0.002, 0.003, 0.005, 0.008, 0.012, 0.02)
 
 
 class NoBeep(InputError):
@@ -114,7 +122,7 @@ def _find_frequency(y, fs, t0):
         c1 = int(min(len(y), (t[j] + 2.0) * fs))
         env = envelope(y[c0:c1], fs, freq, COARSE_SMOOTH_S)
         floor = float(np.median(env)) + 1e-12
-        cands = _candidates(env, fs, floor)
+        cands = _candidates(env, fs, floor, y[c0:c1], freq)
         if not cands:
             continue
         score = max(sc for _, _, sc in cands)
@@ -126,9 +134,32 @@ def _find_frequency(y, fs, t0):
     return best[1], best[2]
 
 
-def _candidates(env, fs, floor):
+def purity(y: np.ndarray, fs: float, s: int, e: int, freq: float) -> float:
+    """The share of the sound near ``freq`` (within 600 Hz) that lies in one
+    pitch during the middle of a stretch: a beep is one steady tone (about
+    1.0); speech puts its energy in many harmonics and formants (0.1-0.3)."""
+    q = (e - s) // 4
+    seg = np.asarray(y[s + q: e - q], dtype=np.float64)
+    if len(seg) < 16:
+        seg = np.asarray(y[s:e], dtype=np.float64)
+    n = len(seg)
+    if n < 16:
+        return 0.0
+    nfft = max(4096, 1 << int(np.ceil(np.log2(4 * n))))
+    spec = np.abs(np.fft.rfft(seg * np.hanning(n), nfft)) ** 2
+    f = np.fft.rfftfreq(nfft, 1 / fs)
+    near = np.abs(f - freq) <= max(60.0, 3.0 * fs / n)
+    k = int(np.argmax(np.where(near, spec, 0.0)))
+    half = max(40.0, 2.5 * fs / n)        # the window's main lobe
+    narrow = spec[np.abs(f - f[k]) <= half].sum()
+    wide = spec[np.abs(f - f[k]) <= max(600.0, 10 * half)].sum() + 1e-30
+    return float(narrow / wide)
+
+
+def _candidates(env, fs, floor, y=None, freq=None):
     """(start, end, score dB) of steady stretches over the threshold: a beep
-    holds its level (a clank or a vowel rises and decays)."""
+    holds its level (a clank or a vowel rises and decays) in one pitch (a
+    voice's harmonics do not: ``purity``, when the sound is given)."""
     above = env > floor * 10 ** (THRESHOLD_DB / 20)
     out = []
     for s, e in _segments(above):
@@ -140,7 +171,7 @@ def _candidates(env, fs, floor):
         first, last = env[s: s + q], env[e - q: e]
         steady = (np.std(mid) < 0.35 * level and len(first) and len(last)
                   and np.mean(last) > 0.75 * np.mean(first))
-        if steady:
+        if steady and (y is None or purity(y, fs, s, e, freq) >= MIN_PURITY):
             out.append((s, e, float(20 * np.log10(level / floor))))
     return out
 
@@ -192,10 +223,17 @@ def detect_beep(audio: Audio, frequency: float | None = None, window=None,
         frequency, _ = _find_frequency(y, fs, t0)
     env = envelope(y, fs, frequency, COARSE_SMOOTH_S)
     floor = float(np.median(env)) + 1e-12
-    cands = _candidates(env, fs, floor)
+    cands = _candidates(env, fs, floor, y, frequency)
     if not cands:
+        loud = _candidates(env, fs, floor)
         best = float(20 * np.log10(env.max() / floor))
         where = t0 + int(np.argmax(env)) / fs
+        if loud:
+            s, e, score = max(loud, key=lambda c: c[2])
+            raise NoBeep(f"no beep found at {frequency:.0f} Hz: the best candidate (at "
+                         f"{t0 + s / fs:.3f} s) is {score:.1f} dB over the noise floor but not "
+                         f"one steady pitch (purity {purity(y, fs, s, e, frequency):.2f}, a "
+                         f"beep has over {MIN_PURITY:.2f}: speech or noise?)")
         raise NoBeep(f"no beep found at {frequency:.0f} Hz: the best candidate (at "
                      f"{where:.3f} s) is {best:.1f} dB over the noise floor, "
                      f"{THRESHOLD_DB:.1f} dB of steady tone are needed")
@@ -213,38 +251,66 @@ def detect_beep(audio: Audio, frequency: float | None = None, window=None,
 
 
 def _fine_onset(audio: Audio, coarse_s: float, freq: float, duration: float) -> float:
-    """The onset at the full sample rate, from the sound around the candidate."""
+    """The onset at the full sample rate: the tone's baseband signal around
+    the candidate fitted by a ramp from silence to the plateau (start and
+    ramp length free; a step is a ramp of length 0), least squares with
+    clicks and bursts down-weighted (Huber). Unbiased for abrupt and for
+    gradual onsets alike (a line through a smoothed edge is early by half
+    the smoothing on an abrupt one)."""
+    from scipy import signal
+
     rate = audio.rate
-    a = max(0, int((coarse_s - 1.0 - audio.start_s) * rate))
-    b = min(len(audio.samples), int((coarse_s + duration + 0.05 - audio.start_s) * rate))
-    env = envelope(audio.samples[a:b], rate, freq)
-    cut = int((coarse_s - audio.start_s) * rate) - a
-    noise = env[:max(cut - int(0.05 * rate), 16)]
-    floor = float(np.median(noise)) + 1e-12
-    body = env[cut:cut + max(int(duration * rate), 8)]
-    plateau = float(np.median(body[len(body) // 4: 3 * len(body) // 4])) if len(body) > 8 \
-        else float(body.max())
-    s = cut
-    return audio.start_s + (a + _onset(env, s, plateau, floor, rate) * rate) / rate
+    pre, post = FINE_PRE_S, min(FINE_POST_S, 0.8 * duration)
+    a = max(0, int((coarse_s - pre - audio.start_s) * rate))
+    b = min(len(audio.samples), int((coarse_s + post - audio.start_s) * rate))
+    x = audio.samples[a:b].astype(np.float64)
+    n = len(x)
+    if n < 64:
+        return coarse_s
+    z = x * np.exp(-2j * np.pi * freq * np.arange(n) / rate)
+    fc = min(0.5 * freq, 2000.0, 0.45 * rate)
+    sos = signal.butter(4, fc, fs=rate, output="sos")
+    z = signal.sosfiltfilt(sos, z.real) + 1j * signal.sosfiltfilt(sos, z.imag)
+    c = int((coarse_s - audio.start_s) * rate) - a
+    span = int(FINE_SEARCH_S * rate)
+    ks = np.arange(max(1, c - span), min(n - 2, c + span))
+    idx = np.arange(n)
+    # each ramp's filtered shape once, centred; a start k is that shape shifted
+    templates = {}
+    for ramp_s in FINE_RAMPS_S:
+        L = max(1, int(round(ramp_s * rate)))
+        h = signal.sosfiltfilt(sos, np.clip(np.arange(-n, 2 * n) / L, 0.0, 1.0))
+        templates[ramp_s] = (L, h)
+
+    def shapes(ramp_s, kk):
+        _, h = templates[ramp_s]
+        return h[(idx[None, :] - kk[:, None]) + n]
+
+    w = np.ones(n)
+    best = (c, 0.0)
+    for _ in range(3):
+        score_best = -np.inf
+        wz = w * z
+        for ramp_s in FINE_RAMPS_S:
+            for kk in (ks[::4], None):
+                if kk is None:  # refine around the best of the coarse grid
+                    k0 = best[0] if best[1] == ramp_s else int(ks[0])
+                    kk = np.arange(max(ks[0], k0 - 4), min(ks[-1], k0 + 5))
+                g = shapes(ramp_s, kk)
+                num = np.abs(g @ wz) ** 2
+                den = (g * g) @ w + 1e-12
+                sc = num / den
+                j = int(np.argmax(sc))
+                if sc[j] > score_best:
+                    score_best, best = sc[j], (int(kk[j]), ramp_s)
+        g = shapes(best[1], np.array([best[0]]))[0]
+        mu = (g * wz).sum() / ((g * g * w).sum() + 1e-12)
+        r = np.abs(z - mu * g)
+        scale = np.median(r) / 0.8326 + 1e-12     # Rayleigh: median = 0.8326 sigma
+        w = np.minimum(1.0, 2.5 * scale / (r + 1e-12))
+    return audio.start_s + (a + best[0]) / rate
 
 
-def _onset(env: np.ndarray, s: int, plateau: float, floor: float, rate: int) -> float:
-    """Sample position where the rising edge, extended, meets the floor."""
-    lo_i = s
-    while lo_i > 0 and env[lo_i] > floor + 0.25 * (plateau - floor):
-        lo_i -= 1
-    hi_i = s
-    n = len(env)
-    while hi_i < n - 1 and env[hi_i] < floor + 0.75 * (plateau - floor):
-        hi_i += 1
-    seg = np.arange(lo_i, hi_i + 1)
-    y = env[seg]
-    sel = (y >= floor + 0.2 * (plateau - floor)) & (y <= floor + 0.8 * (plateau - floor))
-    if sel.sum() >= 2:
-        a, b = np.polyfit(seg[sel], y[sel], 1)
-        if a > 0:
-            return float((floor - b) / a) / rate
-    return float(s) / rate
 
 
 def sync_session(session, frequency: float | None = None, window=None,
