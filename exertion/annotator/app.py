@@ -16,6 +16,7 @@ from pathlib import Path
 
 import platformdirs
 
+from exertion.annotator.platform import check_display
 from exertion.errors import InputError
 from exertion.io.session_file import load_session
 from exertion.io.sync import sync_session
@@ -140,6 +141,8 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
         screenshot: str | None = None, quit_after: float | None = None,
         model: str | None = None) -> int:
     offscreen = headless()
+    if not offscreen:
+        check_display()
     if offscreen:
         os.environ["QT_QPA_PLATFORM"] = "offscreen"
         os.environ.setdefault("QT_LOGGING_RULES", "qt.qpa.*=false")

@@ -43,34 +43,47 @@ def read_work_log(path) -> WorkLog:
         raise InputError(f"{path}: file not found") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a text work log (CSV expected)") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].startswith("#")]
+    except OSError as e:
+        raise InputError(f"{path}: cannot read ({e.strerror or e})") from None
+    try:
+        rows = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1)
+                if r and not r[0].startswith("#")]
+    except csv.Error as e:
+        raise InputError(f"{path}: not a readable CSV work log ({e})") from None
     if not rows:
         raise InputError(f"{path}: empty work log")
-    head = [h.strip() for h in rows[0]]
+    head = [h.strip() for h in rows[0][1]]
     for need in ("time_s", "work_j"):
         if need not in head:
-            raise InputError(f"{path}: no {need} column (found: {', '.join(head)}); a work log "
-                             "has time_s, work_j and optionally power_w")
+            raise InputError(f"{path}: no {need} column (found: {', '.join(head)[:200]}); a "
+                             "work log has time_s, work_j and optionally power_w")
     cols = {name: head.index(name) for name in ("time_s", "work_j", "power_w") if name in head}
     values = {k: [] for k in cols}
-    for n, row in enumerate(rows[1:], start=2):
+    lines = []
+    for n, row in rows[1:]:
+        lines.append(n)
         for k, i in cols.items():
             try:
                 values[k].append(float(row[i]))
             except (IndexError, ValueError):
-                got = row[i] if i < len(row) else "nothing"
+                got = row[i][:40] if i < len(row) else "nothing"
                 raise InputError(f"{path}: line {n}: {k}: expected a number, got "
                                  f"{got!r}") from None
     t = np.asarray(values["time_s"])
     w = np.asarray(values["work_j"])
     if len(t) < 2:
         raise InputError(f"{path}: a work log needs at least two steps")
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        bad = int(np.argmax(~(np.diff(t) > 0))) + 3
-        raise InputError(f"{path}: line {bad}: time_s must increase")
-    if np.any(w < 0) or not np.all(np.isfinite(w)):
-        bad = int(np.argmax((w < 0) | ~np.isfinite(w))) + 2
-        raise InputError(f"{path}: line {bad}: work_j must be a finite number >= 0")
+    order_bad = ~np.isfinite(t[1:]) | ~(np.diff(t) > 0)
+    if not np.isfinite(t[0]) or order_bad.any():
+        bad = 0 if not np.isfinite(t[0]) else int(np.argmax(order_bad)) + 1
+        raise InputError(f"{path}: line {lines[bad]}: time_s must be a number that increases")
+    checks = [("work_j", w)] + ([("power_w", np.asarray(values["power_w"]))]
+                                if "power_w" in values else [])
+    for name, v in checks:
+        wrong = (v < 0) | ~np.isfinite(v)
+        if wrong.any():
+            raise InputError(f"{path}: line {lines[int(np.argmax(wrong))]}: {name} must be a "
+                             "finite number >= 0")
     if "power_w" in values:
         p = np.asarray(values["power_w"])
     else:

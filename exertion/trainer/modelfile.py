@@ -9,6 +9,7 @@ import hashlib
 import io
 import json
 import threading
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -124,41 +125,127 @@ class Model:
         return out
 
 
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
+
+
+def check_manifest(m, mf: Path) -> None:
+    """Every field a model needs, of the right kind and in range (a manifest
+    whose checksum matches can still be malformed)."""
+    def bad(what):
+        raise ModelError(f"{mf}: {what}")
+    if not isinstance(m, dict):
+        bad("not a JSON object (a model manifest is one)")
+    if m.get("format") != FORMAT:
+        bad("not an exertion model manifest")
+    v = m.get("version")
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        bad(f"version {v!r}: expected a whole number of at least 1")
+    if v > VERSION:
+        bad(f"model version {v} is newer than this exertion reads ({VERSION})")
+    inputs = m.get("inputs")
+    if not (isinstance(inputs, list) and inputs and all(isinstance(k, str) and k for k in inputs)
+            and len(set(inputs)) == len(inputs)):
+        bad("inputs: expected a list of distinct input names")
+    chans = m.get("channels")
+    if not isinstance(chans, dict) or not chans:
+        bad("channels: expected at least one channel")
+    for ch, c in chans.items():
+        if not isinstance(c, dict):
+            bad(f"channels.{ch}: expected an object")
+        for k in ("C", "gamma"):
+            if not (_finite(c.get(k)) and c[k] > 0):
+                bad(f"channels.{ch}.{k}: expected a positive number, got {c.get(k)!r}")
+        if not _finite(c.get("intercept")):
+            bad(f"channels.{ch}.intercept: expected a number, got {c.get('intercept')!r}")
+    ranges = m.get("input_ranges", {})
+    if not isinstance(ranges, dict):
+        bad("input_ranges: expected an object")
+    for k, r in ranges.items():
+        if not (isinstance(r, list) and len(r) == 2 and all(_finite(x) for x in r)
+                and r[0] <= r[1]):
+            bad(f"input_ranges.{k}: expected [low, high]")
+    meta = m.get("metabolic", METABOLIC_DEFAULT)
+    if not isinstance(meta, dict):
+        bad("metabolic: expected an object")
+    if meta.get("model", "published") not in ("published", "fitted"):
+        bad(f"metabolic.model: {meta.get('model')!r} (published or fitted)")
+    if not (_finite(meta.get("step_s", 60.0)) and meta.get("step_s", 60.0) > 0):
+        bad("metabolic.step_s: expected a positive number of seconds")
+    trend = meta.get("trend")
+    if trend is not None:
+        if not isinstance(trend, dict):
+            bad("metabolic.trend: expected an object")
+        for k in ("s", "c_up", "c_down"):
+            t = trend.get(k)
+            if not (isinstance(t, list) and len(t) == 2 and all(_finite(x) for x in t)):
+                bad(f"metabolic.trend.{k}: expected [intercept, slope]")
+    for k in ("provenance", "evaluation"):
+        if not isinstance(m.get(k, {}), dict):
+            bad(f"{k}: expected an object")
+    info = m.get("arrays")
+    if not isinstance(info, dict) or not isinstance(info.get("sha256"), str):
+        bad("arrays: expected the arrays file's name and sha256")
+    name = info.get("file", "arrays.npz")
+    if not isinstance(name, str) or Path(name).name != name or name in ("", ".", ".."):
+        bad("arrays.file: the arrays file must sit in the model folder")
+
+
+def check_arrays(arrays: dict, manifest: dict, path: Path) -> None:
+    """Every channel's arrays: numbers, finite, of the shapes the inputs give."""
+    d = len(manifest["inputs"])
+    for ch in manifest["channels"]:
+        parts = {}
+        for part in ("support", "dual", "mean", "scale"):
+            a = arrays.get(f"{ch}.{part}")
+            if a is None:
+                raise ModelError(f"{path}: {ch}.{part} is missing")
+            if a.dtype.kind not in "fiu":
+                raise ModelError(f"{path}: {ch}.{part} holds {a.dtype} values, not numbers")
+            if not np.all(np.isfinite(a)):
+                raise ModelError(f"{path}: {ch}.{part} holds NaN or infinite values")
+            parts[part] = a
+        sv, dual, mean, scale = (parts[k] for k in ("support", "dual", "mean", "scale"))
+        if sv.ndim != 2 or sv.shape[1] != d or len(sv) == 0:
+            raise ModelError(f"{path}: {ch}.support has shape {sv.shape}, expected (n, {d})")
+        if dual.shape != (len(sv),):
+            raise ModelError(f"{path}: {ch}.dual has shape {dual.shape}, expected ({len(sv)},)")
+        for part, a in (("mean", mean), ("scale", scale)):
+            if a.shape != (d,):
+                raise ModelError(f"{path}: {ch}.{part} has shape {a.shape}, expected ({d},)")
+        if np.any(scale <= 0):
+            raise ModelError(f"{path}: {ch}.scale has a zero or negative scale")
+
+
 def load_model(folder) -> Model:
+    """A model folder, checked: manifest fields, the arrays' checksum, their
+    kinds, shapes and values; every problem refused by name."""
     folder = Path(folder)
     mf = folder / "manifest.json"
     try:
         manifest = json.loads(mf.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ModelError(f"{folder}: not a model folder (no manifest.json)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ModelError(f"{mf}: damaged manifest ({e})") from None
-    if manifest.get("format") != FORMAT:
-        raise ModelError(f"{mf}: not an exertion model manifest")
-    if not isinstance(manifest.get("version"), int) or manifest["version"] > VERSION:
-        raise ModelError(f"{mf}: model version {manifest.get('version')!r} is newer than this "
-                         f"exertion reads ({VERSION})")
-    info = manifest.get("arrays", {})
-    path = folder / str(info.get("file", "arrays.npz"))
-    if path.parent != folder:
-        raise ModelError(f"{mf}: arrays file must sit in the model folder")
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
+        raise ModelError(f"{mf}: damaged manifest ({str(e)[:120]})") from None
+    except OSError as e:
+        raise ModelError(f"{mf}: cannot read ({e.strerror or e})") from None
+    check_manifest(manifest, mf)
+    info = manifest["arrays"]
+    path = folder / info.get("file", "arrays.npz")
     try:
         data = path.read_bytes()
     except FileNotFoundError:
         raise ModelError(f"{folder}: {path.name} is missing") from None
+    except OSError as e:
+        raise ModelError(f"{path}: cannot read ({e.strerror or e})") from None
     if hashlib.sha256(data).hexdigest() != info.get("sha256"):
         raise ModelError(f"{path}: contents do not match the manifest (tampered or truncated: "
                          f"{len(data)} bytes, {info.get('bytes')} expected)")
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except ValueError as e:
-        raise ModelError(f"{path}: not plain arrays ({e})") from None
-    for ch in manifest.get("channels", {}):
-        for part in ("support", "dual", "mean", "scale"):
-            if f"{ch}.{part}" not in arrays:
-                raise ModelError(f"{path}: {ch}.{part} is missing")
-    try:
-        return Model(manifest, arrays, folder)
-    except (KeyError, TypeError, ValueError) as e:
-        raise ModelError(f"{mf}: incomplete model ({e})") from None
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+        raise ModelError(f"{path}: not plain arrays ({str(e)[:120]})") from None
+    check_arrays(arrays, manifest, path)
+    return Model(manifest, arrays, folder)

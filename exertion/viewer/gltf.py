@@ -10,7 +10,9 @@ same name move together (a jaw opening moves skin and teeth).
 
 from __future__ import annotations
 
+import base64
 from pathlib import Path
+from urllib.parse import unquote
 
 import numpy as np
 
@@ -19,6 +21,7 @@ from exertion.viewer.head import Head, HeadError, Part, load_mapping
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
            5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+MAX_ELEMENTS = 20_000_000      # an accessor's elements: checked before allocating
 
 
 class _Reader:
@@ -36,14 +39,26 @@ class _Reader:
                 raise HeadError(f"{self.path}: buffer {buffer_index} has no data")
             return self._blob
         if buf.uri.startswith("data:"):
-            import base64
+            try:
+                return base64.b64decode(buf.uri.split(",", 1)[1])
+            except (IndexError, ValueError):
+                raise HeadError(f"{self.path}: buffer {buffer_index}: a data URI that does not "
+                                "decode") from None
+        return (self.path.parent / self.local(buf.uri)).read_bytes()
 
-            return base64.b64decode(buf.uri.split(",", 1)[1])
-        file = (self.path.parent / buf.uri).resolve()
-        try:
-            return file.read_bytes()
-        except OSError:
-            raise HeadError(f"{self.path}: buffer file {buf.uri} not found") from None
+    def local(self, uri: str) -> Path:
+        """A file next to the model: no absolute paths, no '..' out of its
+        folder, no URLs (a model from a stranger must not read other files)."""
+        folder = self.path.parent.resolve()
+        plain = unquote(uri)
+        target = (folder / plain).resolve()
+        if "://" in uri or uri.startswith(("file:", "http:", "https:")) or \
+                Path(plain).is_absolute() or folder not in target.parents:
+            raise HeadError(f"{self.path}: refers to {uri[:80]!r} outside its own folder: "
+                            "refused")
+        if not target.is_file():
+            raise HeadError(f"{self.path}: buffer file {uri[:80]} not found")
+        return target
 
     def accessor(self, index: int) -> np.ndarray:
         try:
@@ -52,6 +67,18 @@ class _Reader:
             raise HeadError(f"{self.path}: accessor {index} does not exist") from None
         width = _WIDTH[acc.type]
         dtype = np.dtype(_DTYPES[acc.componentType])
+        if not isinstance(acc.count, int) or not 0 < acc.count <= MAX_ELEMENTS:
+            raise HeadError(f"{self.path}: accessor {index} has {acc.count!r} elements (1 to "
+                            f"{MAX_ELEMENTS} read)")
+        if acc.bufferView is not None:
+            view = self.g.bufferViews[acc.bufferView]
+            item = dtype.itemsize * width
+            need = (view.byteOffset or 0) + (acc.byteOffset or 0) + \
+                (view.byteStride or item) * (acc.count - 1) + item
+            if need > (view.byteOffset or 0) + (view.byteLength or 0) and need > \
+                    len(self.blob(view.buffer)):
+                raise HeadError(f"{self.path}: accessor {index} reaches past the end of its "
+                                f"buffer ({need} bytes): truncated file?")
         out = np.zeros((acc.count, width), dtype=np.float64 if dtype.kind == "f" else dtype)
         if acc.bufferView is not None:
             view = self.g.bufferViews[acc.bufferView]
@@ -137,8 +164,10 @@ def load_gltf(path: str | Path, mapping_file: str | Path | None = None) -> Head:
     try:
         for r in roots:
             visit(r, np.eye(4))
-    except (KeyError, IndexError, ValueError) as e:
-        raise HeadError(f"{path}: malformed glTF ({type(e).__name__}: {e})") from None
+    except (KeyError, IndexError, ValueError, TypeError, AttributeError, OverflowError,
+            OSError, RecursionError) as e:
+        raise HeadError(f"{path}: malformed glTF ({type(e).__name__}: "
+                        f"{str(e).splitlines()[0][:120] if str(e) else 'no detail'})") from None
     if not parts:
         raise HeadError(f"{path}: no triangle meshes in the scene")
     head = Head.__new__(Head)
@@ -153,7 +182,6 @@ def load_gltf(path: str | Path, mapping_file: str | Path | None = None) -> Head:
 def _mesh_parts(reader: _Reader, mesh, world: np.ndarray, node_name: str) -> list[Part]:
     g = reader.g
     names = (mesh.extras or {}).get("targetNames") if isinstance(mesh.extras, dict) else None
-    normal_m = np.linalg.inv(world[:3, :3]).T
     out = []
     for pi, prim in enumerate(mesh.primitives):
         if prim.mode not in (None, 4):
@@ -202,7 +230,6 @@ def _mesh_parts(reader: _Reader, mesh, world: np.ndarray, node_name: str) -> lis
             colours = np.ones((len(v), 4), np.float32)
             colours[:, :c.shape[1]] = c
             colours *= np.asarray(colour, np.float32)
-        del normal_m
         out.append(Part(f"{node_name}/{mesh.name or 'mesh'}/{pi}", vw, faces, colours,
                         base_colour=colour, roughness=rough, double_sided=double,
                         targets=targets))

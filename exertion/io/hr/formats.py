@@ -99,7 +99,8 @@ def read_fit(path: str | Path) -> HeartRateLog:
         raise HRLogError(f"{path}: truncated FIT file: it ends at byte "
                          f"{path.stat().st_size} in the middle of a record") from None
     except (fitdecode.FitError, ValueError, TypeError, KeyError, IndexError, OverflowError,
-            struct.error, UnicodeDecodeError) as e:
+            ZeroDivisionError, AttributeError, struct.error, UnicodeDecodeError,
+            AssertionError) as e:   # fitdecode asserts on some damaged records
         raise HRLogError(f"{path}: damaged FIT file ({type(e).__name__}: "
                          f"{str(e).splitlines()[0][:120] if str(e) else 'no detail'})") from None
     except OSError as e:
@@ -210,12 +211,16 @@ def read_hrm(path: str | Path, text: str | None = None) -> HeartRateLog:
     if not rows:
         raise HRLogError(f"{path}: [HRData] is empty")
     warnings: list[str] = []
+    length = params.get("Length")
     if interval == 238:  # R-R recording: first column is the interval in ms
         rr = np.asarray([r[0] for r in rows])
+        ok = rr[np.isfinite(rr) & (rr > 0)]
+        _shorter(length, _hms(length or ""), float(ok.sum()) / 1000, 2.0, "[Params] Length",
+                 warnings)
         return from_rr(path, "hrm", start, rr, warnings, params)
     t = np.arange(len(rows)) * float(interval)   # HR is always the first column
-    _shorter(params.get("Length"), _hms(params.get("Length", "")), float(len(rows) * interval),
-             interval, "[Params] Length", warnings)
+    _shorter(length, _hms(length or ""), float(len(rows) * interval), interval,
+             "[Params] Length", warnings)
     return finish(path, "hrm", start, t, [r[0] for r in rows], {}, warnings, header=params)
 
 
@@ -249,6 +254,8 @@ def _xml(path):
                          f"({type(e).__name__})") from None
     except OSError as e:
         raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
+    except (LookupError, ValueError, RecursionError) as e:   # an unknown declared encoding
+        raise HRLogError(f"{path}: not readable XML ({str(e)[:80]})") from None
 
 
 def _strip(tag: str) -> str:
@@ -274,8 +281,9 @@ def read_sml(path: str | Path) -> HeartRateLog:
             vals = {_strip(c.tag): (c.text or "").strip() for c in el}
             if "HR" in vals and "Time" in vals:
                 try:
-                    t.append(float(vals["Time"]))
-                    hr.append(float(vals["HR"]) * 60.0)
+                    sample = float(vals["Time"]), float(vals["HR"]) * 60.0
+                    t.append(sample[0])
+                    hr.append(sample[1])
                 except ValueError:
                     bad_samples += 1
         elif tag == "R-R":

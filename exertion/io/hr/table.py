@@ -39,12 +39,17 @@ def _plain(s: str) -> str:
 
 def decode_text(raw: bytes, path) -> tuple[str, str]:
     """Text in whatever encoding a tool wrote it: UTF-16 or UTF-8 by their
-    BOM, else UTF-8, else cp1252. Bytes that do not decode (an odd last byte
-    of UTF-16, bad UTF-8 after a BOM) become U+FFFD, never an exception."""
+    BOM, else UTF-8, else cp1252. Bytes that do not decode (the odd last byte
+    of UTF-16 is dropped, bad UTF-8 after a BOM is read as cp1252, what
+    still does not decode becomes U+FFFD), never an exception."""
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        return raw.decode("utf-16", errors="replace"), "utf-16"
+        even = raw[:len(raw) - len(raw) % 2]       # a torn last byte is no character
+        return even.decode("utf-16", errors="replace"), "utf-16"
     if raw.startswith(b"\xef\xbb\xbf"):
-        return raw[3:].decode("utf-8", errors="replace"), "utf-8-sig"
+        try:
+            return raw[3:].decode("utf-8"), "utf-8-sig"
+        except UnicodeDecodeError:                # the BOM lied: a Windows code page
+            return raw[3:].decode("cp1252", errors="replace"), "cp1252 (after a UTF-8 BOM)"
     try:
         return raw.decode("utf-8"), "utf-8"
     except UnicodeDecodeError:
@@ -106,6 +111,9 @@ def read_table(path: str | Path):
     for n, row in enumerate(rows[1:], start=2):
         where = f"{path}: line {n}"
         if len(row) < len(header):
+            if n == len(rows):       # a last line cut off while it was written
+                warnings.append(f"line {n} is incomplete (cut off?): skipped")
+                break
             raise HRLogError(f"{where}: {len(row)} columns, the header has {len(header)}")
         if "log_time" in cols:
             t.append(_seconds(row[cols["log_time"]], where))
