@@ -299,3 +299,37 @@ def test_a_model_that_cannot_be_used_is_a_message_not_a_failure(qtbot, session_d
         assert "no model prediction" in w.banner.text()
     finally:
         w.shutdown()
+
+
+def test_dragging_a_key_past_the_start_stops_it_at_0_s(qtbot, window, session_dir):
+    """A real mouse drag on the timeline, 1 s to the left of a key at 0.3 s:
+    the key lands at 0 s, and the saved file stays readable by every command."""
+    from PySide6.QtCore import QPointF
+    from PySide6.QtTest import QTest
+
+    from exertion.io.inspect import check_session
+
+    ed = window.store.editor
+    ed.write_run("brows", [0.3, 2.0], [0.5, 0.6])
+    window._refresh()
+    tl = window.timeline
+    tl.getPlotItem().setXRange(-1, 3, padding=0)
+    qtbot.wait(200)
+    vb = tl.getPlotItem().getViewBox()
+
+    def at(t, v):
+        return tl.mapFromScene(vb.mapViewToScene(QPointF(t, v)))
+    start, end = at(0.3, 0.5), at(-0.7, 0.5)
+    view = tl.viewport()
+    QTest.mousePress(view, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, start)
+    for k in range(1, 11):
+        QTest.mouseMove(view, start + (end - start) * (k / 10))
+        qtbot.wait(15)
+    QTest.mouseRelease(view, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, end)
+    qtbot.wait(100)
+    tr = window.store.annotation.tracks["brows"]
+    assert tr.times.tolist() == [0.0, 2.0]
+    window.store.save()
+    assert all(t >= 0 for t, _ in _on_disk(session_dir, "brows"))
+    _, problems, _ = check_session(session_dir)
+    assert problems == []

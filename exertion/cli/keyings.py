@@ -52,11 +52,12 @@ def export(sessions, output, fmt, rate, annotator, all_annotators):
     span the heart-rate log and the video share (unsaved journal edits
     included)."""
     rate = _rate(rate)
+    folders = [load_session(f, check_files=False) for f in sessions]
+    check_output(output, sessions=folders)
     fmt = format_for(Path(output), fmt)
-    plan = plan_export(sessions, annotator, all_annotators)
-    check_output(output, sessions=[s for s, _ in plan.jobs])
     if fmt == "csv":
-        check_output(output + ".json", sessions=[s for s, _ in plan.jobs], what="-o's sidecar")
+        check_output(output + ".json", sessions=folders, what="-o's sidecar")
+    plan = plan_export(sessions, annotator, all_annotators)
     with tqdm(total=len(plan.jobs), desc="export", unit="annotation", file=sys.stderr,
               disable=len(plan.jobs) < 3) as bar:
         table, parts = export_tables(plan, rate, bar.update)

@@ -7,7 +7,7 @@ import sys
 import click
 from tqdm import tqdm
 
-from exertion.cli.params import Number, height_cm, parse_expressivity, parse_loads
+from exertion.cli.params import HEIGHT, Number, height_cm, parse_expressivity, parse_loads
 from exertion.io.bvh import read_bvh
 from exertion.io.guard import check_output
 from exertion.session import Participant
@@ -44,16 +44,20 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
     """Learn one expression model per channel from training tables; write the
     model and its report (CV tables, curves, heart rate)."""
     out = check_output(output, inputs=tables, folder=True)
-    bar = tqdm(desc="train", unit="model", file=sys.stderr)
+    bars = []    # made once the tables are checked, so an error is the only line
+
+    def start(n):
+        bars.append(tqdm(total=n + 1, desc="train", unit="model", file=sys.stderr))
 
     def tick(what):
-        bar.set_postfix_str(what)
-        bar.update()
+        bars[0].set_postfix_str(what)
+        bars[0].update()
     try:
         built = build_model(tables, out, _names(inputs) or [], _names(channels), jobs,
-                            max_rows, metabolic, tick, lambda n: bar.reset(total=n + 1))
+                            max_rows, metabolic, tick, start)
     finally:
-        bar.close()
+        for b in bars:
+            b.close()
     res = built.result
     for note in res.notes:
         click.echo(note, err=True)
@@ -75,7 +79,7 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
               help="Model folder (default: the model bundled with exertion).")
 @click.option("--age", type=Number(5, 110, "years"), required=True, help="Years.")
 @click.option("--sex", type=click.Choice(["m", "f", "male", "female"]), required=True)
-@click.option("--height", type=Number(), required=True, help="Body height, m (or cm).")
+@click.option("--height", type=HEIGHT, required=True, help="Body height, m (or cm).")
 @click.option("--weight", type=Number(15, 300, "kg"), required=True, help="Body mass, kg.")
 @click.option("--training-level", type=Number(0, 10), required=True,
               help="0-10, the heart-rate monitor's activity class.")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import click
 
-from exertion.cli.params import Number, height_cm, parse_loads, to_json
+from exertion.cli.params import HEIGHT, Number, height_cm, parse_loads, to_json
 from exertion.io.bvh import read_bvh
 from exertion.io.guard import check_output
 from exertion.trainer.biomech import METHODS, motion_work, write_work_csv
@@ -29,7 +29,7 @@ def _print_skeleton(sk, height_m: float | None) -> None:
 
 @click.command()
 @click.argument("motion_file", metavar="MOTION.bvh", type=click.Path(dir_okay=False))
-@click.option("--height", type=Number(), help="Body height, m (or cm).")
+@click.option("--height", type=HEIGHT, help="Body height, m (or cm).")
 @click.option("--weight", type=Number(15, 300, "kg"), help="Body mass, kg.")
 @click.option("--sex", type=click.Choice(["m", "f", "male", "female"]))
 @click.option("--load", "loads", multiple=True, metavar="WHERE=KG",

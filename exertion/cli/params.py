@@ -56,6 +56,27 @@ class Number(click.ParamType):
         return f"Number({self.lo}, {self.hi})"
 
 
+class Height(Number):
+    """A body height in m (0.5-2.6) or cm (50-260)."""
+
+    name = "height"
+
+    def __init__(self):
+        super().__init__(0.5, 260)
+
+    def allowed(self) -> str:
+        return "a height in m, 0.5 to 2.6, or in cm, 50 to 260"
+
+    def convert(self, value, param, ctx):
+        x = super().convert(value, param, ctx)
+        if 2.6 < x < 50:
+            self.fail(f"{value} is out of range (allowed: {self.allowed()})", param, ctx)
+        return x
+
+
+HEIGHT = Height()
+
+
 def height_cm(value: float, hint: str = "--height") -> float:
     """A body height given in m (0.5-2.6) or cm (50-260), in cm."""
     if 0.5 <= value <= 2.6:

@@ -43,7 +43,7 @@ def _sessions_around(real: Path, given) -> list:
     """The sessions given, and any session whose folder holds ``real``."""
     out = list(given)
     seen = {_real(s.folder) for s in out}
-    for folder in list(real.parents)[:4]:
+    for folder in [real, *list(real.parents)[:4]]:
         if folder in seen or not (folder / SESSION_FILE).is_file():
             continue
         try:
