@@ -76,10 +76,26 @@ def headless() -> bool:
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+SWITCH_INTERVAL_S = 0.001
+
+
+def configure_process() -> None:
+    """The process-wide settings the annotator needs, made where it starts
+    (never on import): pyqtgraph draws without antialiasing (a software
+    renderer pays dearly for it), and the interpreter lock changes hands
+    every millisecond, because the decode and render workers run Python too
+    and the UI thread must never wait long for it."""
+    import pyqtgraph as pg
+
+    pg.setConfigOptions(antialias=False)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+
 def build_window(session_dir, annotator: str, poses_name: str | None = None,
                  avatar_size: int = 384, autosave_s: float = 10.0, devices=None,
                  model: str | None = None):
     """Open everything a keying session needs; returns (window, messages)."""
+    configure_process()
     from exertion.annotator.bindings import load_bindings
     from exertion.annotator.window import AnnotatorWindow
     from exertion.io.annotation_file import check_annotator_name

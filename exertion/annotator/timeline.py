@@ -14,8 +14,6 @@ import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QColor
 
-pg.setConfigOptions(antialias=False)
-
 
 class _Keys(pg.ScatterPlotItem):
     """A channel's keys; dragging a selected key drags the selection."""

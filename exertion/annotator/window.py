@@ -186,11 +186,6 @@ class AnnotatorWindow(QMainWindow):
             self.device_event.connect(self.drain_devices, Qt.ConnectionType.QueuedConnection)
             devices.notify = self.device_event.emit
         self._keys_filter = _Keys(self)
-        # Workers run Python too: hand the interpreter lock round more often so
-        # the UI thread never waits long for it.
-        import sys
-
-        sys.setswitchinterval(0.001)
         self.timer = QTimer(self)
         self.timer.setInterval(15)
         self.timer.timeout.connect(self._tick)

@@ -1,8 +1,9 @@
 """Offscreen rendering of a Head with pyrender (EGL on Mesa here).
 
 The scene is built once. A new pose only rewrites the vertex buffers of
-parts that have morph targets (glBufferSubData into pyrender's own
-buffers), so nothing is rebuilt per frame. The camera frames the face
+the parts that have morph targets (positions and normals deformed in numpy,
+the whole interleaved buffer replaced with glBufferData in pyrender's own
+buffer), so nothing is rebuilt per frame. The camera frames the face
 automatically from the head's bounds; a key, a fill and a rim light at
 grazing angles bring out creases.
 """
@@ -16,9 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exertion.errors import ExertionError
 from exertion.viewer.head import Head, merge_parts
-
-os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 BACKGROUND = (0.17, 0.18, 0.20)
 SHADERS = Path(__file__).with_name("shaders")
@@ -36,8 +36,18 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     return m
 
 
-class RenderError(RuntimeError):
-    pass
+class RenderError(ExertionError):
+    """No offscreen OpenGL here (one line, exit 1)."""
+
+
+def choose_gl_platform() -> None:
+    """PyOpenGL picks its platform when OpenGL is first imported: EGL unless
+    the user chose (OSMesa fails with pyrender's pinned PyOpenGL; GLX needs a
+    display). Called when the first renderer is made, not on import."""
+    import sys
+
+    if "OpenGL" not in sys.modules:
+        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 
 def _keep_display(platform) -> None:
@@ -91,6 +101,7 @@ class HeadRenderer:
         software renderer that doubles the frame time, so interactive views use
         0 and still images 4). ``stock_shader``: pyrender's PBR shader instead
         of exertion's cheaper one (for comparison)."""
+        choose_gl_platform()
         try:
             import pyrender
         except Exception as e:  # pragma: no cover - depends on the machine
