@@ -17,8 +17,6 @@ costs the fader path.
 
 import os
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -39,20 +37,15 @@ def main():
     from exertion.annotator.app import build_window
     from exertion.devices.fake import FakeHid
     from exertion.devices.manager import Devices
+    from exertion.devices import jack as jack_server
     from exertion.devices.midi import MidiSystem
 
-    if shutil.which("jackd") is None:
+    if not jack_server.available():
         print("jackd is not installed (Debian jackd2): nothing measured")
         return
-    jack = None
-    if subprocess.run(["pgrep", "-x", "jackd"], capture_output=True).returncode != 0:
-        # a 64-frame period (1.3 ms): JACK delivers MIDI once per period, so
-        # the period bounds the stack's own latency
-        jack = subprocess.Popen(["jackd", "--no-realtime", "-d", "dummy", "-r", "48000", "-p",
-                                 "64"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(1.5)
-    try:
-        backend = mido.Backend("mido.backends.rtmidi/UNIX_JACK", load=True)
+    # a 64-frame period (1.3 ms) when it starts one: JACK delivers MIDI once
+    # per period, so the period bounds the stack's own latency
+    with jack_server.jack_midi(period=64) as backend:
         out = backend.open_output("nanoKONTROL2 MIDI 1", virtual=True)
         time.sleep(0.3)
 
@@ -133,14 +126,6 @@ def main():
               f"({len(lat)} edits; {np.percentile(lat, 95) / np.percentile(base, 95):.1f}x "
               "the stack's own p95)")
         print(f"goal p95 <= 5 ms: {'met' if np.percentile(lat, 95) <= 5 else 'MISSED'}")
-    finally:
-        if jack is not None:
-            jack.send_signal(signal.SIGTERM)
-            try:
-                jack.wait(2)
-            except subprocess.TimeoutExpired:
-                jack.kill()
-
 
 if __name__ == "__main__":
     main()

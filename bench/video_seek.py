@@ -142,7 +142,7 @@ def main():
     print(fmt("naive OpenCV CAP_PROP_POS_FRAMES", naive_seek) +
           (f"   ({wrong_naive} wrong frames)" if wrong_naive else ""))
     print(fmt("VideoSource, keyframe index + cache", ours_seek, naive_seek))
-    print(fmt(f"VideoSource + all-intra proxy", proxy_seek, naive_seek) +
+    print(fmt("VideoSource + all-intra proxy", proxy_seek, naive_seek) +
           f"   (proxy made in {made:.1f} s, {proxy.stat().st_size / 1e6:.0f} MB)")
     print("stepping back (a held key: 1 frame at 20 Hz, 10 frames at 8 Hz):")
     print(fmt("naive OpenCV, back 1", nb1))

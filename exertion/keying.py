@@ -89,8 +89,14 @@ class Keying:
             self.editor.set_key(channel, self.transport.time, value, gesture=held.gesture)
         return True
 
-    def nudge(self, channel: str, delta: float, now: float) -> bool:
-        return self.change(channel, self.value(channel) + delta, now)
+    def held(self, channel: str) -> bool:
+        """Whether a control of this channel is being moved (a gesture is open)."""
+        return channel in self._held
+
+    def release_all(self) -> None:
+        """End every open gesture (a seek ends them)."""
+        for channel in list(self._held):
+            self._release(channel)
 
     def release(self, channel: str) -> None:
         """The control was let go (a slider released); ends the gesture."""

@@ -272,7 +272,7 @@ def test_a_models_prediction_shows_as_ghost_curves_scaled_by_the_keyed_maximum(q
         assert np.allclose(v, expected, equal_nan=True)
         # a key sets the annotator's maximum: the ghost scales to it
         w.seek(60.0)
-        w._change("mouth_open", 0.5, 60.0)
+        w.change("mouth_open", 0.5, 60.0)
         w._refresh(force=True)
         qtbot.waitUntil(lambda: np.allclose(w.timeline.ghost_curves["mouth_open"].getData()[1],
                                             np.clip(0.5 * expected, 0, 1), equal_nan=True),

@@ -1,15 +1,13 @@
 """Devices: fakes with the real interfaces, and a real MIDI stack (JACK)."""
 
 import json
-import os
 import queue
 import shutil
-import signal
-import subprocess
-import sys
 import time
 
 import pytest
+
+from exertion.devices import jack as jack_server
 
 from exertion.devices import events as ev
 from exertion.devices.fake import FakeHid, FakeMidi
@@ -98,17 +96,17 @@ def test_no_midi_system_is_a_status_not_an_error():
     assert s2.status.text == "no MIDI surface among 1 port"
 
 
-def test_midi_learn_assigns_the_next_control():
+def test_a_generic_profile_with_its_numbers_filled_in_drives_the_faders():
     q = queue.SimpleQueue()
     fake = FakeMidi(["My Controller"])
-    s = MidiSurface(q, MidiSystem(fake), profiles=[generic_profile()], port="my contr")
+    p = generic_profile()
+    p.match, p.faders = ["my controller"], [77]
+    s = MidiSurface(q, MidiSystem(fake), profiles=[p])
     s.poll()
-    s.learn("faders", 0)
-    fake.opened["My Controller"].feed(cc(77, 10))
-    assert s.profile.faders == [77]
     fake.opened["My Controller"].feed(cc(77, 127))
+    fake.opened["My Controller"].feed(cc(16, 64))     # a knob: no function, no event
     e = [x for x in drain(q) if isinstance(x, ev.ChannelValue)]
-    assert e[-1].index == 0 and e[-1].value == 1.0
+    assert len(e) == 1 and e[0].index == 0 and e[0].value == 1.0
 
 
 def test_hid_reports_of_both_layouts():
@@ -230,7 +228,7 @@ def test_soft_takeover_after_a_seek_through_the_window(qtbot, window_with_device
     port.feed(cc(3, 90))             # the fader is far from 0.1: no change yet
     qtbot.wait(100)
     assert w.store.annotation.tracks["brows"].value_at(60.0) == pytest.approx(0.1)
-    assert w.device_positions.get("brows") == pytest.approx(90 / 127)
+    assert w.device_input.positions.get("brows") == pytest.approx(90 / 127)
     assert "fader 0.71" in w.panel.sliders["brows"].device_label.text()
     port.feed(cc(3, 10))             # crosses 0.1: picked up
     port.feed(cc(3, 20))
@@ -254,34 +252,10 @@ def test_shuttle_twist_sets_the_playback_speed(qtbot, window_with_devices):
 
 @pytest.fixture(scope="module")
 def jack():
-    if shutil.which("jackd") is None:
+    if not jack_server.available():
         pytest.skip("jackd (Debian jackd2) is not installed; .ci/run installs it")
-    already = subprocess.run(["pgrep", "-x", "jackd"], capture_output=True).returncode == 0
-    proc = None
-    if not already:
-        log = open(os.devnull, "w")
-        proc = subprocess.Popen(["jackd", "--no-realtime", "-d", "dummy", "-r", "48000",
-                                 "-p", "256"], stdout=log, stderr=log)
-    backend = mido.Backend("mido.backends.rtmidi/UNIX_JACK", load=True)
-    end = time.time() + 15
-    while True:  # until the server takes clients
-        try:
-            backend.get_input_names()
-            probe = backend.open_output("exertion-probe", virtual=True)
-            probe.close()
-            break
-        except Exception:
-            if time.time() > end:
-                raise
-            time.sleep(0.2)
-    yield backend
-    if proc is not None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(2)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    with jack_server.jack_midi(period=256) as backend:
+        yield backend
 
 
 def test_real_jack_port_named_like_a_nanokontrol2_is_found_and_keys(qtbot, jack, tmp_path):

@@ -68,7 +68,7 @@ def test_table_exports(tmp_path, encoding, sep, decimal, header):
     rows = [header]
     for i in range(5):
         vals = [f"16-12-09 15:{15 + i:02d}", f"00:00:{15 * i:02d}{decimal}0", f"{120 + i}",
-                f"1{decimal}5", f"30{decimal}2", f"22", f"18{decimal}5", f"0{decimal}{i}"]
+                f"1{decimal}5", f"30{decimal}2", "22", f"18{decimal}5", f"0{decimal}{i}"]
         rows.append(sep.join(vals))
     f = tmp_path / "export.txt"
     f.write_bytes(("\r\n".join(rows) + "\r\n").encode(encoding))

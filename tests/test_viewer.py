@@ -4,7 +4,7 @@ import sys
 import numpy as np
 import pytest
 
-from exertion.viewer.head import Head, HeadError, Part, canonical, load_mapping
+from exertion.viewer.head import HeadError, canonical
 from exertion.viewer.procedural import Identity, build_head
 from exertion.viewer.render import HeadRenderer
 from conftest import shared

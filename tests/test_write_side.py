@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from exertion.cli import main
-from exertion.errors import LockedError
 from exertion.io.session_file import load_session
 from exertion.io.store import AnnotationStore, current_keys
 from conftest import SAMPLES, shared

@@ -164,6 +164,10 @@ class Timeline(pg.PlotWidget):
             item.setVisible(on)
 
     @property
+    def has_ghost(self) -> bool:
+        return self._ghost is not None
+
+    @property
     def ghost_visible(self) -> bool:
         return self._ghost is not None and any(i.isVisible() for i in self.ghost_curves.values())
 

@@ -7,21 +7,30 @@ views redraw from the model on the next tick.
 
 from __future__ import annotations
 
-import numpy as np
+from collections import deque
+
 from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
 from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import (QDoubleSpinBox, QFrame, QHBoxLayout, QLabel, QMainWindow,
                                QPushButton, QSpinBox, QSplitter, QTextBrowser, QVBoxLayout,
                                QWidget)
 
+from exertion.annotator.actions import Actions
 from exertion.annotator.bindings import help_rows, normalise
 from exertion.annotator.controls import ChannelPanel
+from exertion.annotator.device_input import DeviceInput
 from exertion.annotator.images import ImageView
 from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
 from exertion.keying import Keying
 from exertion.transport import Transport, format_time
+
+
+TICK_MS = 15                     # the UI tick: transport, keying, autosave, redraw
+TRACKS_REDRAW_PLAYING_S = 0.25   # the timeline's curves redraw at most this often playing
+TRACKS_REDRAW_PAUSED_S = 0.08    # ... and paused
+LATENCY_SAMPLES = 10_000         # change -> picture times kept for the benchmarks
 
 
 class _Keys(QObject):
@@ -59,14 +68,17 @@ class AnnotatorWindow(QMainWindow):
         self.keying = Keying(store.editor, self.transport, self.channel_ids,
                              reaction_delay_s=reaction_delay_ms / 1000.0, only_at=poses)
         self.poses = poses
-        self._k_held = False
+        self.k_held = False
         self._shown_frame = None
         self._asked_frame = None
         self._avatar_values = None
         self._tracks_dirty = True
         self._last_tracks_draw = 0.0
-        self.latencies = {"avatar": [], "frame": []}
+        # the latest change -> picture times (bench/annotator_latency.py reads them)
+        self.latencies = {"avatar": deque(maxlen=LATENCY_SAMPLES),
+                          "frame": deque(maxlen=LATENCY_SAMPLES)}
         self._pending_value_time = None
+        self._closed = False
 
         self.video_view = ImageView("loading video…")
         self.avatar_view = ImageView("rendering avatar…")
@@ -170,24 +182,11 @@ class AnnotatorWindow(QMainWindow):
         self.avatar.start()
         store.editor.subscribe(self._edited)
 
-        from exertion.devices.takeover import Takeover
-
-        self._takeover = {c: Takeover() for c in self.channel_ids}
-        self.device_positions: dict[str, float] = {}
-        self._shuttling = False
-        self._last_leds = 0.0
-        self.device_latencies: list[float] = []
-        if devices is not None:
-            self.status_devices.setText(devices.status_text())
-            self.device_timer = QTimer(self)
-            self.device_timer.setInterval(20)
-            self.device_timer.timeout.connect(self.drain_devices)
-            self.device_timer.start()
-            self.device_event.connect(self.drain_devices, Qt.ConnectionType.QueuedConnection)
-            devices.notify = self.device_event.emit
+        self.actions = Actions(self)
+        self.device_input = DeviceInput(self, devices)
         self._keys_filter = _Keys(self)
         self.timer = QTimer(self)
-        self.timer.setInterval(15)
+        self.timer.setInterval(TICK_MS)
         self.timer.timeout.connect(self._tick)
         self.timer.start()
         self.resize(1280, 900)
@@ -236,18 +235,15 @@ class AnnotatorWindow(QMainWindow):
         super().closeEvent(ev)
 
     def shutdown(self):
-        if getattr(self, "_closed", False):
+        if self._closed:
             return
         self._closed = True
         from PySide6.QtWidgets import QApplication
 
         self.timer.stop()
         QApplication.instance().removeEventFilter(self._keys_filter)
-        for ch in list(self.keying._held):
-            self.keying.release(ch)
-        if self.devices is not None:
-            self.device_timer.stop()
-            self.devices.stop()
+        self.keying.release_all()
+        self.device_input.stop()
         self.frames.stop()
         self.avatar.stop()
         if self.sync_panel._save_timer.isActive():
@@ -265,7 +261,7 @@ class AnnotatorWindow(QMainWindow):
     # -- input -----------------------------------------------------------------------
     def handle_key(self, ev, pressed: bool) -> bool:
         if ev.key() == Qt.Key.Key_K and not ev.modifiers():
-            self._k_held = pressed
+            self.k_held = pressed
         if not pressed:
             return False
         focus = self.focusWidget()
@@ -282,112 +278,20 @@ class AnnotatorWindow(QMainWindow):
         return True
 
     def act(self, action: str):
-        tr, k = self.transport, self.keying
-        t = now()
-        n = self.jump_box.value()
-        if action == "play_pause":
-            tr.toggle()
-        elif action == "shuttle_back":
-            tr.step_frames(-1) if self._k_held else tr.press_j()
-        elif action == "shuttle_forward":
-            tr.step_frames(1) if self._k_held else tr.press_l()
-        elif action == "pause":
-            tr.press_k()
-        elif action == "frame_back":
-            tr.step_frames(-1)
-        elif action == "frame_forward":
-            tr.step_frames(1)
-        elif action == "second_back":
-            tr.step_seconds(-1)
-        elif action == "second_forward":
-            tr.step_seconds(1)
-        elif action == "jump_back":
-            tr.step_frames(-n)
-        elif action == "jump_forward":
-            tr.step_frames(n)
-        elif action == "home":
-            tr.pause(); tr.home()
-        elif action == "end":
-            tr.pause(); tr.end()
-        elif action in ("prev_key", "next_key", "prev_key_any", "next_key_any"):
-            self._jump_key(+1 if action.startswith("next") else -1, action.endswith("any"))
-        elif action == "loop_in":
-            self._loop_in = tr.time
-            tr.set_loop(self._loop_in, getattr(self, "_loop_out", tr.last_time))
-        elif action == "loop_out":
-            self._loop_out = tr.time
-            tr.set_loop(getattr(self, "_loop_in", 0.0), self._loop_out)
-        elif action == "loop_clear":
-            tr.set_loop(None)
-        elif action.startswith("channel_"):
-            i = int(action.split("_")[1]) - 1
-            if i < len(self.channel_ids):
-                k.select(i)
-        elif action == "next_channel":
-            k.next_channel()
-        elif action.startswith("active_"):
-            step = {"active_up": 0.05, "active_down": -0.05, "active_up_fine": 0.01,
-                    "active_down_fine": -0.01}[action]
-            self._change(k.active_channel, k.value(k.active_channel) + step, t)
-        elif action.startswith("ch") and action[2].isdigit():
-            i = int(action[2]) - 1
-            if i < len(self.channel_ids):
-                ch = self.channel_ids[i]
-                self._change(ch, k.value(ch) + (0.05 if action.endswith("up") else -0.05), t)
-        elif action == "delete_key":
-            if self.timeline.selection:
-                for c, times in self._selection_by_channel().items():
-                    for time_ in times:
-                        self.store.editor.delete_key_at(c, time_, gesture="delete-selection")
-                self.store.editor.end_gesture("delete-selection")
-                self.timeline.clear_selection()
-            else:
-                self.store.editor.delete_key_at(k.active_channel, tr.time)
-        elif action == "delete_key_all":
-            self.store.editor.delete_keys(tr.time, tr.time)
-        elif action == "undo":
-            self.store.editor.undo()
-        elif action == "redo":
-            self.store.editor.redo()
-        elif action == "save":
-            self.store.save()
-        elif action == "pass_mode":
-            k.pass_mode = not k.pass_mode
-        elif action == "toggle_ghost":
-            if self.timeline._ghost is None:
-                self.show_banner("no model prediction to show: open the session with "
-                                 "exertion annotate --model DIR (or --model default)")
-            else:
-                self.timeline.show_ghost(not self.timeline.ghost_visible)
-        elif action == "help":
-            self.help.setVisible(not self.help.isVisible())
+        """Do a named action (exertion/annotator/actions.py), then redraw."""
+        self.actions.run(action)
         self._refresh()
-
-    def _selection_by_channel(self):
-        out: dict[str, list[float]] = {}
-        for c, t in self.timeline.selection:
-            out.setdefault(c, []).append(t)
-        return out
-
-    def _jump_key(self, direction: int, any_channel: bool):
-        t = self.transport.time
-        chans = self.channel_ids if any_channel else [self.keying.active_channel]
-        cands = [self.store.annotation.tracks[c].neighbour_key(t, direction) for c in chans]
-        cands = [c for c in cands if c is not None]
-        if self.poses:
-            cands = [p for p in self.poses if (p - t) * direction > 1e-6] or cands
-        if cands:
-            self.transport.pause()
-            self.transport.seek(min(cands) if direction > 0 else max(cands))
 
     def _pick(self, channel: str):
         if not self.keying.pass_mode:
             self.keying.select(channel)
 
     def _slider_moved(self, channel: str, value: float):
-        self._change(channel, value, now())
+        self.change(channel, value, now())
 
-    def _change(self, channel: str, value: float, t: float, refresh: bool = True) -> bool:
+    def change(self, channel: str, value: float, t: float, refresh: bool = True) -> bool:
+        """A control (slider, key, fader) set a channel's value at time ``t``
+        (when it arrived): a key through the keying, or the reason it cannot be."""
         ok = self.keying.change(channel, value, t)
         if not ok:
             why = (f"pass mode: only {self.keying.active_channel} takes input now"
@@ -399,84 +303,6 @@ class AnnotatorWindow(QMainWindow):
             self._refresh()
         return ok
 
-    def apply_device_value(self, channel: str, value: float) -> bool:
-        """Devices feed the same path as the sliders."""
-        return self._change(channel, value, now())
-
-    # -- devices -----------------------------------------------------------------------
-    def drain_devices(self):
-        from exertion.devices import events as ev
-
-        got = self.devices.drain()
-        if not got:
-            self._device_upkeep()
-            return
-        tr, k = self.transport, self.keying
-        for e in got:
-            if isinstance(e, ev.Status):
-                self.status_devices.setText(self.devices.status_text())
-            elif isinstance(e, ev.ChannelValue):
-                if e.index >= len(self.channel_ids):
-                    continue
-                ch = self.channel_ids[e.index]
-                if self._takeover[ch].feed(e.value, k.value(ch)):
-                    self.device_positions.pop(ch, None)
-                    if self._change(ch, e.value, now(), refresh=False):
-                        self.device_latencies.append(now() - e.time)
-                else:
-                    self.device_positions[ch] = e.value
-            elif isinstance(e, ev.Transport):
-                action = {"play": "play_pause", "stop": "pause", "rewind": "shuttle_back",
-                          "fast_forward": "shuttle_forward", "previous": "prev_key",
-                          "next": "next_key", "cycle": "loop_clear" if tr.loop else "loop_in",
-                          "marker_set": "loop_out", "record": None}[e.action]
-                if e.action == "record":
-                    for c in self.channel_ids:
-                        self._change(c, k.value(c), now())
-                elif action:
-                    self.act(action)
-            elif isinstance(e, ev.Shuttle):
-                if e.speed == 0:
-                    if self._shuttling:
-                        tr.pause()
-                    self._shuttling = False
-                else:
-                    tr.play(e.speed)
-                    self._shuttling = True
-            elif isinstance(e, ev.Jog):
-                tr.step_frames(e.frames)
-            elif isinstance(e, ev.Button):
-                ch = (self.channel_ids[e.index] if 0 <= e.index < len(self.channel_ids)
-                      else k.active_channel)
-                if e.name == "select" and not k.pass_mode:
-                    k.select(ch)
-                elif e.name == "key_here":
-                    self._change(ch, k.value(ch), now())
-                elif e.name == "delete_here":
-                    self.store.editor.delete_key_at(ch, tr.time)
-                elif e.name == "play_pause":
-                    tr.toggle()
-        self._device_upkeep()
-        # views catch up on the next UI tick (15 ms): a burst of fader
-        # messages is applied at once without redrawing after each
-
-    def _device_upkeep(self):
-        """Faders whose value moved under them (seek, undo) must pick it up again;
-        the surface's LEDs follow play state and the pass's channel."""
-        from exertion.devices.takeover import TOLERANCE
-
-        k = self.keying
-        for ch, to in self._takeover.items():
-            if to.picked and to.position is not None and ch not in k._held \
-                    and abs(k.value(ch) - to.position) > TOLERANCE:
-                to.release()
-                self.device_positions[ch] = to.position
-        t = now()
-        if t - self._last_leds > 0.1:
-            self._last_leds = t
-            self.devices.midi.show_state(self.transport.playing,
-                                         k.active if k.pass_mode else None)
-
     def _move_keys(self, channel, times, dt, dv):
         try:
             self.store.editor.move_keys(channel, times, dt, dv)
@@ -485,8 +311,7 @@ class AnnotatorWindow(QMainWindow):
 
     def seek(self, t: float):
         self.transport.pause()
-        for ch in list(self.keying._held):  # a seek ends every gesture
-            self.keying.release(ch)
+        self.keying.release_all()  # a seek ends every gesture
         self.transport.seek(t)
         self._refresh()
 
@@ -515,14 +340,15 @@ class AnnotatorWindow(QMainWindow):
             self.avatar.request((values, asked))
         self.timeline.set_playhead(tr.time)
         t = now()
-        if self._tracks_dirty and t - self._last_tracks_draw > (0.25 if tr.playing else 0.08):
+        throttle = TRACKS_REDRAW_PLAYING_S if tr.playing else TRACKS_REDRAW_PAUSED_S
+        if self._tracks_dirty and t - self._last_tracks_draw > throttle:
             self.timeline.set_tracks(self.store.annotation.tracks)
             self._tracks_dirty = False
             self._last_tracks_draw = t
         for i, cid in enumerate(self.channel_ids):
             s = self.panel.sliders[cid]
             s.show_state(values[cid], k.key_here(cid), i == k.active, k.accepts(cid),
-                         k.progress(cid), getattr(self, "device_positions", {}).get(cid))
+                         k.progress(cid), self.device_input.positions.get(cid))
         self.time_label.setText(format_time(tr.time, tr.fps))
         speed = f"{tr.speed:+g}x" if tr.playing else "paused"
         loop = f"  loop {tr.loop[0]:.2f}-{tr.loop[1]:.2f} s" if tr.loop else ""

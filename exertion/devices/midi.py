@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import os
 import queue
-import threading
 import time
 
-from exertion.devices.events import Button, ChannelValue, Status, Transport
+from exertion.devices.events import Button, ChannelValue, Transport
+from exertion.devices.polled import PolledDevice
 from exertion.devices.profile import Profile, builtin_profiles
 
 
@@ -83,45 +83,26 @@ def quiet_alsa(fn):
         os.close(fd)
 
 
-class MidiSurface:
+class MidiSurface(PolledDevice):
+    """A fader surface: found by port name and profile, polled every
+    ``poll_s`` (plugged in again: it works again); its messages arrive on
+    rtmidi's callback thread and become plain events."""
+
+    kind = "midi"
+    thread_name = "midi-poll"
+
     def __init__(self, events: queue.SimpleQueue, system: MidiSystem | None = None,
                  profiles: list[Profile] | None = None, port: str | None = None,
                  poll_s: float = 1.0):
-        self.events = events
+        super().__init__(events, poll_s, "no MIDI surface")
         self._system = system
         self.profiles = profiles or builtin_profiles()
         self.port_hint = port
-        self.poll_s = poll_s
         self.profile: Profile | None = None
         self.port_name: str | None = None
         self._in = None
         self._out = None
-        self.status = Status("midi", "no MIDI surface")
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._learn = None
         self.received = 0
-
-    # -- lifecycle -------------------------------------------------------------
-    def start(self):
-        self._thread = threading.Thread(target=self._run, name="midi-poll", daemon=True)
-        self._thread.start()
-
-    def stop(self):
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=3)
-        self._close()
-
-    def _run(self):
-        while not self._stop.is_set():
-            self.poll()
-            self._stop.wait(self.poll_s)
-
-    def _set_status(self, text, ok=False):
-        if text != self.status.text:
-            self.status = Status("midi", text, ok)
-            self.events.put(self.status)
 
     # -- ports -------------------------------------------------------------------
     def system(self) -> MidiSystem | None:
@@ -129,7 +110,7 @@ class MidiSurface:
             try:
                 self._system = MidiSystem()
             except ImportError:
-                self._set_status("no MIDI support installed (mido, python-rtmidi)")
+                self.set_status("no MIDI support installed (mido, python-rtmidi)")
                 return None
         return self._system
 
@@ -140,16 +121,16 @@ class MidiSurface:
         try:
             names = quiet_alsa(system.input_names)
         except (SystemError, OSError, RuntimeError) as e:
-            self._close()
+            self.close()
             msg = str(e)
             why = "ALSA sequencer not available" if "ALSA" in msg or "sequencer" in msg \
                 else msg.split("\n")[0]
-            self._set_status(f"no MIDI system ({why})")
+            self.set_status(f"no MIDI system ({why})")
             return
         if self._in is not None:
             if self.port_name not in names:
-                self._close()
-                self._set_status(f"MIDI surface unplugged ({self.profile.name}): waiting")
+                self.close()
+                self.set_status(f"MIDI surface unplugged ({self.profile.name}): waiting")
             return
         for name in names:
             prof = self._match(name)
@@ -158,7 +139,7 @@ class MidiSurface:
             try:
                 self._in = system.open_input(name, self._message)
             except (OSError, SystemError, IOError) as e:
-                self._set_status(f"cannot open MIDI port {name}: {e}")
+                self.set_status(f"cannot open MIDI port {name}: {e}")
                 return
             self.profile, self.port_name = prof, name
             self._out = None
@@ -169,9 +150,9 @@ class MidiSurface:
                         self._out = system.open_output(outs[0])
                     except (OSError, SystemError, IOError):
                         self._out = None
-            self._set_status(f"MIDI: {prof.name} ({name})", ok=True)
+            self.set_status(f"MIDI: {prof.name} ({name})", ok=True)
             return
-        self._set_status("no MIDI surface" if not names else
+        self.set_status("no MIDI surface" if not names else
                          f"no MIDI surface among {len(names)} port{'s' if len(names) > 1 else ''}")
 
     def _match(self, name: str) -> Profile | None:
@@ -187,7 +168,7 @@ class MidiSurface:
                 return p
         return None
 
-    def _close(self):
+    def close(self):
         for port in (self._in, self._out):
             if port is not None:
                 try:
@@ -197,10 +178,6 @@ class MidiSurface:
         self._in = self._out = None
 
     # -- messages -------------------------------------------------------------------
-    def learn(self, kind: str, index: int = 0, action: str | None = None) -> None:
-        """MIDI learn: the next control moved is assigned to this function."""
-        self._learn = (kind, index, action)
-
     def _message(self, msg) -> None:
         now = time.perf_counter()
         self.received += 1
@@ -208,17 +185,6 @@ class MidiSurface:
             return
         p = self.profile
         if p.channel and msg.channel != p.channel - 1:
-            return
-        if self._learn is not None:
-            kind, index, action = self._learn
-            self._learn = None
-            if kind == "transport":
-                p.transport[action] = msg.control
-            else:
-                lst = getattr(p, kind)
-                while len(lst) <= index:
-                    lst.append(-1)
-                lst[index] = msg.control
             return
         hit = p.decode(msg.control)
         if hit is None:

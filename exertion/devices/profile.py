@@ -20,7 +20,7 @@ class Profile:
     channel: int = 0
     leds: bool = False
     faders: list[int] = field(default_factory=list)
-    knobs: list[int] = field(default_factory=list)
+    knobs: list[int] = field(default_factory=list)   # the surface's knobs: no function yet
     select: list[int] = field(default_factory=list)
     key_here: list[int] = field(default_factory=list)
     delete_here: list[int] = field(default_factory=list)
@@ -33,7 +33,7 @@ class Profile:
 
     def decode(self, cc: int):
         """(kind, index or action) for a control number, or None."""
-        for kind in ("faders", "select", "key_here", "delete_here", "knobs"):
+        for kind in ("faders", "select", "key_here", "delete_here"):
             lst = getattr(self, kind)
             if cc in lst:
                 return kind, lst.index(cc)

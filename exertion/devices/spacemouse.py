@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import queue
 import struct
-import threading
 import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from exertion.devices.events import Button, Jog, Shuttle, Status
+from exertion.devices.events import Button, Jog, Shuttle
+from exertion.devices.polled import PolledDevice
 
 TABLE = Path(__file__).with_name("spacemouse.toml")
 FULL = 350.0
@@ -70,34 +70,22 @@ def shuttle_speed(twist: float) -> float:
     return (1 if twist > 0 else -1) * MAX_SPEED * x * x
 
 
-class SpaceMouse:
+class SpaceMouse(PolledDevice):
+    """A 3D mouse as jog/shuttle: looked for every ``poll_s``; once open,
+    its reports are read (20 ms timeout) on this thread until it goes."""
+
+    kind = "3d mouse"
+    thread_name = "spacemouse"
+
     def __init__(self, events: queue.SimpleQueue, hid_module=None, poll_s: float = 1.0):
-        self.events = events
+        super().__init__(events, poll_s, "no 3D mouse")
         self._hid = hid_module
-        self.poll_s = poll_s
         self.table = device_table()
-        self.status = Status("3d mouse", "no 3D mouse")
-        self._stop = threading.Event()
-        self._thread = None
         self.name = None
         self.state = State([0.0] * 6)
         self._speed = 0.0
         self._jog_next = 0.0
         self._buttons = 0
-
-    def start(self):
-        self._thread = threading.Thread(target=self._run, name="spacemouse", daemon=True)
-        self._thread.start()
-
-    def stop(self):
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=3)
-
-    def _set_status(self, text, ok=False):
-        if text != self.status.text:
-            self.status = Status("3d mouse", text, ok)
-            self.events.put(self.status)
 
     def hid_module(self):
         if self._hid is None:
@@ -106,7 +94,7 @@ class SpaceMouse:
 
                 self._hid = hid
             except ImportError:
-                self._set_status("no HID support installed (hidapi)")
+                self.set_status("no HID support installed (hidapi)")
         return self._hid
 
     def find(self):
@@ -119,31 +107,31 @@ class SpaceMouse:
                 return info, self.table[key]
         return None
 
-    def _run(self):
-        while not self._stop.is_set():
+    def run(self):
+        while not self.stopping:
             found = self.find()
             if found is None:
                 if self.name is not None:
-                    self._set_status(f"3D mouse unplugged ({self.name}): waiting")
+                    self.set_status(f"3D mouse unplugged ({self.name}): waiting")
                 elif self.status.text != "no HID support installed (hidapi)":
-                    self._set_status("no 3D mouse")
-                self._stop.wait(self.poll_s)
+                    self.set_status("no 3D mouse")
+                self.wait()
                 continue
             info, spec = found
             dev = self._hid.device()
             try:
                 dev.open_path(info["path"])
             except (OSError, IOError) as e:
-                self._set_status(f"cannot open {spec['name']} ({e}): on Linux add the udev "
+                self.set_status(f"cannot open {spec['name']} ({e}): on Linux add the udev "
                                  f"rule {UDEV}")
-                self._stop.wait(self.poll_s)
+                self.wait()
                 continue
             self.name = spec["name"]
-            self._set_status(f"3D mouse: {spec['name']}", ok=True)
+            self.set_status(f"3D mouse: {spec['name']}", ok=True)
             try:
                 self._read(dev, spec["layout"])
             except (OSError, IOError, ValueError):
-                self._set_status(f"3D mouse unplugged ({self.name}): waiting")
+                self.set_status(f"3D mouse unplugged ({self.name}): waiting")
                 self._stop_shuttle()
             finally:
                 try:
@@ -152,7 +140,7 @@ class SpaceMouse:
                     pass
 
     def _read(self, dev, layout):
-        while not self._stop.is_set():
+        while not self.stopping:
             data = dev.read(64, 20)
             now = time.perf_counter()
             if data:

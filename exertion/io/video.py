@@ -296,10 +296,6 @@ class _Decoder:
                 return
             k = max(k - 2, 0)
 
-    def seek_to_key(self, kf_pts: int):
-        i = int(np.searchsorted(self.index.pts, kf_pts))
-        self.seek_before(min(i, len(self.index.pts) - 1))
-
     def _next_frame(self):
         if self._pending is not None:
             f, self._pending = self._pending, None

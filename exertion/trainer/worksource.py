@@ -4,7 +4,6 @@ default, with the loads its exercises carry), else nothing."""
 
 from __future__ import annotations
 
-import numpy as np
 
 from exertion.io.worklog import WorkLog, read_work_log
 from exertion.session import Session

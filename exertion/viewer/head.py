@@ -43,11 +43,13 @@ class Part:
         self._names = list(self.targets)
         self._stack = (np.stack([self.targets[k] for k in self._names])
                        if self._names else np.zeros((0, n, 3), np.float32))
+        self._n0 = None        # rest normals and per-target normal deltas, on first use
+        self._nstack = None
 
     def normal_deltas(self) -> np.ndarray:
         """Per-target normal changes (computed once): normals of a pose are
         blended linearly from them, as glTF blends morph-target normals."""
-        if getattr(self, "_nstack", None) is None:
+        if self._nstack is None:
             n0 = vertex_normals(self.vertices, self.faces)
             self._n0 = n0
             self._nstack = (np.stack([vertex_normals(self.vertices + d, self.faces) - n0

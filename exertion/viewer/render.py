@@ -129,6 +129,7 @@ class HeadRenderer:
             self._prims.append((part, prim, np.asarray(colours, np.float32)))
         self.stock_shader = stock_shader
         self._frame(yfov, turn_deg)
+        self.renderer = None
         try:
             self.renderer = pyrender.OffscreenRenderer(width, height)
         except Exception as e:
@@ -143,6 +144,8 @@ class HeadRenderer:
         self._thread = threading.get_ident()
         self.samples = samples
         self._configured = False
+        self._pending = None                    # weights waiting to be uploaded
+        self._last = self._last_depth = None    # the last image and depth map
 
     def _frame(self, yfov: float, turn_deg: float = 0.0) -> None:
         pyrender = self._pyrender
@@ -200,7 +203,7 @@ class HeadRenderer:
     def _upload(self) -> None:
         from OpenGL.GL import GL_ARRAY_BUFFER, GL_DYNAMIC_DRAW, glBindBuffer, glBufferData
 
-        weights = getattr(self, "_pending", None)
+        weights = self._pending
         if weights is None:
             return
         self._pending = None
@@ -243,7 +246,7 @@ class HeadRenderer:
         return color
 
     def close(self) -> None:
-        r = getattr(self, "renderer", None)
+        r = self.renderer
         if r is not None:
             r.delete()
             self.renderer = None
