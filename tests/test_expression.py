@@ -3,7 +3,8 @@ import json
 import numpy as np
 import pytest
 
-from exertion.trainer.expression import (GameRule, block_folds, fit_channel, participant_folds,
+from exertion.trainer.baselines import GameRule
+from exertion.trainer.expression import (block_folds, fit_channel, participant_folds,
                                          search)
 from exertion.trainer.modelfile import ModelError, load_model, save_model
 
@@ -136,6 +137,21 @@ def test_the_game_rule_recovers_a_threshold_ramp():
     rcn = rng.uniform(0, 1, 400)
     y = np.clip(0.1 + 1.5 * np.maximum(rcn - 0.4, 0), 0, 1) + rng.normal(0, 0.01, 400)
     g = GameRule(0).fit(rcn[:, None], y)
-    assert g.t == pytest.approx(0.4, abs=0.03)
-    assert g.a == pytest.approx(1.5, rel=0.1)
+    assert g.threshold_ == pytest.approx(0.4, abs=0.03)
+    assert g.slope_ == pytest.approx(1.5, rel=0.1)
     assert np.all((g.predict(rcn[:, None]) >= 0) & (g.predict(rcn[:, None]) <= 1))
+
+
+def test_the_baselines_keep_scikit_learns_estimator_contract():
+    """check_estimator on both: get_params/set_params/clone, fitted state with
+    a trailing underscore, NotFittedError before fit, input validation; the
+    game rule is tagged poor_score (a clipped ramp on one column cannot fit
+    arbitrary targets, by design)."""
+    from sklearn.utils.estimator_checks import check_estimator
+
+    from exertion.trainer.baselines import MultiOutput
+
+    for est in (GameRule(), MultiOutput()):
+        failed = check_estimator(est, on_fail=None)
+        bad = [r for r in failed if r["status"] == "failed"]
+        assert not bad, [(r["check_name"], str(r["exception"])[:200]) for r in bad]

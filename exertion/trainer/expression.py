@@ -7,9 +7,7 @@ in powers of ten with 0.5 steps of the exponent, then a finer grid (0.125
 steps) around the best, inside the same span. Cross-validation is grouped:
 leave one participant out, and contiguous time blocks within each session.
 
-The baselines the report sets beside it: the linear/threshold rule games
-use (a ramp on the normalised heart rate), gradient-boosted trees, and one
-multi-output kernel model for all channels at once.
+The baselines the report sets beside it live in ``trainer.baselines``.
 """
 
 from __future__ import annotations
@@ -172,70 +170,3 @@ def rbf_predict(X, mean, scale, support, dual, intercept, gamma, support_sq=None
     np.multiply(d2, -gamma, out=d2)
     np.exp(d2, out=d2)
     return d2 @ dual + intercept
-
-
-# -- baselines -----------------------------------------------------------------
-
-class GameRule:
-    """What games do today: a channel ramps linearly with the normalised
-    heart rate above a threshold, ``clip(b + a max(rcn - t, 0), 0, 1)``.
-    t, a, b are fitted (least squares over a grid of thresholds), which is
-    kinder to the rule than the hand-set constants games ship with."""
-
-    def __init__(self, rcn_column: int):
-        self.col = rcn_column
-
-    def fit(self, X, y):
-        r = X[:, self.col]
-        best = None
-        for t in np.linspace(0, 0.9, 37):
-            h = np.maximum(r - t, 0)
-            A = np.column_stack([np.ones_like(h), h])
-            (b, a), *_ = np.linalg.lstsq(A, y, rcond=None)
-            err = np.sum((np.clip(b + a * h, 0, 1) - y) ** 2)
-            if best is None or err < best[0]:
-                best = (err, t, a, b)
-        _, self.t, self.a, self.b = best
-        return self
-
-    def predict(self, X):
-        return np.clip(self.b + self.a * np.maximum(X[:, self.col] - self.t, 0), 0, 1)
-
-
-def boosted_trees():
-    """Gradient-boosted trees, scikit-learn's histogram implementation,
-    moderate settings (no per-channel search)."""
-    from sklearn.ensemble import HistGradientBoostingRegressor
-
-    return HistGradientBoostingRegressor(max_iter=200, learning_rate=0.05, max_leaf_nodes=15,
-                                         min_samples_leaf=10, random_state=0)
-
-
-class MultiOutput:
-    """One model for every channel at once: RBF kernel ridge regression on
-    the scaled inputs, so all channels share one kernel and move together.
-    alpha and gamma are picked from a small grid on the given folds."""
-
-    GRID_ALPHA = (1e-3, 1e-2, 1e-1, 1.0)
-    GRID_GAMMA = (1e-2, 1e-1, 1.0)
-
-    def __init__(self, alpha=0.1, gamma=0.1):
-        self.alpha, self.gamma = alpha, gamma
-
-    def fit(self, X, Y):
-        from sklearn.kernel_ridge import KernelRidge
-        from sklearn.preprocessing import StandardScaler
-
-        self.scaler = StandardScaler().fit(X)
-        self.model = KernelRidge(alpha=self.alpha, kernel="rbf", gamma=self.gamma)
-        self.model.fit(self.scaler.transform(X), Y)
-        return self
-
-    def predict(self, X):
-        return self.model.predict(self.scaler.transform(X))
-
-    @classmethod
-    def select(cls, X, Y, folds):
-        scores = {(a, g): rmse(oof_predict(lambda: cls(a, g), X, Y, folds), Y)
-                  for a in cls.GRID_ALPHA for g in cls.GRID_GAMMA}
-        return min(scores, key=scores.get)

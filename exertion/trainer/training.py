@@ -12,6 +12,8 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.trainer import expression as ex
+from exertion.trainer.baselines import (GameRule, MultiOutput, boosted_trees,
+                                        select_multi_output)
 
 MAX_ROWS = 2000          # rows the search, the baselines and the final fit use
 MIN_PRESENT = 0.9        # an input must have values in this share of rows
@@ -128,17 +130,17 @@ def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=N
         for s, folds in schemes.items():
             preds = {
                 "svr": ex.oof_predict(lambda: ex._svr(f.C, f.gamma), Xs, y, folds),
-                "game_rule": (ex.oof_predict(lambda: ex.GameRule(rcn_col), X, y, folds)
+                "game_rule": (ex.oof_predict(lambda: GameRule(rcn_col), X, y, folds)
                               if rcn_col is not None else np.full(len(y), np.nan)),
-                "boosted_trees": ex.oof_predict(ex.boosted_trees, X, y, folds),
+                "boosted_trees": ex.oof_predict(boosted_trees, X, y, folds),
             }
             for m, p in preds.items():
                 oof[s][m][ch] = p
                 cv[ch][m][s] = 100 * ex.rmse(p, y)
         tick(ch)
-    mo = ex.MultiOutput.select(X, Y, schemes[sel])
+    mo = select_multi_output(X, Y, schemes[sel], ex.oof_predict, ex.rmse)
     for s, folds in schemes.items():
-        P = ex.oof_predict(lambda: ex.MultiOutput(*mo), X, Y, folds)
+        P = ex.oof_predict(lambda: MultiOutput(*mo), X, Y, folds)
         for j, ch in enumerate(chans):
             oof[s]["multi_output"][ch] = P[:, j]
             cv[ch]["multi_output"][s] = 100 * ex.rmse(P[:, j], Y[:, j])
