@@ -9,7 +9,10 @@ import threading
 from PySide6.QtCore import QTimer, Signal
 from PySide6.QtWidgets import QDoubleSpinBox, QHBoxLayout, QLabel, QPushButton, QWidget
 
+from exertion.errors import InputError
+from exertion.io.audio import read_audio
 from exertion.io.session_file import save_sync
+from exertion.io.sync import detect_beep
 from exertion.session import Sync
 
 
@@ -21,6 +24,8 @@ class SyncPanel(QWidget):
         super().__init__()
         self.session = session
         self.fps = fps
+        self._closing = threading.Event()
+        self._search: threading.Thread | None = None
         lay = QHBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addWidget(QLabel("HR sync: beep at"))
@@ -87,16 +92,24 @@ class SyncPanel(QWidget):
         self.state.setText("listening for the beep…")
 
         def work():
-            from exertion.errors import InputError
-            from exertion.io.audio import read_audio
-            from exertion.io.sync import detect_beep
-
             try:
-                r = detect_beep(read_audio(self.session.video))
-                self._detected.emit(r, "")
+                r, why = detect_beep(read_audio(self.session.video)), ""
             except InputError as e:
-                self._detected.emit(None, str(e))
-        threading.Thread(target=work, name="beep-search", daemon=True).start()
+                r, why = None, str(e)
+            if not self._closing.is_set():   # a closed window's panel takes no result
+                self._detected.emit(r, why)
+        self._search = threading.Thread(target=work, name="beep-search", daemon=True)
+        self._search.start()
+
+    def close_panel(self, wait_s: float = 1.0) -> None:
+        """The window closes: a pending offset is saved, and a running beep
+        search delivers nothing more."""
+        if self._save_timer.isActive():
+            self._save_timer.stop()
+            self.save()
+        self._closing.set()
+        if self._search is not None:
+            self._search.join(timeout=wait_s)
 
     def _apply_detection(self, result, error: str):
         self.detect_button.setEnabled(True)

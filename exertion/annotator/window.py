@@ -246,9 +246,7 @@ class AnnotatorWindow(QMainWindow):
         self.device_input.stop()
         self.frames.stop()
         self.avatar.stop()
-        if self.sync_panel._save_timer.isActive():
-            self.sync_panel._save_timer.stop()
-            self.sync_panel.save()
+        self.sync_panel.close_panel()
         self.store.close()
         self.video.close()
         self.help.close()
