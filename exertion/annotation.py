@@ -19,6 +19,27 @@ def now_iso() -> str:
 
 @dataclass
 class Annotation:
+    """One annotator's keys for every channel of a session.
+
+    Parameters
+    ----------
+    annotator : str
+        Whose keys (also the file name: ``annotations/<annotator>.json``).
+    channels : tuple of Channel
+        The channels, in the session's order.
+    tracks : dict of str to Track
+        One track per channel (empty ones are made for channels without).
+    frame_rate : float, optional
+        The video's frame rate (keys snap to frames).
+    created, modified, tool_version : str
+        Provenance, kept in the file.
+
+    See Also
+    --------
+    exertion.editor.Editor : the one path by which an annotation changes.
+    exertion.io.store.AnnotationStore : opening, journaling and saving one.
+    """
+
     annotator: str
     channels: tuple[Channel, ...] = DEFAULT_CHANNELS
     tracks: dict[str, Track] = field(default_factory=dict)

@@ -20,6 +20,37 @@ Hook = Callable[[str, list[Change], object], None]
 
 
 class Editor:
+    """Applies edits to an Annotation: journal hook first, then the change,
+    the undo record and the subscribers.
+
+    Parameters
+    ----------
+    annotation : Annotation
+        What is edited.
+    before_apply : callable, optional
+        ``hook(op, changes, gesture)`` called before anything is applied (the
+        store journals there: an edit is on disk before it is in memory).
+    history_limit : int
+        Undo steps kept.
+
+    Attributes
+    ----------
+    revision : int
+        Counts applied operations (the store compares it to the saved one).
+    history : History
+        Undo and redo steps; quick repeated changes of one control share a
+        ``gesture`` and undo as one step.
+
+    Examples
+    --------
+    >>> ed = Editor(Annotation("alice"))
+    >>> ed.set_key("brows", 1.0, 0.5)
+    True
+    >>> ed.undo(); len(ed.annotation.tracks["brows"])
+    True
+    0
+    """
+
     def __init__(self, annotation: Annotation, before_apply: Hook | None = None,
                  history_limit: int = 1000):
         self.annotation = annotation

@@ -39,6 +39,34 @@ class _Held:
 
 @dataclass
 class Keying:
+    """Turns control changes into keys: every change of a channel at the
+    current time becomes a key.
+
+    Parameters
+    ----------
+    editor : Editor
+        Where the keys go.
+    transport : Transport
+        The current time and whether it is playing.
+    channels : list of str
+        The channels, in order (1-5 select them, faders follow it).
+    hold_s : float
+        A control is "held" until this long passes without a change; paused,
+        changes within it are one undo step; playing, it writes a key on every
+        frame while held, and the run is thinned when it is let go.
+    reaction_delay_s : float
+        Keys written while playing go this much earlier (the annotator's
+        reaction time), as ELAN's segmentation mode does.
+    tolerance : float
+        Thinning tolerance for a written run.
+    pass_mode : bool
+        Guided pass: only the active channel takes input.
+    active : int
+        The active channel's index.
+    only_at : list of float, optional
+        Blind pose mode: keys only at these times.
+    """
+
     editor: Editor
     transport: Transport
     channels: list[str]

@@ -64,6 +64,35 @@ class Sync:
 
 @dataclass
 class Session:
+    """A keyed session: one participant's recording, as a folder.
+
+    Parameters
+    ----------
+    folder : Path
+        The session folder (``session.toml`` and ``annotations/`` live in it).
+    participant : Participant
+        Who was recorded (age, sex, height, weight, training level).
+    video, hr_log : Path or None
+        The participant video and the heart-rate log.
+    hr_format : str
+        The log's format, or ``"auto"`` to detect it from the content.
+    exercises : list of Exercise
+        What was done when (video clock), with loads.
+    sync : Sync
+        The log's offset to the video (the beep's video time).
+    channels : tuple of Channel
+        What annotators key (default: the thesis's four).
+    motion, motion_work : Path or None
+        A full-body BVH and/or a per-second work log; ``motion_offset_s``
+        places the motion's clock on the video's.
+    generated : bool
+        Made by a program (the samples), not recorded from a person.
+
+    See Also
+    --------
+    exertion.io.session_file.load_session : read one, every problem named.
+    """
+
     folder: Path
     participant: Participant
     video: Path | None = None

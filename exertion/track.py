@@ -18,6 +18,26 @@ TIME_EPS = 1e-6
 
 
 class Track:
+    """One channel's keys: times (s, video clock) and values, one key per time.
+
+    Parameters
+    ----------
+    times, values : array_like
+        The keys; sorted on the way in, the last of equal times wins.
+    interpolation : Interpolation
+        How the curve runs between keys (linear, step, monotone cubic).
+    frame_rate : float, optional
+        The video's frame rate: times snap to frames, so "the key on this
+        frame" is exact.
+
+    Notes
+    -----
+    A Track is changed only through ``exertion.edits`` changes applied by an
+    ``Editor`` (``_insert``/``_remove`` are theirs); that is what makes every
+    edit reversible and journalable. ``times`` and ``values`` are read-only
+    views.
+    """
+
     def __init__(self, times=(), values=(), interpolation=Interpolation.LINEAR,
                  frame_rate: float | None = None):
         self.frame_rate = float(frame_rate) if frame_rate else None

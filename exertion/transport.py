@@ -26,6 +26,28 @@ def format_time(t: float, fps: float) -> str:
 
 @dataclass
 class Transport:
+    """The playhead: time, speed, play state and loop, frame-exact.
+
+    Parameters
+    ----------
+    fps : float
+        Frames per second of the video.
+    duration : float
+        Its length (s); the playhead stays on its frames.
+    time : float
+        Where the playhead is (s), always a frame's time.
+    speed : float
+        Signed playback speed (x real time) while playing; J/K/L shuttle.
+    playing : bool
+    loop : (float, float), optional
+        Play between these times, again and again.
+
+    Notes
+    -----
+    ``tick(now)`` advances it from the wall clock; it never sleeps or owns
+    a thread, so the window's timer and the tests drive it alike.
+    """
+
     fps: float
     duration: float
     time: float = 0.0

@@ -143,3 +143,12 @@ def test_any_edit_sequence_undoes_back_to_the_start(seq):
     while e.undo():
         pass
     assert state(a) == start
+
+
+def test_the_editors_documented_example_runs():
+    import doctest
+
+    import exertion.editor
+
+    r = doctest.testmod(exertion.editor)
+    assert r.attempted >= 3 and r.failed == 0

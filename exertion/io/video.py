@@ -352,7 +352,41 @@ class _Decoder:
 
 
 class VideoSource:
-    """Frame-exact access to a video: ``frame(i)``, ``frame_at(t)``."""
+    """Frame-exact access to a video, in both directions.
+
+    Parameters
+    ----------
+    path : str or Path
+        Any container and codec FFmpeg (PyAV) reads.
+    cache_mb : int
+        The decoded-frame cache (LRU); frames decoded on the way to a target
+        are kept, so stepping back is instant.
+    proxy : str or Path, optional
+        An all-intra copy (``make_proxy``) decoded instead, for long-GOP
+        originals; it must have the same frames.
+    prefetch : bool
+        Decode ahead of the playhead on a thread of its own (in the playing
+        direction, told by ``hint``).
+    prefetch_frames : int
+        How far ahead.
+
+    Attributes
+    ----------
+    index : PacketIndex
+        Every frame's timestamp and keyframe, from demuxing once.
+    info : VideoInfo
+        Frame count, rate, size, duration, audio.
+
+    Raises
+    ------
+    VideoError
+        A missing, truncated or undecodable file, named with what is wrong.
+
+    Examples
+    --------
+    >>> with VideoSource("video.mp4") as v:          # doctest: +SKIP
+    ...     rgb = v.frame(120)                        # (h, w, 3) uint8
+    """
 
     def __init__(self, path: str | Path, cache_mb: int = 1024, proxy: str | Path | None = None,
                  prefetch: bool = True, prefetch_frames: int = 45):

@@ -27,6 +27,33 @@ INPUTS = ("work_j", "power_w", "rcn", "epoc", "hr", "vo2", "respiration")
 
 
 class Crowd:
+    """Many characters' faces, frame by frame, as a game calls it.
+
+    Parameters
+    ----------
+    model : Model
+        The expression model (and its metabolic part).
+    training_level, age, male, height_cm, weight_kg : float or array_like
+        Per character (arrays of one length, or scalars for all).
+    expressivity : array_like, optional
+        Per-channel gains, for all or per character (shape (n, channels)).
+    rcn0 : float
+        The starting normalised heart rate (0 = resting).
+
+    Notes
+    -----
+    ``step(power_w, dt)`` takes each character's mechanical power this frame
+    and returns their channel weights (n, channels) in [0, 1]. It is causal:
+    the expression uses the trailing second's power, and the metabolic state
+    advances once per completed second exactly as ``predict_motion``
+    computes it.
+
+    Examples
+    --------
+    >>> crowd = Crowd(load_default_model(), [3, 8], 30, True, 178, 75)  # doctest: +SKIP
+    >>> weights = crowd.step(np.array([120.0, 300.0]), 1 / 60)           # doctest: +SKIP
+    """
+
     def __init__(self, model, training_level, age, male, height_cm, weight_kg,
                  expressivity=None, rcn0: float = 0.05):
         expression_inputs(model, dict.fromkeys(INPUTS))   # refuses a model it cannot feed

@@ -66,7 +66,29 @@ def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = 
 
 
 class Model:
-    """A loaded model: plain arrays, prediction in numpy alone."""
+    """A loaded expression model: plain arrays, prediction in numpy alone.
+
+    Parameters
+    ----------
+    manifest : dict
+        The checked manifest (inputs and their training span, channels with
+        C, gamma and intercept, the metabolic part, provenance, evaluation).
+    arrays : dict of str to ndarray
+        Per channel: support vectors, dual coefficients, input mean and scale.
+    folder : Path, optional
+        Where it was read from.
+
+    Attributes
+    ----------
+    inputs, channels : list of str
+    lo, hi : ndarray
+        The inputs' training span; inputs are held inside it.
+
+    See Also
+    --------
+    load_model : read and check a model folder (never executes code).
+    exertion.trainer.predict.predict_motion : curves for a whole motion.
+    """
 
     def __init__(self, manifest: dict, arrays: dict, folder: Path | None = None):
         self.manifest = manifest

@@ -91,8 +91,40 @@ def _samples(n: int):
 
 
 class HeadRenderer:
-    """``render(channel values) -> RGB uint8 image``; not thread-safe: use
-    one renderer per thread (the GL context belongs to its thread)."""
+    """Renders a head with channel values, offscreen.
+
+    Parameters
+    ----------
+    head : Head
+        The mesh parts, morph targets and channel mapping.
+    width, height : int
+        Image size in pixels.
+    background : tuple of float
+        RGB in 0-1.
+    yfov : float
+        Vertical field of view (radians); the camera frames the face.
+    samples : int
+        Multisample anti-aliasing (0 for interactive views, 4 for stills).
+    turn_deg : float
+        Turn the view around the head.
+    stock_shader : bool
+        pyrender's PBR shader instead of exertion's cheaper one.
+
+    Raises
+    ------
+    RenderError
+        No offscreen OpenGL here (EGL/Mesa missing).
+
+    Notes
+    -----
+    Not thread-safe: one renderer per thread (its GL context belongs to the
+    thread that made it). Use as a context manager, or call ``close``.
+
+    Examples
+    --------
+    >>> with HeadRenderer(open_head(), 256, 256) as r:     # doctest: +SKIP
+    ...     rgb = r.render({"mouth_open": 0.8})
+    """
 
     def __init__(self, head: Head, width: int = 512, height: int = 512,
                  background=BACKGROUND, yfov: float = 0.42, samples: int = 0,

@@ -48,6 +48,31 @@ def detect_format(path: str | Path) -> str:
 
 
 def read_hr_log(path: str | Path, format: str = "auto") -> HeartRateLog:
+    """Read a heart-rate log, whatever the monitor wrote.
+
+    Parameters
+    ----------
+    path : str or Path
+        Suunto SDF or table export, FIT, TCX, Polar HRM, Suunto SML or
+        Movescount XML.
+    format : str
+        ``"auto"`` (detected from the content, not the name) or one of
+        ``sdf, table, fit, tcx, hrm, sml, movescount``.
+
+    Returns
+    -------
+    HeartRateLog
+        Samples on the log's own clock (s from its start), with units;
+        ``warnings`` says what was repaired (sorted, de-duplicated,
+        impossible values dropped, R-R cleaned, gaps, a log shorter than its
+        header says).
+
+    Raises
+    ------
+    HRLogError
+        The file cannot be read as a heart-rate log; the message names the
+        file and, where it can, the line.
+    """
     path = Path(path)
     if not path.is_file():
         raise HRLogError(f"{path}: no such file")

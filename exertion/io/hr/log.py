@@ -25,6 +25,27 @@ class Series:
 
 @dataclass
 class HeartRateLog:
+    """A heart-rate log as one object, whatever wrote it.
+
+    Attributes
+    ----------
+    source, format : str
+        The file and its detected format.
+    start : datetime or None
+        The log's calendar start, when the file says.
+    hr : Series
+        Heart rate (bpm) on the log's clock (s from its start).
+    rr_ms : ndarray or None
+        R-R intervals as recorded (ms).
+    extra : dict of str to Series
+        epoc, respiration, ventilation, vo2, energy where the monitor logged
+        them.
+    header : dict
+        The file's own header fields.
+    warnings : list of str
+        What the reader repaired or noticed.
+    """
+
     source: str
     format: str
     start: datetime | None
