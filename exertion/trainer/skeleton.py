@@ -35,58 +35,18 @@ import numpy as np
 
 from exertion.io.bvh import Motion, MotionError
 from exertion.tomlfile import read_toml
+from exertion.trainer.joints import (ARM_WORDS, LEG_WORDS, LIMB, SIDES, ChainPoint, JointTree,
+                                     count_words, limb_chain, limb_pairs, limb_points, plain,
+                                     role_name, side_of, subtree)
 from exertion.trainer.kinematics import forward_kinematics
 
-SIDES = ("l", "r")
-LIMB = {"leg": ("hip", "knee", "ankle", "toe_end"), "arm": ("shoulder", "elbow", "wrist",
-                                                            "hand_end")}
+__all__ = ["Skeleton", "POINTS", "map_skeleton", "side_of", "plain", "role_name"]
+
 POINTS = ("head_top", "neck", "hips") + tuple(f"{s}_{p}" for s in SIDES for limb in LIMB
                                               for p in LIMB[limb])
 END_POINTS = ("head_top", "l_hand_end", "r_hand_end", "l_toe_end", "r_toe_end")
 ANKLE_HEIGHT = 0.039      # of the standing height (Drillis & Contini 1966)
-HAND_REACH = 0.45         # the hand's end: at most this share of the forearm past the wrist
 AXES = "xyz"
-
-# role -> (names that say it, names that say it is something else)
-ROLE_WORDS = {
-    "hip": (r"upleg|upperleg|thigh|femur|hip", r"knee|shin|calf|foot"),
-    "knee": (r"knee|shin|calf|lowleg|lowerleg|^leg$", r"upleg|upperleg|thigh|hip"),
-    "ankle": (r"foot|ankle", r"knee|shin|calf|^leg$|toe"),
-    "shoulder": (r"upperarm|uparm|^arm$|shldr|humerus", r"collar|clav|forearm|hand"),
-    "elbow": (r"elbow|forearm|lowarm|lowerarm|radius", r"upperarm|uparm|^arm$|shldr|hand"),
-    "wrist": (r"hand|wrist|palm", r"forearm|lowarm|elbow"),
-}
-LEG_WORDS = r"leg|thigh|knee|shin|calf|foot|ankle|toe|hip"
-ARM_WORDS = r"arm|shoulder|shldr|collar|clav|elbow|hand|wrist|finger"
-
-
-def plain(name: str) -> str:
-    """A joint name without namespace, lower case, no spaces."""
-    return re.split(r"[:|]", name)[-1].lower().replace(" ", "")
-
-
-def side_of(name: str) -> str | None:
-    """'l', 'r' or None from the side markers in a joint's name."""
-    bare = re.split(r"[:|]", name)[-1]
-    low = bare.lower()
-    if "left" in low and "right" not in low:
-        return "l"
-    if "right" in low and "left" not in low:
-        return "r"
-    m = re.match(r"^([lLrR])(?=[A-Z_.\-])", bare) or re.search(r"[_.\-]([lLrR])$", bare) \
-        or re.search(r"[_.\-]([lLrR])[_.\-]", bare)
-    return m.group(1).lower() if m else None
-
-
-def role_name(name: str) -> str:
-    """A name stripped of side markers and rig decoration, for role words."""
-    bare = re.split(r"[:|]", name)[-1]
-    bare = re.sub(r"(?i)left|right", "", bare)
-    bare = re.sub(r"^[lLrR](?=[A-Z_.\-])", "", bare)
-    bare = re.sub(r"[_.\-][lLrR](?=$|[_.\-])", "", bare)
-    bare = re.sub(r"(?i)(_?jnt|_?joint|_bind|_def)$", "", bare)
-    return re.sub(r"[^a-z0-9]", "", bare.lower())
-
 
 @dataclass
 class Skeleton:
@@ -134,207 +94,6 @@ class Skeleton:
                 "how": {p: self.how.get(p, "hierarchy") for p in POINTS}, "notes": self.notes}
 
 
-# -- the tree ---------------------------------------------------------------
-
-class _Tree:
-    def __init__(self, motion: Motion):
-        self.m = motion
-        self.J = len(motion.joints)
-        self.kids = [[] for _ in range(self.J)]
-        for i, j in enumerate(motion.joints):
-            if j.parent >= 0:
-                self.kids[j.parent].append(i)
-        self.bone = np.array([np.linalg.norm(j.offset) for j in motion.joints])
-        self.end = np.array([np.linalg.norm(j.end_site) if j.end_site is not None else 0.0
-                             for j in motion.joints])
-        # reach: the longest path from a joint down to a leaf (bone lengths)
-        self.reach = np.zeros(self.J)
-        for i in reversed(range(self.J)):
-            below = [self.bone[k] + self.reach[k] for k in self.kids[i]]
-            self.reach[i] = max(below + [self.end[i]])
-        rest = np.zeros((1, motion.frames.shape[1]))
-        pos, _, ends = forward_kinematics(motion, rest)
-        self.rest = pos[0].astype(float)
-        self.rest_end = {k: v[0].astype(float) for k, v in ends.items()}
-        self.side = [side_of(j.name) for j in motion.joints]
-
-    def ancestors(self, i: int) -> list[int]:
-        out = []
-        while i >= 0:
-            out.append(i)
-            i = self.m.joints[i].parent
-        return out
-
-    def subtree_side(self, i: int) -> str | None:
-        """A child chain's side: its own name's, else its descendants' majority."""
-        if self.side[i]:
-            return self.side[i]
-        votes = {"l": 0, "r": 0}
-        stack = list(self.kids[i])
-        while stack:
-            k = stack.pop()
-            if self.side[k]:
-                votes[self.side[k]] += 1
-            stack += self.kids[k]
-        if votes["l"] != votes["r"]:
-            return "l" if votes["l"] > votes["r"] else "r"
-        return None
-
-    def longest_path(self, i: int) -> list[int]:
-        path = [i]
-        while self.kids[path[-1]]:
-            # the farthest reach; on a tie, a real bone over a zero-length one
-            k = max(self.kids[path[-1]], key=lambda c: (self.bone[c] + self.reach[c],
-                                                        self.bone[c]))
-            if self.bone[k] + self.reach[k] <= self.end[path[-1]]:
-                break   # the End Site reaches farther than any child
-            path.append(k)
-        return path
-
-
-@dataclass
-class _Pair:
-    attach: int
-    kids: dict[str, int]     # side -> child
-    reach: float
-    named: bool
-
-
-def _pairs(t: _Tree) -> list[_Pair]:
-    """Left/right child chains of one joint, by name markers, else mirrored
-    rest offsets (+X left, the BVH convention)."""
-    out = []
-    for p in range(t.J):
-        by_side: dict[str, list[int]] = {"l": [], "r": []}
-        for k in t.kids[p]:
-            s = t.subtree_side(k)
-            if s:
-                by_side[s].append(k)
-        if by_side["l"] and by_side["r"]:
-            kids = {s: max(v, key=lambda c: t.bone[c] + t.reach[c]) for s, v in by_side.items()}
-            out.append(_Pair(p, kids, min(t.bone[c] + t.reach[c] for c in kids.values()), True))
-    if len(out) >= 2:
-        return out
-    taken = {k for pair in out for k in pair.kids.values()}
-    for p in range(t.J):   # no names say the side: mirrored children
-        ks = t.kids[p]
-        for a in range(len(ks)):
-            for b in range(a + 1, len(ks)):
-                ka, kb = ks[a], ks[b]
-                if ka in taken or kb in taken:
-                    continue
-                oa, ob = t.m.joints[ka].offset, t.m.joints[kb].offset
-                ra, rb = t.bone[ka] + t.reach[ka], t.bone[kb] + t.reach[kb]
-                if min(ra, rb) <= 0 or abs(ra - rb) > 0.1 * max(ra, rb):
-                    continue
-                if oa[0] * ob[0] < 0 and np.linalg.norm(oa[1:] - ob[1:]) < \
-                        0.25 * max(np.linalg.norm(oa), np.linalg.norm(ob), 1e-9):
-                    left, right = (ka, kb) if oa[0] > 0 else (kb, ka)
-                    out.append(_Pair(p, {"l": left, "r": right}, min(ra, rb), False))
-    return out
-
-
-def _words(t: _Tree, joints, pattern) -> int:
-    return sum(bool(re.search(pattern, role_name(t.m.joints[j].name))) for j in joints)
-
-
-def _subtree(t: _Tree, i: int) -> list[int]:
-    out, stack = [], [i]
-    while stack:
-        k = stack.pop()
-        out.append(k)
-        stack += t.kids[k]
-    return out
-
-
-# -- a limb's chain -----------------------------------------------------------
-
-@dataclass
-class _Point:
-    kind: str            # "joint" | "end"
-    index: int           # the first joint of a zero-length run (or the End Site's joint)
-    run: list[int]       # every joint at this place
-    at: float            # distance along the chain from its start
-
-
-def _chain(t: _Tree, start: int, first: int) -> list[_Point]:
-    """The longest chain from ``start`` through ``first``, zero-length bones
-    collapsed into runs."""
-    joints = [start] + t.longest_path(first)
-    tol = 1e-4 * max(t.reach[start], 1e-9)
-    pts: list[_Point] = []
-    at = 0.0
-    for j in joints:
-        step = t.bone[j] if pts else 0.0
-        if pts and step <= tol:
-            pts[-1].run.append(j)
-            continue
-        at += step
-        pts.append(_Point("joint", j, [j], at))
-    last = joints[-1]
-    if t.m.joints[last].end_site is not None and t.end[last] > tol:
-        pts.append(_Point("end", last, [last], at + t.end[last]))
-    return pts
-
-
-def _role_score(t: _Tree, role: str, pt: _Point, nxt: _Point | None) -> float:
-    yes, no = ROLE_WORDS[role]
-    names = [role_name(t.m.joints[j].name) for j in pt.run] if pt.kind == "joint" else []
-    score = 0.0
-    if any(re.search(yes, n) for n in names):
-        score += 0.25
-    if any(re.search(no, n) for n in names):
-        score -= 0.25
-    # 'shoulder' is the upper arm when an elbow follows, the clavicle when an arm does
-    if role == "shoulder" and nxt is not None and any(n == "shoulder" for n in names):
-        after = [role_name(t.m.joints[j].name) for j in nxt.run]
-        if any(re.search(ROLE_WORDS["elbow"][0], n) for n in after):
-            score += 0.25
-        elif any(re.search(r"^arm$|upperarm|uparm", n) for n in after):
-            score -= 0.25
-    return score
-
-
-def _hand_hub(t: _Tree, pt: _Point, pts: list[_Point]) -> bool:
-    """Where a hand branches into fingers, or the chain's last joint."""
-    if pt is pts[-1] or (pts[-1].kind == "end" and pt is pts[-2]):
-        return True
-    grown = [k for j in pt.run for k in t.kids[j] if k not in pt.run
-             and t.bone[k] + t.reach[k] > 0]
-    return len(grown) >= 2
-
-
-def _limb_points(t: _Tree, pts: list[_Point], limb: str):
-    """(upper, middle, lower, end) points of a chain."""
-    roles = LIMB[limb][:3]
-    total = max(pts[-1].at, 1e-9)
-    best, best_score = None, -np.inf
-    for i in range(len(pts) - 3):   # a wrist and an ankle need a point after them
-        a, b, c = pts[i], pts[i + 1], pts[i + 2]
-        if "end" in (a.kind, b.kind, c.kind):
-            continue
-        b1, b2 = b.at - a.at, c.at - b.at
-        if min(b1, b2) < 0.08 * total:
-            continue
-        s = (b1 + b2) / total
-        s += sum(_role_score(t, r, p, q) for r, p, q in zip(roles, (a, b, c), (b, c, None)))
-        if limb == "arm" and _hand_hub(t, c, pts):
-            s += 0.3
-        if s > best_score:
-            best, best_score = i, s
-    if best is None:
-        return None
-    a, b, c = pts[best], pts[best + 1], pts[best + 2]
-    after = pts[best + 3:]
-    if limb == "arm":
-        limit = c.at + HAND_REACH * (c.at - b.at)
-        within = [p for p in after if p.at <= limit]
-        end = within[-1] if within else after[0]
-    else:
-        end = after[-1]
-    return a, b, c, end
-
-
 # -- the whole body -------------------------------------------------------
 
 def _override(mapping_file) -> tuple[dict[str, str], str | None]:
@@ -376,19 +135,19 @@ def _fail(motion: Motion, what: str):
                       "[points] l_shoulder = \"JointName\" ...")
 
 
-def _neck(t: _Tree, pts: list[_Point]) -> _Point:
+def _neck(t: JointTree, pts: list[ChainPoint]) -> ChainPoint:
     """The base of the neck: a joint named neck at or just above the arms,
     else the first joint above them."""
     for p in pts[:2]:
         for j in p.run:
             if p.kind == "joint" and "neck" in role_name(t.m.joints[j].name):
-                return _Point("joint", j, p.run[p.run.index(j):], p.at)
+                return ChainPoint("joint", j, p.run[p.run.index(j):], p.at)
     return pts[1] if len(pts) > 1 else pts[0]
 
 
-def _by_hierarchy(t: _Tree):
-    """point -> _Point, from the hierarchy."""
-    pairs = sorted(_pairs(t), key=lambda p: -p.reach)
+def _by_hierarchy(t: JointTree):
+    """point -> ChainPoint, from the hierarchy."""
+    pairs = sorted(limb_pairs(t), key=lambda p: -p.reach)
     if len(pairs) < 2:
         _fail(t.m, "two pairs of left and right limbs")
     a, b = pairs[0], pairs[1]
@@ -399,26 +158,26 @@ def _by_hierarchy(t: _Tree):
         legs, arms = b, a
     else:
         def leggy(p):
-            js = [j for k in p.kids.values() for j in _subtree(t, k)]
-            return _words(t, js, LEG_WORDS) - _words(t, js, ARM_WORDS)
+            js = [j for k in p.kids.values() for j in subtree(t, k)]
+            return count_words(t, js, LEG_WORDS) - count_words(t, js, ARM_WORDS)
         legs, arms = (a, b) if leggy(a) >= leggy(b) else (b, a)
-    found: dict[str, _Point] = {}
+    found: dict[str, ChainPoint] = {}
     for limb, pair in (("leg", legs), ("arm", arms)):
         for side, kid in pair.kids.items():
-            pts = _chain(t, pair.attach, kid)
-            got = _limb_points(t, pts, limb)
+            pts = limb_chain(t, pair.attach, kid)
+            got = limb_points(t, pts, limb)
             if got is None:
                 _fail(t.m, f"the {'left' if side == 'l' else 'right'} {limb}'s joints")
             for role, p in zip(LIMB[limb], got):
                 found[f"{side}_{role}"] = p
-    found["hips"] = _Point("joint", legs.attach, [legs.attach], 0.0)
+    found["hips"] = ChainPoint("joint", legs.attach, [legs.attach], 0.0)
     # the head: the longest unsided chain above the arms
     chest = arms.attach
     up_kids = [k for k in t.kids[chest] if t.subtree_side(k) is None]
     if not up_kids:
         _fail(t.m, "the neck and head above the arms")
     neck = max(up_kids, key=lambda k: t.bone[k] + t.reach[k])
-    pts = _chain(t, chest, neck)
+    pts = limb_chain(t, chest, neck)
     found["neck"] = _neck(t, pts)
     found["head_top"] = pts[-1]
     notes = [] if named else ["no joint names say left or right: sides taken from the rest "
@@ -457,7 +216,7 @@ def map_skeleton(motion: Motion, mapping_file=None) -> Skeleton:
     if len(motion.joints) < 5:
         _fail(motion, "a body (a head, two arms and two legs)")
     override, up_forced = _override(mapping_file)
-    t = _Tree(motion)
+    t = JointTree(motion)
     how: dict[str, str] = {}
     notes: list[str] = []
     try:
@@ -488,12 +247,12 @@ def map_skeleton(motion: Motion, mapping_file=None) -> Skeleton:
                     notes, [j.name for j in motion.joints])
 
 
-def _rest(t: _Tree, point) -> np.ndarray:
+def _rest(t: JointTree, point) -> np.ndarray:
     kind, i = point
     return t.rest_end[i] if kind == "end" else t.rest[i]
 
 
-def _standing_height(t: _Tree, points, tr, up: int, sign: float) -> tuple[float, str]:
+def _standing_height(t: JointTree, points, tr, up: int, sign: float) -> tuple[float, str]:
     """Head top to the soles, in file units: from the rest pose when it
     stands upright along the up axis, else from the bone lengths."""
     u = np.zeros(3)
