@@ -14,13 +14,12 @@ from __future__ import annotations
 import numpy as np
 
 from exertion.errors import InputError
+from exertion.trainer import physiology as phys
 
 
 def session_effort(session, log, duration_s: float):
     """Effort over video time for a synced session: rcn from its heart rate
     (the physiology defaults), with the synced span as ``.span``."""
-    from exertion.trainer import physiology as phys
-
     p = session.participant
     hr_max = phys.hr_max_tanaka(p.age)
     hr_rest = phys.hr_rest_default(p.age, p.bmi, p.sex == "male", p.training_level)

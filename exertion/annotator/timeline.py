@@ -13,6 +13,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QColor
+from exertion.trainer.ghost import scaled
 
 
 class _Keys(pg.ScatterPlotItem):
@@ -172,8 +173,6 @@ class Timeline(pg.PlotWidget):
         return self._ghost is not None and any(i.isVisible() for i in self.ghost_curves.values())
 
     def _redraw_ghosts(self):
-        from exertion.trainer.ghost import scaled
-
         g = self._ghost
         for cid, item in self.ghost_curves.items():
             if g is None or cid not in g.normalised:

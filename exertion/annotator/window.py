@@ -23,7 +23,9 @@ from exertion.annotator.images import ImageView
 from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
+from exertion.errors import InputError
 from exertion.keying import Keying
+from exertion.trainer.ghost import session_ghost
 from exertion.transport import Transport, format_time
 
 
@@ -197,10 +199,7 @@ class AnnotatorWindow(QMainWindow):
     def set_model(self, model, label: str = "model") -> str:
         """Show ``model``'s prediction for this session as dashed ghost curves;
         returns a status line (or raises InputError saying why it cannot)."""
-        from exertion.trainer.ghost import session_ghost
-
         if self.hr_log is None:
-            from exertion.errors import InputError
 
             raise InputError("no heart-rate log: the model's inputs come from it")
         g = session_ghost(self.session, self.store.annotation, self.hr_log, self.video.fps,

@@ -14,7 +14,9 @@ import time
 
 from PySide6.QtCore import QObject, Signal
 
+from exertion.annotator.images import fit, to_qimage
 from exertion.latest import Latest
+from exertion.viewer.render import HeadRenderer
 
 
 class _LatestWorker(QObject):
@@ -73,8 +75,6 @@ class FrameWorker(_LatestWorker):
         self.size_of = size_of  # () -> (w, h) the image is shown at
 
     def work(self, req):
-        from exertion.annotator.images import fit, to_qimage
-
         index, direction, asked = req
         img = self.source.frame(index)
         if self.size_of is not None:
@@ -96,8 +96,6 @@ class AvatarWorker(_LatestWorker):
         self.renderer = None
 
     def setup(self):
-        from exertion.viewer.render import HeadRenderer
-
         self.renderer = HeadRenderer(self.head, self.size, self.size, samples=0)
 
     def teardown(self):
@@ -105,8 +103,6 @@ class AvatarWorker(_LatestWorker):
             self.renderer.close()
 
     def work(self, req):
-        from exertion.annotator.images import fit, to_qimage
-
         values, asked = req
         img = self.renderer.render(values)
         if self.size_of is not None:

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from exertion.io.figures import pyplot, save
+from exertion.io.sync import envelope
 
 
 def plot_beep(audio, result, path, span_s: float = 0.6) -> None:
-    from exertion.io.figures import pyplot, save
-    from exertion.io.sync import envelope
-
     plt = pyplot()
 
     t0 = result.onset_s - span_s / 3

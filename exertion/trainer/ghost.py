@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from exertion.errors import InputError
+from exertion.trainer.tables import build_table
 
 RATE_HZ = 4.0
 
@@ -23,8 +24,6 @@ class Ghost:
 
 
 def session_ghost(session, annotation, log, fps: float, frames: int, model) -> Ghost:
-    from exertion.trainer.tables import build_table
-
     table = build_table(session, annotation, log, fps, frames, rate=str(RATE_HZ))
     cols = table.columns
     missing = [k for k in model.inputs if k not in cols]

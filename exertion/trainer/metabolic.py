@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from exertion.trainer import physiology as phys
 
 
 @dataclass(frozen=True)
@@ -141,8 +142,6 @@ def metabolic_outputs(rcn, participant, step_s: float = 1.0) -> dict[str, np.nda
     physiology defaults (physiology.md); every output stays inside its
     physiological range however long the run (rcn is kept in [0, 1], EPOC
     saturates where accumulation and decay balance)."""
-    from exertion.trainer import physiology as phys
-
     p = participant
     male = p.sex == "male"
     r = np.clip(np.asarray(rcn, dtype=float), 0, 1)

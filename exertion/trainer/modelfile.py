@@ -16,6 +16,7 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
+from exertion.trainer.expression import rbf_predict
 from exertion.trainer.metabolic import TrendModel
 
 FORMAT = "exertion-model"
@@ -133,7 +134,6 @@ class Model:
             if len(gain) != len(self.channels):
                 raise ValueError(f"expressivity has {len(gain)} values for "
                                  f"{len(self.channels)} channels ({', '.join(self.channels)})")
-        from exertion.trainer.expression import rbf_predict
 
         work = getattr(self._local, "work", None)     # per thread: predict stays reentrant
         if work is None:

@@ -11,9 +11,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exertion.errors import InputError
+from exertion.session import Participant
 from exertion.trainer import expression as ex
+from exertion.trainer import physiology as phys
 from exertion.trainer.baselines import (GameRule, MultiOutput, boosted_trees,
                                         select_multi_output)
+from exertion.trainer.metabolic import (MetabolicConstants, ParticipantFit, fit_participant,
+                                        fit_trend, rcn_from_power, simulate_rcn)
+from exertion.trainer.modelfile import METABOLIC_DEFAULT
 
 MAX_ROWS = 2000          # rows the search, the baselines and the final fit use
 MIN_PRESENT = 0.9        # an input must have values in this share of rows
@@ -168,11 +173,6 @@ def heart_rate_check(df) -> list[dict]:
     default (published constants, between-segment power over 60 s) and by
     the formula refitted to this session, each run freely from the first
     measured value, against the measured heart rate."""
-    from exertion.session import Participant
-    from exertion.trainer import physiology as phys
-    from exertion.trainer.metabolic import (MetabolicConstants, fit_participant,
-                                            rcn_from_power, simulate_rcn)
-
     out = []
     need = ("power_w", "hr", "rcn", "age", "sex", "height_cm", "weight_kg", "training_level")
     if any(c not in df.columns for c in need):
@@ -222,9 +222,6 @@ def metabolic_section(res, use: str) -> dict:
     the formula refitted to the training sessions, as trend lines over the
     training level when three or more levels were seen (the thesis's model),
     else the mean constants for every level. The per-session refits are kept either way."""
-    from exertion.trainer.metabolic import ParticipantFit, fit_trend
-    from exertion.trainer.modelfile import METABOLIC_DEFAULT
-
     fitted = [{"session": h["session"], "participant": h["participant"],
                "training_level": h["training_level"], "step_s": h["step_s"],
                **{k: round(v, 6) for k, v in h["refit_constants"].items()},
@@ -235,7 +232,6 @@ def metabolic_section(res, use: str) -> dict:
     if not fitted:
         raise InputError("--metabolic fitted: the tables have no sessions with both work and "
                          "heart rate to fit the formula on")
-    from exertion.trainer.metabolic import MetabolicConstants
 
     fits = [ParticipantFit(f["training_level"], MetabolicConstants(f["s"], f["c_up"],
                                                                    f["c_down"]), f["s"], 0)

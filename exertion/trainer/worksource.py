@@ -5,8 +5,11 @@ default, with the loads its exercises carry), else nothing."""
 from __future__ import annotations
 
 
+from exertion.io.bvh import read_bvh
 from exertion.io.worklog import WorkLog, read_work_log
 from exertion.session import Session
+from exertion.trainer.biomech import energies, work
+from exertion.trainer.metabolic import WORK_METHOD
 
 STEP_S = 1.0
 # exercise load places -> the biomechanics' point masses (kg share)
@@ -25,10 +28,6 @@ def motion_work_log(session: Session, mapping_file=None) -> tuple[WorkLog | None
 
 
 def bvh_work_log(session: Session, mapping_file=None) -> WorkLog:
-    from exertion.io.bvh import read_bvh
-    from exertion.trainer.biomech import energies, work
-    from exertion.trainer.metabolic import WORK_METHOD
-
     p = session.participant
     m = read_bvh(session.motion)
     configs: dict[tuple, list] = {(): []}

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exertion.errors import InputError
+from exertion.tomlfile import read_toml
 
 
 class HeadError(InputError):
@@ -229,8 +230,6 @@ def load_mapping(path, head: Head) -> Mapping:
         brows = { browDown_L = 1.0, browDown_R = 1.0, browInnerUp_L = -0.3 }
     """
     from pathlib import Path
-
-    from exertion.tomlfile import read_toml
 
     path = Path(path)
     data = read_toml(path, HeadError)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from exertion.errors import InputError
+from exertion.viewer.gltf import load_gltf
 from exertion.viewer.head import Head, HeadError, load_mapping
+from exertion.viewer.procedural import build_head
 
 
 def open_head(path: str | Path | None = None, mapping: str | Path | None = None) -> Head:
     if path is None:
-        from exertion.viewer.procedural import build_head
 
         head = build_head()
         if mapping is not None:
@@ -17,7 +19,6 @@ def open_head(path: str | Path | None = None, mapping: str | Path | None = None)
         return head
     path = Path(path)
     if path.suffix.lower() in (".glb", ".gltf"):
-        from exertion.viewer.gltf import load_gltf
 
         return load_gltf(path, mapping)
     raise HeadError(f"{path}: heads are read from glTF 2.0 files (.glb or .gltf)")
@@ -25,8 +26,6 @@ def open_head(path: str | Path | None = None, mapping: str | Path | None = None)
 
 def parse_settings(items) -> dict[str, float]:
     """``["mouth_open=0.8", "brows=1"]`` -> {"mouth_open": 0.8, "brows": 1.0}."""
-    from exertion.errors import InputError
-
     out = {}
     for item in items:
         name, sep, value = item.partition("=")

@@ -6,21 +6,19 @@ from __future__ import annotations
 from pathlib import Path
 
 from exertion.io.hr.log import HeartRateLog, HRLogError
+from exertion.io.hr.formats import read_fit, read_hrm, read_movescount, read_sml, read_tcx
+from exertion.io.hr.sdf import read_sdf
+from exertion.io.hr.table import read_table
+from exertion.io.hr.sdf import looks_like_sdf
+from exertion.io.hr.table import decode_text, looks_like_table
 
 
 def _readers():
-    from exertion.io.hr.formats import read_fit, read_hrm, read_movescount, read_sml, read_tcx
-    from exertion.io.hr.sdf import read_sdf
-    from exertion.io.hr.table import read_table
-
     return {"sdf": read_sdf, "fit": read_fit, "tcx": read_tcx, "hrm": read_hrm,
             "sml": read_sml, "movescount": read_movescount, "table": read_table}
 
 
 def detect_format(path: str | Path) -> str:
-    from exertion.io.hr.sdf import looks_like_sdf
-    from exertion.io.hr.table import decode_text, looks_like_table
-
     path = Path(path)
     try:
         head = path.read_bytes()[:65536]

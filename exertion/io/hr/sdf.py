@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exertion.io.atomic import atomic_write_bytes
 from exertion.io.hr.log import HeartRateLog, HRLogError, Series
 from exertion.io.hr.repair import repair
 from exertion.io.hr.rr import clean_rr, usable_rr
@@ -136,8 +137,6 @@ def write_sdf(path: str | Path, start: datetime, times, hr, extra: dict, rr_ms=N
     CRLF lines, latin-1). ``extra`` maps epoc/respiration/ventilation/vo2/
     energy to arrays sampled at ``times``."""
     from datetime import timedelta
-
-    from exertion.io.atomic import atomic_write_bytes
 
     times = np.asarray(times, dtype=float)
     hr = np.asarray(hr, dtype=float)
