@@ -16,10 +16,20 @@ from pathlib import Path
 
 import platformdirs
 
+from exertion.annotator.bindings import load_bindings
 from exertion.annotator.platform import check_display
+from exertion.annotator.window import AnnotatorWindow
+from exertion.devices.manager import Devices
 from exertion.errors import InputError
+from exertion.io.annotation_file import check_annotator_name
+from exertion.io.atomic import atomic_write_text
+from exertion.io.hr import read_hr_log
+from exertion.io.poses import load_pose_set
 from exertion.io.session_file import load_session
+from exertion.io.store import AnnotationStore
 from exertion.io.sync import sync_session
+from exertion.io.video import VideoSource
+from exertion.viewer.procedural import build_head
 
 APP = "exertion"
 
@@ -44,8 +54,6 @@ def remembered_annotator() -> str | None:
 
 def remember_annotator(name: str) -> None:
     import tomlkit
-
-    from exertion.io.atomic import atomic_write_text
 
     d = config_dir()
     d.mkdir(parents=True, exist_ok=True)
@@ -96,14 +104,6 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
                  model: str | None = None):
     """Open everything a keying session needs; returns (window, messages)."""
     configure_process()
-    from exertion.annotator.bindings import load_bindings
-    from exertion.annotator.window import AnnotatorWindow
-    from exertion.io.annotation_file import check_annotator_name
-    from exertion.io.hr import read_hr_log
-    from exertion.io.session_file import load_session
-    from exertion.io.store import AnnotationStore
-    from exertion.io.video import VideoSource
-    from exertion.viewer.procedural import build_head
 
     check_annotator_name(annotator)
     session = load_session(session_dir)
@@ -119,7 +119,6 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
             messages.append(f"heart-rate log not shown: {e}")
     poses = None
     if poses_name:
-        from exertion.io.poses import load_pose_set
 
         poses = load_pose_set(session, poses_name)
     try:
@@ -141,7 +140,7 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
 def _attach_model(window, model: str) -> str:
     """Ghost curves from a model folder or the bundled default; a problem
     becomes a message, never a failure to open the session."""
-    from exertion.trainer.modelfile import load_model
+    from exertion.trainer.modelfile import load_model  # the trainer: only with --model
     from exertion.trainer.predict import load_default_model
 
     try:
@@ -175,7 +174,6 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setApplicationName("exertion")
     annotator = annotator or default_annotator()
-    from exertion.devices.manager import Devices
 
     devices = Devices()
     devices.start()
@@ -233,7 +231,7 @@ def prepare_demo(name: str = "cardio") -> Path:
         shutil.copytree(src / name, tmp, ignore=shutil.ignore_patterns("annotations"))
         tmp.replace(target)
     else:
-        from exertion.samples import SCENARIOS, generate
+        from exertion.samples import SCENARIOS, generate  # renders a video: only if missing
 
         print(f"making the {name} sample session (a few minutes, once)…")
         generate(SCENARIOS[name], target.parent)

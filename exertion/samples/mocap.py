@@ -17,6 +17,14 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
+from exertion.io.atomic import atomic_write_text
+from exertion.io.bvh import read_bvh
+from exertion.io.hr.sdf import write_sdf
+from exertion.io.session_file import write_session
+from exertion.session import Exercise, Participant, Session, Sync
+from exertion.trainer.biomech import energies, work
+from exertion.trainer.metabolic import (WORK_METHOD, MetabolicConstants, metabolic_outputs,
+                                        rcn_from_power)
 
 # (name, parent, offset in file units of 10 cm)
 SKELETON = [
@@ -92,8 +100,6 @@ def activity(kind: str, seconds: float, rate: float, rng, speed: float = 3.0,
 
 
 def write_bvh(path: Path, root, rot, rate: float) -> None:
-    from exertion.io.atomic import atomic_write_text
-
     order, kids = _order()
     offsets = {n: o for n, _, o in SKELETON}
     lines = ["HIERARCHY"]
@@ -132,14 +138,6 @@ PLAN = [("rest", 60), ("run", 120), ("rest", 60), ("squat", 60), ("rest", 30), (
 def generate(out: Path, minutes: float | None = None, seed: int = 7, rate: float = 30.0,
              participant=None) -> Path:
     """A session folder: motion.bvh, hr.sdf, session.toml (no video)."""
-    from exertion.io.bvh import read_bvh
-    from exertion.io.hr.sdf import write_sdf
-    from exertion.io.session_file import write_session
-    from exertion.session import Exercise, Participant, Session, Sync
-    from exertion.trainer.biomech import energies, work
-    from exertion.trainer.metabolic import (WORK_METHOD, MetabolicConstants,
-                                            metabolic_outputs, rcn_from_power)
-
     rng = np.random.default_rng(seed)
     p = participant or Participant("M01", "male", 31, 178, 76, 5)
     plan = PLAN

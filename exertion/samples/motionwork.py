@@ -17,7 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from exertion.io.bvh import read_bvh
+from exertion.samples.mocap import activity, write_bvh
 from exertion.samples.scenarios import Scenario
+from exertion.trainer.biomech import energies, work
+from exertion.trainer.metabolic import WORK_METHOD
 
 RATE = 30.0
 REAL_BODY = 2.7
@@ -40,11 +44,6 @@ def _phase_motion(sc: Scenario, ph):
 
 def scenario_power(sc: Scenario) -> np.ndarray:
     """Power (W) per 1 s step over the whole scenario."""
-    from exertion.io.bvh import read_bvh
-    from exertion.samples.mocap import activity, write_bvh
-    from exertion.trainer.biomech import energies, work
-    from exertion.trainer.metabolic import WORK_METHOD
-
     p = sc.participant
     rng = np.random.default_rng(sc.seed + 1)
     n = int(round(sc.duration_s))

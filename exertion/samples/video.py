@@ -12,6 +12,8 @@ import numpy as np
 
 from exertion.samples.effort import FPS, Truth
 from exertion.samples.scenarios import Scenario
+from exertion.viewer.procedural import Identity, build_head
+from exertion.viewer.render import HeadRenderer
 
 WIDTH, HEIGHT = 640, 480
 RATE = 48000
@@ -98,9 +100,6 @@ def _voice(rng, seconds):
 
 def write_participant_video(sc: Scenario, truth: Truth, path: Path) -> None:
     import av
-
-    from exertion.viewer.procedural import Identity, build_head
-    from exertion.viewer.render import HeadRenderer
 
     rng = np.random.default_rng(sc.seed + 7)
     ident = Identity(**{k: v for k, v in sc.identity.items()})
