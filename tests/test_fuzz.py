@@ -169,19 +169,22 @@ def _bvh_seed():
     return test_motion.write_bvh(d / "seed.bvh", root).read_bytes()
 
 
-def test_bvh_reader_and_mapping_raise_only_their_own_errors():
-    seed = _bvh_seed()
+def _motion_checked(data: bytes, must_read: bool) -> None:
+    """Read a BVH and compute its energies: only our errors, finite values."""
+    p = _file(data, "m.bvh")
+    m = read_bvh(p) if must_read else _only_ours(read_bvh, p)
+    e = _only_ours(energies, m, 1.75, 70, "male") if m is not None else None
+    if e is not None:
+        assert all(np.all(np.isfinite(v)) for v in e.pe.values())
+        assert np.all(np.isfinite(e.com))
+    shutil.rmtree(p.parent)
 
+
+def test_bvh_reader_and_mapping_raise_only_their_own_errors():
     @FUZZ
-    @given(mutated(seed))
+    @given(mutated(_bvh_seed()))
     def run(data):
-        p = _file(data, "m.bvh")
-        m = _only_ours(read_bvh, p)
-        if m is not None:
-            e = _only_ours(energies, m, 1.75, 70, "male")
-            if e is not None:
-                assert all(np.all(np.isfinite(v)) for v in e.pe.values())
-        shutil.rmtree(p.parent)
+        _motion_checked(data, must_read=False)
     run()
 
 
@@ -203,18 +206,10 @@ def finite_frames(draw, seed: bytes):
 
 
 def test_bvh_mapping_and_kinematics_take_any_finite_motion():
-    seed = _bvh_seed()
-
     @FUZZ
-    @given(finite_frames(seed))
+    @given(finite_frames(_bvh_seed()))
     def run(data):
-        p = _file(data, "m.bvh")
-        m = read_bvh(p)
-        e = _only_ours(energies, m, 1.75, 70, "male")
-        if e is not None:
-            assert all(np.all(np.isfinite(v)) for v in e.pe.values())
-            assert np.all(np.isfinite(e.com))
-        shutil.rmtree(p.parent)
+        _motion_checked(data, must_read=True)
     run()
 
 
