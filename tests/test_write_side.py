@@ -73,7 +73,7 @@ def test_a_pose_set_name_cannot_reach_another_file(capsys, sample):
     (["export", "{s}", "-o", "{s}/hr.sdf"], "session's own hr.sdf"),
     (["export", "{s}", "-o", "{s}/poses/poses18.json"], "poses/ folder"),
     (["export", "{s}", "-o", "{t}/missing/out.csv"], "does not exist"),
-    (["export", "{s}", "-o", "{t}"], "is a directory"),
+    (["export", "{s}", "-o", "{t}"], "a folder is there"),
     (["agree", "{s}", "-o", "{s}"], "holds the session"),
     (["agree", "{s}", "-o", "{s}/annotations"], "annotations/ folder"),
     (["train", "{s}/work.csv", "-o", "{s}"], "holds the session"),

@@ -7,7 +7,7 @@ import sys
 
 import click
 
-from exertion.cli.params import Number
+from exertion.cli.params import Number, OutputPath
 from exertion.io.guard import check_output
 from exertion.io.session_file import load_session
 
@@ -22,7 +22,7 @@ def _app():
 @click.argument("session", type=click.Path(file_okay=False))
 @click.option("--annotator", help="Your name (remembered for next time).")
 @click.option("--poses", "poses_name", help="Blind mode on a pose set (exertion poses).")
-@click.option("--screenshot", type=click.Path(dir_okay=False),
+@click.option("--screenshot", type=OutputPath((".png",)),
               help="Save a screenshot of the window (with --quit-after).")
 @click.option("--quit-after", type=Number(0, 86400, "s"), help="Close after this many seconds.")
 @click.option("--model", metavar="DIR|default",
@@ -45,7 +45,7 @@ def annotate(session, annotator, poses_name, screenshot, quit_after, model):
 @click.option("--annotator", help="Your name (remembered for next time).")
 @click.option("--sample", default="cardio", type=click.Choice(["cardio", "strength"]),
               show_default=True)
-@click.option("--screenshot", type=click.Path(dir_okay=False))
+@click.option("--screenshot", type=OutputPath((".png",)))
 @click.option("--quit-after", type=Number(0, 86400, "s"))
 def demo(annotator, sample, screenshot, quit_after):
     """Open a bundled sample session (copied to your data folder) to key."""

@@ -12,7 +12,7 @@ from tqdm import tqdm
 from exertion.analysis.agreement import session_agreement
 from exertion.analysis.poses import pick_poses, session_effort
 from exertion.analysis.report import write_report
-from exertion.cli.params import fmt_s, to_json
+from exertion.cli.params import OutputPath, fmt_s, to_json
 from exertion.errors import InputError
 from exertion.io.guard import check_output
 from exertion.io.hr import read_hr_log
@@ -41,7 +41,7 @@ def _rate(text: str) -> str:
 
 @click.command()
 @click.argument("sessions", nargs=-1, required=True, type=SESSION)
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=OutputPath())
 @click.option("--format", "fmt", type=click.Choice(FORMATS), help="Default: from the file ending.")
 @click.option("--rate", default="hr", show_default=True,
               help="Time steps: hr (the log's samples), video (every frame) or a rate in Hz.")
@@ -98,7 +98,7 @@ def poses(session, count, name):
 @click.command()
 @click.argument("session", type=SESSION)
 @click.option("--poses", "pose_name", default=None, help="Pose set (default: the only one).")
-@click.option("-o", "--output", required=True, type=click.Path(file_okay=False))
+@click.option("-o", "--output", required=True, type=OutputPath(folder=True))
 @click.option("--json", "as_json", is_flag=True)
 def agree(session, pose_name, output, as_json):
     """Inter-annotator agreement on a pose set: mean |difference| (% of range),

@@ -7,7 +7,8 @@ import sys
 import click
 from tqdm import tqdm
 
-from exertion.cli.params import HEIGHT, Number, height_cm, parse_expressivity, parse_loads
+from exertion.cli.params import (HEIGHT, Number, OutputPath, height_cm, parse_expressivity,
+                                 parse_loads)
 from exertion.io.bvh import read_bvh
 from exertion.io.guard import check_output
 from exertion.session import Participant
@@ -28,7 +29,7 @@ def _names(text: str | None) -> list[str] | None:
 
 @click.command()
 @click.argument("tables", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+@click.option("-o", "--output", required=True, type=OutputPath(folder=True),
               help="Model folder to write (manifest.json, arrays.npz, report.html).")
 @click.option("--channels", help="Comma-separated channels (default: all in the tables).")
 @click.option("--inputs", default="work_j,power_w,rcn,epoc", show_default=True,
@@ -93,7 +94,7 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
 @click.option("--repeat", default=1, show_default=True, type=click.IntRange(1, 1000),
               help="Play the motion this many times back to back (a looped clip).")
 @click.option("--mapping", type=click.Path(dir_okay=False), help="Joint mapping (TOML).")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+@click.option("-o", "--output", required=True, type=OutputPath((".csv", ".json")),
               help="curves.csv or curves.json (per frame).")
 def predict(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
             loads, rcn0, repeat, mapping, output):
@@ -127,7 +128,7 @@ def predict(motion_file, model_dir, age, sex, height, weight, training_level, ex
 
 @click.command("onnx")
 @click.argument("model_dir", required=False, type=click.Path(file_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+@click.option("-o", "--output", required=True, type=OutputPath((".onnx",)),
               help="The .onnx file to write.")
 def onnx_cmd(model_dir, output):
     """Export a model (default: the bundled one) as ONNX for game engines."""

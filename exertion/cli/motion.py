@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import click
 
-from exertion.cli.params import HEIGHT, Number, height_cm, parse_loads, to_json
+from exertion.cli.params import HEIGHT, Number, OutputPath, height_cm, parse_loads, to_json
 from exertion.io.bvh import read_bvh
 from exertion.io.guard import check_output
 from exertion.trainer.biomech import METHODS, motion_work, write_work_csv
@@ -41,7 +41,7 @@ def _print_skeleton(sk, height_m: float | None) -> None:
 @click.option("--skeleton", is_flag=True, help="Print which joint became which body point, "
               "the up axis and the units found (no work without --height etc.).")
 @click.option("--json", "as_json", is_flag=True)
-@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Per-second CSV.")
+@click.option("-o", "--output", type=OutputPath((".csv",)), help="Per-second CSV.")
 def motion(motion_file, height, weight, sex, loads, method, step, mapping, skeleton, as_json,
            output):
     """Mechanical work and power of a BVH motion (per second and per frame)."""

@@ -12,6 +12,9 @@ import math
 
 import click
 
+from exertion.errors import InputError
+from exertion.io.guard import check_output
+
 LOAD_PLACES = ("left", "right", "back")
 MAX_LOAD_KG = 200.0
 MAX_EXPRESSIVITY = 5.0
@@ -75,6 +78,26 @@ class Height(Number):
 
 
 HEIGHT = Height()
+
+
+class OutputPath(click.ParamType):
+    """A file (or folder) a command may write: not a folder where a file is
+    wanted, its folder exists, the right ending, and never a session's own
+    file or anything under its annotations/ or poses/ (any session folder
+    around the path is found by its session.toml). A command also checks it
+    against its own inputs (``io.guard.check_output(inputs=...)``)."""
+
+    name = "path"
+
+    def __init__(self, suffixes: tuple[str, ...] | None = None, folder: bool = False):
+        self.suffixes, self.folder = suffixes, folder
+
+    def convert(self, value, param, ctx):
+        try:
+            return str(check_output(value, folder=self.folder, suffixes=self.suffixes,
+                                    what=param.opts[0] if param is not None else "-o"))
+        except InputError as e:
+            self.fail(str(e), param, ctx)
 
 
 def height_cm(value: float, hint: str = "--height") -> float:

@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from exertion.cli.params import Number, fmt_s, to_json
+from exertion.cli.params import Number, OutputPath, fmt_s, to_json
 from exertion.errors import SessionError
 from exertion.io.audio import read_audio
 from exertion.io.guard import check_output
@@ -98,7 +98,7 @@ def info(session, as_json):
 @click.option("--pick", type=click.IntRange(1, 1000), help="Use the Nth beep found (1 = the "
               "first).")
 @click.option("--json", "as_json", is_flag=True)
-@click.option("--plot", type=click.Path(dir_okay=False), help="PNG of the sound around the beep.")
+@click.option("--plot", type=OutputPath((".png",)), help="PNG of the sound around the beep.")
 def sync(session, beep_hz, window, pick, as_json, plot):
     """Find the heart-rate monitor's beep in the video's sound and store the
     offset (sync.hr_offset_s, method auto, confidence) in session.toml."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from exertion.cli.params import Number
+from exertion.cli.params import Number, OutputPath
 from exertion.io.figures import save_image
 from exertion.io.guard import check_output
 from exertion.viewer.load import open_head, parse_settings
@@ -17,7 +17,7 @@ from exertion.viewer.load import open_head, parse_settings
 @click.option("--mapping", type=click.Path(dir_okay=False),
               help="Channel mapping file (TOML) instead of the ARKit default.")
 @click.option("-o", "--output", default="preview.png", show_default=True,
-              type=click.Path(dir_okay=False), help="PNG file to write.")
+              type=OutputPath((".png",)), help="PNG file to write.")
 @click.option("--size", default=512, show_default=True, type=click.IntRange(64, 4096))
 @click.option("--turn", default=0.0, type=Number(-360, 360, "degrees"),
               help="Turn the view around the head, degrees.")
