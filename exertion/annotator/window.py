@@ -33,6 +33,7 @@ TICK_MS = 15                     # the UI tick: transport, keying, autosave, red
 TRACKS_REDRAW_PLAYING_S = 0.25   # the timeline's curves redraw at most this often playing
 TRACKS_REDRAW_PAUSED_S = 0.08    # ... and paused
 LATENCY_SAMPLES = 10_000         # change -> picture times kept for the benchmarks
+WINDOW_SIZE = (1280, 900)        # the first size, where the screen has room
 
 
 class _Keys(QObject):
@@ -191,10 +192,23 @@ class AnnotatorWindow(QMainWindow):
         self.timer.setInterval(TICK_MS)
         self.timer.timeout.connect(self._tick)
         self.timer.start()
-        self.resize(1280, 900)
+        self.resize(*self._fitting_size())
         if self.poses:
             self.transport.seek(self.poses[0])
         self._refresh(force=True)
+
+    @staticmethod
+    def _fitting_size() -> tuple[int, int]:
+        """1280 x 900, or less on a smaller screen (a 1366 x 768 laptop): the
+        window never opens larger than the screen's free area."""
+        from PySide6.QtGui import QGuiApplication
+
+        w, h = WINDOW_SIZE
+        screen = QGuiApplication.primaryScreen()
+        if screen is None or QGuiApplication.platformName() in ("offscreen", "minimal"):
+            return w, h
+        free = screen.availableGeometry()
+        return min(w, free.width()), min(h, free.height() - 40)   # room for the title bar
 
     def set_model(self, model, label: str = "model") -> str:
         """Show ``model``'s prediction for this session as dashed ghost curves;
