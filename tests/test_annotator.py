@@ -333,3 +333,44 @@ def test_dragging_a_key_past_the_start_stops_it_at_0_s(qtbot, window, session_di
     assert all(t >= 0 for t, _ in _on_disk(session_dir, "brows"))
     _, problems, _ = check_session(session_dir)
     assert problems == []
+
+
+def test_the_annotator_opens_in_a_real_x_window_that_fits_a_laptop_screen(tmp_path):
+    """Under Xvfb (1366x768, a laptop's screen) with Qt's xcb platform: the
+    display check passes, the window opens no larger than the screen."""
+    import os
+    import shutil as sh
+    import subprocess
+    import sys
+    import time
+
+    from PIL import Image
+
+    if sh.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed (Debian xvfb; .ci/run installs it)")
+    from exertion.annotator.platform import missing_xcb_libraries
+
+    if missing_xcb_libraries():
+        pytest.skip(f"Qt's xcb libraries are missing: {missing_xcb_libraries()}")
+    display = f":{90 + os.getpid() % 100}"
+    x = subprocess.Popen(["Xvfb", display, "-screen", "0", "1366x768x24"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.5)
+        d = tmp_path / "strength"
+        sh.copytree(SAMPLES / "strength", d, ignore=sh.ignore_patterns("annotations"))
+        env = {**os.environ, "DISPLAY": display, "QT_QPA_PLATFORM": "xcb",
+               "XDG_CONFIG_HOME": str(tmp_path / "config")}
+        shot = tmp_path / "x.png"
+        r = subprocess.run([sys.executable, "-m", "exertion", "annotate", str(d), "--annotator",
+                            "xw", "--screenshot", str(shot), "--quit-after", "3"],
+                           capture_output=True, text=True, env=env, timeout=180)
+        assert r.returncode == 0, r.stderr
+        w, h = Image.open(shot).size
+        assert w <= 1366 and h <= 768 and w >= 1000
+    finally:
+        x.terminate()
+        try:
+            x.wait(2)
+        except subprocess.TimeoutExpired:
+            x.kill()
