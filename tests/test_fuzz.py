@@ -97,9 +97,10 @@ def _file(data: bytes, name: str) -> Path:
 
 # -- seeds ----------------------------------------------------------------
 
-def _shared(rel):
+def _shared(rel, limit=None):
+    """A shared file's first ``limit`` bytes (None when the shared data are absent)."""
     p = SHARED / rel
-    return p.read_bytes() if p.exists() else None
+    return p.read_bytes()[:limit] if p.exists() else None
 
 
 def _table_seed():
@@ -129,9 +130,9 @@ def _fit_seed():
 
 
 HR_SEEDS = {
-    "sdf": lambda: _shared("hr/suunto-t6-rr-stops.sdf")[:20000],
-    "hrm": lambda: _shared("hr/polar-rs800-rr.hrm")[:8000],
-    "tcx": lambda: _shared("hr/garmin-run.tcx")[:30000],
+    "sdf": lambda: _shared("hr/suunto-t6-rr-stops.sdf", 20000),
+    "hrm": lambda: _shared("hr/polar-rs800-rr.hrm", 8000),
+    "tcx": lambda: _shared("hr/garmin-run.tcx", 30000),
     "fit": _fit_seed,
     "garmin.fit": lambda: _shared("hr/garmin-fenix-5-run.fit"),
     "csv": _table_seed,
