@@ -1,3 +1,4 @@
+import re
 import subprocess
 import sys
 
@@ -79,6 +80,18 @@ def test_real_cmu_files_read_with_their_tpose_detected():
     (lambda t: t.replace("\n0.00000 0.00000", "\n0.00000 nan", 1), "NaN or infinite value"),
     (lambda t: t.replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation", 1),
      "CHANNELS says 3, lists 1"),
+    (lambda t: t.replace("Zrotation", "Wrotation", 1), "unknown channel 'Wrotation'"),
+    (lambda t: t.replace("Frames: 200", "Frames: -3"), "Frames: -3 is negative"),
+    (lambda t: t.replace("Frames: 200", "Frames: many"), "Frames: 'many' is not a whole number"),
+    (lambda t: re.sub(r"Frame Time: .*", "Frame Time: 0", t), "is not a frame time"),
+    (lambda t: re.sub(r"Frame Time: .*", "Frame Time: nan", t), "is not a frame time"),
+    (lambda t: re.sub(r"Frame Time: .*", "Frame Time: 1e9", t), "is not a frame time"),
+    (lambda t: re.sub(r"Frame Time: .*", "Frame Time: 1e-9", t), "is not a frame time"),
+    (lambda t: t.replace("\n0.00000 0.00000", "\n0.00000 1e300", 1), "a value beyond 1e+06"),
+    (lambda t: "End Site\n{\n OFFSET 0 0 1\n}\n" + t, "line 1: 'End Site' before any ROOT"),
+    (lambda t: "CHANNELS 3 Xrotation Yrotation Zrotation\n" + t, "line 1: CHANNELS before any"),
+    (lambda t: t.split("MOTION")[0] + "MOTION\nFrames: 0\nFrame Time: 0.01\n",
+     "no frames after 'Frame Time'"),
 ])
 def test_bad_bvh_names_the_file_and_line(tmp_path, edit, message):
     f = write_bvh(tmp_path / "ok.bvh", np.zeros((200, 3)))
@@ -207,3 +220,11 @@ def test_motion_command(tmp_path):
     s = json.loads(r.stdout)
     assert s["glitch_frames"] == 0 and 0.5 < s["work_j_per_kg_per_m"] < 4
     assert len(s["per_step"]["work_j"]) == 4
+
+
+def test_a_single_frame_reads_but_has_no_motion(tmp_path):
+    f = write_bvh(tmp_path / "one.bvh", np.zeros((1, 3)))
+    m = read_bvh(f)
+    assert len(m.frames) == 1
+    with pytest.raises(MotionError, match="1 frame: a motion needs at least two frames"):
+        energies(m, 1.8, 80, "male")
