@@ -187,3 +187,22 @@ def test_head_command_writes_a_preview(tmp_path):
     r = subprocess.run([sys.executable, "-m", "exertion", "head", "--set", "nose=1"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "unknown channel 'nose'" in r.stderr
+
+
+def test_no_offscreen_opengl_is_one_line(tmp_path):
+    """Without a usable GL platform (OSMesa is not installed here), `exertion
+    head` says so in one line, no traceback."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYOPENGL_PLATFORM": "osmesa"}
+    r = subprocess.run([sys.executable, "-m", "exertion", "head", "-o", str(tmp_path / "h.png")],
+                       capture_output=True, text=True, env=env, timeout=120)
+    if r.returncode == 0:      # a machine with OSMesa renders
+        assert (tmp_path / "h.png").stat().st_size > 1000
+        return
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 1 and len(lines) == 1 and "Traceback" not in r.stderr
+    assert lines[0].startswith(("error: cannot load pyrender/OpenGL",
+                                "error: cannot open an offscreen OpenGL context"))
