@@ -98,3 +98,31 @@ def test_session_channels_come_first_and_file_only_channels_are_kept(tmp_path):
 def test_annotator_names_are_safe_file_names(name):
     with pytest.raises(InputError, match="annotator name"):
         check_annotator_name(name)
+
+
+def test_keys_dragged_before_0_s_by_an_old_version_are_repaired_and_said(tmp_path):
+    """Before the fix a key could be dragged past the start: such a file opens,
+    the nearest key moves to 0 s, and the repair is named."""
+    import json
+
+    from exertion.annotation import Annotation
+    from exertion.io.annotation_file import read_annotation, write_annotation
+
+    f = tmp_path / "zoe.json"
+    write_annotation(f, Annotation("zoe"))
+    data = json.loads(f.read_text())
+    for ch in data["channels"]:
+        if ch["id"] == "brows":
+            ch["times"], ch["values"] = [-0.5, -0.2, 1.0], [0.1, 0.4, 0.6]
+        if ch["id"] == "mouth_open":
+            ch["times"], ch["values"] = [-0.5, 0.0, 1.0], [0.1, 0.4, 0.6]
+    f.write_text(json.dumps(data))
+    a, _, notes = read_annotation(f)
+    assert a.tracks["brows"].times.tolist() == [0.0, 1.0]
+    assert a.tracks["brows"].values.tolist() == [0.4, 0.6]
+    assert a.tracks["mouth_open"].times.tolist() == [0.0, 1.0]
+    assert a.tracks["mouth_open"].values.tolist() == [0.4, 0.6]
+    assert "brows: 2 keys before 0 s (dragged past the start): the nearest moved to 0 s, " \
+           "1 dropped" in notes
+    assert "mouth_open: 1 key before 0 s (dragged past the start) dropped: a key is at 0 s" \
+        in notes

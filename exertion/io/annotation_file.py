@@ -150,9 +150,21 @@ def parse_annotation(data, label: str, channels=None, frame_rate=None):
             c.problem(f + f".times[{j}]", f"times must increase, got {t[j]:g} after {t[j-1]:g}")
             continue
         if np.any(t < 0):
-            j = int(np.flatnonzero(t < 0)[0])
-            c.problem(f + f".times[{j}]", f"expected a time of at least 0, got {t[j]:g}")
-            continue
+            # only a key dragged past the start by exertion before 0.1.0's fix
+            # gets there: the one nearest 0 s moves to 0 s (unless a key is
+            # there already), the rest before it go; said, never silent
+            neg = int(np.sum(t < 0))
+            at_zero = neg < len(t) and t[neg] == 0
+            keep = slice(neg, None) if at_zero else slice(neg - 1, None)
+            t, v = t[keep].copy(), v[keep].copy()
+            if not at_zero:
+                t[0] = 0.0
+            what = f"{cid}: {neg} key{'s' if neg != 1 else ''} before 0 s (dragged past the start)"
+            if at_zero:
+                notes.append(f"{what} dropped: a key is at 0 s")
+            else:
+                notes.append(f"{what}: the nearest moved to 0 s"
+                             + (f", {neg - 1} dropped" if neg > 1 else ""))
         if np.any((v < 0) | (v > 1)):
             j = int(np.flatnonzero((v < 0) | (v > 1))[0])
             c.problem(f + f".values[{j}]", f"expected a number from 0 to 1, got {v[j]:g}")
