@@ -61,6 +61,14 @@ def test_sync_plot_never_replaces_the_video(capsys, sample):
     assert code == 0 and (sample / "hr.png").stat().st_size > 10_000
 
 
+def test_a_pose_set_is_never_replaced(capsys, sample):
+    before = (sample / "poses" / "poses18.json").read_bytes()
+    code, _, err = cli(capsys, "poses", sample, "--name", "poses18", "--count", "5")
+    assert code == 2 and "exists already" in _one_line(err)
+    assert (sample / "poses" / "poses18.json").read_bytes() == before
+    assert cli(capsys, "poses", sample, "--name", "fresh", "--count", "5")[0] == 0
+
+
 def test_a_pose_set_name_cannot_reach_another_file(capsys, sample):
     before = (sample / "annotations" / "keyer.json").read_bytes()
     code, _, err = cli(capsys, "poses", sample, "--name", "../annotations/keyer")

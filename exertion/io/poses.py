@@ -60,8 +60,13 @@ def load_pose_set(session, name: str) -> list[float]:
 
 
 def save_pose_set(session, name: str, poses, method: str) -> Path:
-    """Write ``poses/NAME.json`` (atomically) from (time, stratum, effort) rows."""
+    """Write ``poses/NAME.json`` (atomically) from (time, stratum, effort) rows.
+    An existing pose set is never replaced: annotators' blind keyings are
+    made against it, and agreement needs the same poses."""
     path = pose_file(session, name)
+    if path.exists():
+        raise InputError(f"{path}: a pose set {name!r} exists already (annotators may have "
+                         "keyed it); choose another --name")
     path.parent.mkdir(exist_ok=True)
     atomic_write_text(path, json.dumps({
         "name": name, "method": method,
