@@ -84,6 +84,8 @@ def test_a_pose_set_name_cannot_reach_another_file(capsys, sample):
     (["export", "{s}", "-o", "{t}"], "a folder is there"),
     (["agree", "{s}", "-o", "{s}"], "holds the session"),
     (["agree", "{s}", "-o", "{s}/annotations"], "annotations/ folder"),
+    (["agree", "{s}", "-o", "{t}/mine"], "a folder of other files (no agreement.json)"),
+    (["train", "{s}/work.csv", "-o", "{t}/mine"], "a folder of other files (no manifest.json)"),
     (["train", "{s}/work.csv", "-o", "{s}"], "holds the session"),
     (["predict", "{bvh}", "--age", "30", "--sex", "m", "--height", "1.8", "--weight", "80",
       "--training-level", "5", "-o", "{s}/work.csv"], "session's own work.csv"),
@@ -104,6 +106,8 @@ def test_every_output_is_guarded(capsys, sample, tmp_path, args, what):
     shutil.copy(shared("motion/cmu-12_01-walk.bvh"), bvh)
     csv_named_like_bvh = tmp_path / "walk.csv"
     shutil.copy(bvh, csv_named_like_bvh)
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.docx").write_bytes(b"a user's own file")
     fill = {"s": sample, "t": tmp_path, "bvh": bvh, "bvhcsv": csv_named_like_bvh}
     if "{bvhcsv}" in args:          # an input that is the output: give it as the motion
         args = [a.replace("{bvh}", "{bvhcsv}") for a in args]

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import html
 import itertools
-import json
 from pathlib import Path
 
 import numpy as np
 
 from exertion.io.atomic import atomic_write_text
 from exertion.io.figures import pyplot, save
+from exertion.io.jsonsafe import dumps
 
 
 def bland_altman(ag, out: Path) -> list[Path]:
@@ -46,7 +46,7 @@ def write_report(ag, session, pose_set: str, out: Path) -> dict:
     summary = {"session": session.folder.name, "pose_set": pose_set,
                "annotators": ag.annotators, "poses": len(ag.poses), "by_channel": ag.rows,
                "curves": ag.curves}
-    atomic_write_text(out / "agreement.json", json.dumps(summary, indent=2, default=float) + "\n")
+    atomic_write_text(out / "agreement.json", dumps(summary, indent=2) + "\n")
 
     def f(x, d=2):
         return "–" if x is None or not np.isfinite(x) else f"{x:.{d}f}"

@@ -98,7 +98,8 @@ def poses(session, count, name):
 @click.command()
 @click.argument("session", type=SESSION)
 @click.option("--poses", "pose_name", default=None, help="Pose set (default: the only one).")
-@click.option("-o", "--output", required=True, type=OutputPath(folder=True))
+@click.option("-o", "--output", required=True,
+              type=OutputPath(folder=True, marker="agreement.json"))
 @click.option("--json", "as_json", is_flag=True)
 def agree(session, pose_name, output, as_json):
     """Inter-annotator agreement on a pose set: mean |difference| (% of range),

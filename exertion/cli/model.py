@@ -29,7 +29,8 @@ def _names(text: str | None) -> list[str] | None:
 
 @click.command()
 @click.argument("tables", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=OutputPath(folder=True),
+@click.option("-o", "--output", required=True,
+              type=OutputPath(folder=True, marker="manifest.json"),
               help="Model folder to write (manifest.json, arrays.npz, report.html).")
 @click.option("--channels", help="Comma-separated channels (default: all in the tables).")
 @click.option("--inputs", default="work_j,power_w,rcn,epoc", show_default=True,

@@ -7,13 +7,13 @@ naming the allowed range, never a silent NaN curve.
 
 from __future__ import annotations
 
-import json
 import math
 
 import click
 
 from exertion.errors import InputError
 from exertion.io.guard import check_output
+from exertion.io.jsonsafe import dumps
 
 LOAD_PLACES = ("left", "right", "back")
 MAX_LOAD_KG = 200.0
@@ -89,13 +89,15 @@ class OutputPath(click.ParamType):
 
     name = "path"
 
-    def __init__(self, suffixes: tuple[str, ...] | None = None, folder: bool = False):
-        self.suffixes, self.folder = suffixes, folder
+    def __init__(self, suffixes: tuple[str, ...] | None = None, folder: bool = False,
+                 marker: str | None = None):
+        self.suffixes, self.folder, self.marker = suffixes, folder, marker
 
     def convert(self, value, param, ctx):
         try:
             return str(check_output(value, folder=self.folder, suffixes=self.suffixes,
-                                    what=param.opts[0] if param is not None else "-o"))
+                                    what=param.opts[0] if param is not None else "-o",
+                                    marker=self.marker))
         except InputError as e:
             self.fail(str(e), param, ctx)
 
@@ -171,19 +173,7 @@ def fmt_s(s: float | None) -> str:
     return f"{int(m)}:{sec:05.2f}"
 
 
-def _finite(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):   # numpy scalars
-        return _finite(obj.item())
-    return obj
-
-
 def to_json(obj) -> str:
     """Strict JSON for ``--json``: a value that is not a finite number is null
     (never NaN or Infinity, which JSON readers refuse)."""
-    return json.dumps(_finite(obj), indent=2, allow_nan=False)
+    return dumps(obj, indent=2)

@@ -63,8 +63,14 @@ class _Bare:
 
 
 def check_output(path, *, inputs=(), sessions=(), folder: bool = False,
-                 suffixes: tuple[str, ...] | None = None, what: str = "-o") -> Path:
-    """``path`` if a command may write it, else an InputError naming why."""
+                 suffixes: tuple[str, ...] | None = None, what: str = "-o",
+                 marker: str | None = None) -> Path:
+    """``path`` if a command may write it, else an InputError naming why.
+
+    A folder output with a ``marker`` (the file that command writes there,
+    such as a model's manifest.json) must be new, empty, or hold that file:
+    a command writes over its own earlier output, never over a folder of the
+    user's other files."""
     path = Path(path)
     real = _real(path)
     if suffixes and path.suffix.lower() not in suffixes:
@@ -90,6 +96,9 @@ def check_output(path, *, inputs=(), sessions=(), folder: bool = False,
     if folder:
         if real.exists() and not real.is_dir():
             raise InputError(f"{path}: a file is there; {what} names a folder to write")
+        if marker and real.is_dir() and any(real.iterdir()) and not (real / marker).exists():
+            raise InputError(f"{path}: a folder of other files (no {marker}); {what} must "
+                             "name a new or empty folder, or one this command wrote")
     else:
         if real.is_dir():
             raise InputError(f"{path}: a folder is there; {what} names a file to write")

@@ -11,6 +11,7 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_text
+from exertion.io.jsonsafe import dumps
 
 POSE_SET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 ON_POSE_S = 1e-3      # a key this close to a pose time is a key of that pose
@@ -68,7 +69,7 @@ def save_pose_set(session, name: str, poses, method: str) -> Path:
         raise InputError(f"{path}: a pose set {name!r} exists already (annotators may have "
                          "keyed it); choose another --name")
     path.parent.mkdir(exist_ok=True)
-    atomic_write_text(path, json.dumps({
+    atomic_write_text(path, dumps({
         "name": name, "method": method,
         "poses": [{"time_s": t, "stratum": s, "effort": round(e, 4)} for t, s, e in poses],
     }, indent=2) + "\n")

@@ -34,8 +34,8 @@ SESSION_FILE = "session.toml"
 FORMAT_VERSION = 1
 HR_FORMATS = ("auto", "sdf", "table", "fit", "tcx", "hrm", "sml", "movescount")
 
-_TOP = ("format_version", "title", "generated", "participant", "media", "heart_rate", "sync", "exercises",
-        "channels", "motion")
+_TOP = ("format_version", "title", "generated", "participant", "media", "heart_rate", "sync",
+        "exercises", "channels", "motion")
 _PARTICIPANT = ("id", "sex", "age", "height_cm", "weight_kg", "training_level",
                 "resting_metabolism_kcal")
 _EXERCISE = ("start_s", "end_s", "name", "kind", "load_kg", "where", "reps")

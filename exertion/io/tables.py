@@ -11,6 +11,7 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
+from exertion.io.jsonsafe import dumps
 
 FORMATS = ("csv", "parquet", "arff")
 
@@ -30,7 +31,7 @@ def write_table(table, path: str | Path, fmt: str | None = None) -> list[Path]:
     path = Path(path)
     fmt = format_for(path, fmt)
     df = pd.DataFrame(table.columns)
-    meta = json.dumps(table.meta, indent=2, default=float)
+    meta = dumps(table.meta, indent=2)
     if fmt == "csv":
         buf = io.StringIO()
         df.to_csv(buf, index=False, float_format="%.9g")

@@ -16,6 +16,7 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
+from exertion.io.jsonsafe import dumps
 from exertion.trainer.expression import rbf_predict
 from exertion.trainer.metabolic import TrendModel
 
@@ -62,7 +63,7 @@ def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = 
                 "provenance": provenance, "evaluation": evaluation or {},
                 "arrays": {"file": "arrays.npz", "sha256": hashlib.sha256(data).hexdigest(),
                            "bytes": len(data)}}
-    atomic_write_text(folder / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+    atomic_write_text(folder / "manifest.json", dumps(manifest, indent=2) + "\n")
     return folder
 
 

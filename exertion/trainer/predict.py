@@ -9,7 +9,6 @@ expressivity, in [0, 1].
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 
 from exertion.io.atomic import atomic_write_text
 from exertion.io.bvh import repeat as repeat_motion
+from exertion.io.jsonsafe import dumps
 from exertion.session import Participant
 from exertion.trainer.biomech import energies, work
 from exertion.trainer.metabolic import (MetabolicConstants, TrendModel, metabolic_outputs,
@@ -92,8 +92,7 @@ def write_prediction(pred: Prediction, path, motion: str, model: Model, characte
         atomic_write_text(path, pd.DataFrame(pred.columns()).to_csv(index=False,
                                                                      float_format="%.5g"))
     else:
-        atomic_write_text(path, json.dumps(pred.document(motion, model, character),
-                                           allow_nan=False) + "\n")
+        atomic_write_text(path, dumps(pred.document(motion, model, character)) + "\n")
     return path
 
 
