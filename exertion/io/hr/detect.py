@@ -5,12 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from exertion.io.hr.log import HeartRateLog, HRLogError
 from exertion.io.hr.formats import read_fit, read_hrm, read_movescount, read_sml, read_tcx
-from exertion.io.hr.sdf import read_sdf
-from exertion.io.hr.table import read_table
-from exertion.io.hr.sdf import looks_like_sdf
-from exertion.io.hr.table import decode_text, looks_like_table
+from exertion.io.hr.log import HeartRateLog, HRLogError
+from exertion.io.hr.sdf import looks_like_sdf, read_sdf
+from exertion.io.hr.table import decode_text, looks_like_table, read_table
 
 
 def _readers():

@@ -12,10 +12,9 @@ import numpy as np
 from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as SafeET
 
-from exertion.io.hr.assemble import finish, from_rr
+from exertion.io.hr.assemble import finish, from_rr, recorded_rr, shorter_than_header
 from exertion.io.hr.log import HeartRateLog, HRLogError
-from exertion.io.hr.rr import clean_rr, usable_rr
-from exertion.io.hr.table import decode_text
+from exertion.io.hr.table import read_log_text
 
 
 # -- FIT ---------------------------------------------------------------------
@@ -117,11 +116,8 @@ def read_fit(path: str | Path) -> HeartRateLog:
     r = np.asarray(resp)
     if np.isfinite(r).any():
         extra["respiration"] = (r, "1/min")
-    rr_ok = usable_rr(rr, notes, path) if rr else None
-    log = finish(path, "fit", start, times, hr, extra, notes,
-                  rr_ok if rr_ok is not None and len(rr_ok) else None)
-    if rr_ok is not None and len(rr_ok):
-        log.warnings.append(clean_rr(rr_ok).summary())
+    log = finish(path, "fit", start, times, hr, extra, notes)
+    log.rr_ms = recorded_rr(rr, log.warnings, path)
     return log
 
 
@@ -168,7 +164,7 @@ def _hms(text: str) -> float | None:
 def read_hrm(path: str | Path, text: str | None = None) -> HeartRateLog:
     path = Path(path)
     if text is None:
-        text, _ = decode_text(_read(path), path)
+        text, _ = read_log_text(path)
     sections: dict[str, list[tuple[int, str]]] = {}
     current = None
     for n, line in enumerate(text.splitlines(), start=1):
@@ -215,28 +211,13 @@ def read_hrm(path: str | Path, text: str | None = None) -> HeartRateLog:
     if interval == 238:  # R-R recording: first column is the interval in ms
         rr = np.asarray([r[0] for r in rows])
         ok = rr[np.isfinite(rr) & (rr > 0)]
-        _shorter(length, _hms(length or ""), float(ok.sum()) / 1000, 2.0, "[Params] Length",
-                 warnings)
+        shorter_than_header(length, _hms(length or ""), float(ok.sum()) / 1000, 2.0,
+                            "[Params] Length", warnings)
         return from_rr(path, "hrm", start, rr, warnings, params)
     t = np.arange(len(rows)) * float(interval)   # HR is always the first column
-    _shorter(length, _hms(length or ""), float(len(rows) * interval), interval,
-             "[Params] Length", warnings)
+    shorter_than_header(length, _hms(length or ""), float(len(rows) * interval), interval,
+                        "[Params] Length", warnings)
     return finish(path, "hrm", start, t, [r[0] for r in rows], {}, warnings, header=params)
-
-
-def _shorter(said: str | None, said_s: float | None, has_s: float, step: float, where: str,
-             warnings: list[str]) -> None:
-    """Warn when a log holds less time than its header says it does."""
-    if said_s is not None and has_s < said_s - max(2 * step, 2.0):
-        warnings.append(f"the log is shorter than its header says: {has_s:.0f} s of samples, "
-                        f"{where} {said} ({said_s:.0f} s)")
-
-
-def _read(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError as e:
-        raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
 
 
 # -- Suunto Moveslink2 SML and Movescount XML ----------------------------------------
@@ -299,9 +280,8 @@ def read_sml(path: str | Path) -> HeartRateLog:
         return from_rr(path, "sml", start, rr, warnings)
     if not t:
         raise HRLogError(f"{path}: no samples with HR in this SML file")
-    rr_ok = usable_rr(rr, warnings, path) if rr else None
     return finish(path, "sml", start, t, hr, {}, warnings,
-                   rr_ok if rr_ok is not None and len(rr_ok) else None)
+                  recorded_rr(rr, warnings, path, summary=False))
 
 
 def read_movescount(path: str | Path) -> HeartRateLog:
@@ -338,7 +318,7 @@ def read_movescount(path: str | Path) -> HeartRateLog:
     except ValueError:
         raise HRLogError(f"{path}: <HR> holds something other than numbers") from None
     t = np.arange(len(hr)) / rate
-    ok = ~(hr == 0)
+    ok = hr != 0
     if (~ok).any():
         warnings.append(f"{int((~ok).sum())} zero heart-rate samples skipped")
     return finish(path, "movescount", start, t[ok], hr[ok], {}, warnings)

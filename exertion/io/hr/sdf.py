@@ -15,10 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from exertion.io.atomic import atomic_write_bytes
-from exertion.io.hr.log import HeartRateLog, HRLogError, Series
-from exertion.io.hr.repair import repair
-from exertion.io.hr.rr import clean_rr, usable_rr
-from exertion.io.hr.table import decode_text
+from exertion.io.hr.assemble import finish, recorded_rr, shorter_than_header
+from exertion.io.hr.log import HeartRateLog, HRLogError
+from exertion.io.hr.table import read_log_text
 
 MAX_ROWS = 10_000_000
 # T6LOG column -> (name, unit); 6 is heart rate.
@@ -41,11 +40,7 @@ def _time(date: str, clock: str, where: str) -> datetime:
 def read_sdf(path: str | Path, text: str | None = None) -> HeartRateLog:
     path = Path(path)
     if text is None:
-        try:
-            raw = path.read_bytes()
-        except OSError as e:
-            raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
-        text, _ = decode_text(raw, path)
+        text, _ = read_log_text(path)
     section = None
     header: dict[str, str] = {}
     rows: list[tuple[int, list[str]]] = []
@@ -105,14 +100,11 @@ def read_sdf(path: str | Path, text: str | None = None) -> HeartRateLog:
             extra[k].append(v)
     if not times:
         raise HRLogError(f"{path}: [POINTS] has no T6LOG samples")
-    cols = {"hr": hr, **{COLUMNS[k][0]: extra[k] for k in COLUMNS}}
-    t, cols = repair(times, cols, warnings)
-    if not len(t):
-        raise HRLogError(f"{path}: no plausible heart-rate samples ({'; '.join(warnings)})")
-    series = {name: Series(t, cols[name], unit) for name, unit in COLUMNS.values()}
-    rr_ok = usable_rr(rr, warnings, path) if rr else None
-    if rr_ok is not None and len(rr_ok):
-        warnings.append(clean_rr(rr_ok).summary())
+    log = finish(path, "sdf", start, times, hr,
+                 {name: (extra[k], unit) for k, (name, unit) in COLUMNS.items()}, warnings,
+                 header=header)
+    log.rr_ms = recorded_rr(rr, log.warnings, path)
+    t = log.hr.times
     duration = header.get("DURATION", "")
     try:
         said = float(duration.replace(",", "."))
@@ -120,15 +112,10 @@ def read_sdf(path: str | Path, text: str | None = None) -> HeartRateLog:
         said = None
     step = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
     has = float(t[-1] - min(t[0], 0.0) + step)
-    if rr_ok is not None and len(rr_ok):
-        has = max(has, float(np.sum(rr_ok)) / 1000.0)
-    if said is not None and np.isfinite(said) and has < said - max(2 * step, 2.0):
-        warnings.append(f"the log is shorter than its header says: {has:.0f} s of samples, "
-                        f"[HEADER] DURATION={duration} s")
-    return HeartRateLog(source=str(path), format="sdf", start=start,
-                        hr=Series(t, cols["hr"], "bpm"),
-                        rr_ms=rr_ok if rr_ok is not None and len(rr_ok) else None,
-                        extra=series, header=header, warnings=warnings)
+    if log.rr_ms is not None:
+        has = max(has, float(np.sum(log.rr_ms)) / 1000.0)
+    shorter_than_header(duration, said, has, step, "[HEADER] DURATION", log.warnings)
+    return log
 
 
 def write_sdf(path: str | Path, start: datetime, times, hr, extra: dict, rr_ms=None,

@@ -56,6 +56,15 @@ def decode_text(raw: bytes, path) -> tuple[str, str]:
         return raw.decode("cp1252", errors="replace"), "cp1252"
 
 
+def read_log_text(path: Path) -> tuple[str, str]:
+    """A text log's content and the encoding found (``decode_text``)."""
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
+    return decode_text(raw, path)
+
+
 def looks_like_table(text: str) -> bool:
     first = text.lstrip("\ufeff").splitlines()[0] if text.strip() else ""
     cells = [_plain(c) for c in re.split(r"[;\t,]", first)]
@@ -78,11 +87,7 @@ def _seconds(value: str, where: str) -> float:
 
 def read_table(path: str | Path):
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise HRLogError(f"{path}: cannot read ({e.strerror or e})") from None
-    text, encoding = decode_text(raw, path)
+    text, encoding = read_log_text(path)
     lines = [ln for ln in text.splitlines() if ln.strip()]
     if len(lines) < 2:
         raise HRLogError(f"{path}: a table needs a header line and at least one row")
