@@ -79,10 +79,10 @@ def test_every_exporter_gives_a_body_of_the_given_height_and_plausible_work(name
 
 def _tracks(e, m):
     from exertion.trainer.kinematics import forward_kinematics
+    from exertion.trainer.skeleton import point_tracks
 
-    sk = e.skeleton
     pos, _, ends = forward_kinematics(m, scale=e.scale)
-    return {p: (pos[:, i] if k == "joint" else ends[i]) for p, (k, i) in sk.points.items()}
+    return point_tracks(e.skeleton.points, pos, ends)
 
 
 def test_a_root_offset_held_in_the_position_channels_counts_once():

@@ -132,7 +132,8 @@ def test_work_logs_are_read_strictly(tmp_path):
     assert np.isnan(wl.power_at([-0.5, 3.5])).all() and wl.power_at([1.5])[0] == 20
     for text, msg in (("time_s,power_w\n0,1\n", "no work_j column"),
                       ("time_s,work_j\n0,1\n1,x\n", "line 3: work_j: expected a number"),
-                      ("time_s,work_j\n0,1\n0,2\n", "line 3: time_s must be a number that increases"),
+                      ("time_s,work_j\n0,1\n0,2\n",
+                       "line 3: time_s must be a number that increases"),
                       ("time_s,work_j\n0,1\n1,-2\n", "work_j must be a finite number >= 0")):
         f.write_text(text)
         with pytest.raises(InputError, match=msg):

@@ -66,9 +66,6 @@ class Motion:
                 return i
         raise KeyError(name)
 
-    def children(self, j: int) -> list[int]:
-        return [k for k, jj in enumerate(self.joints) if jj.parent == j]
-
 
 def _tpose_first(rot: np.ndarray) -> bool:
     """Frame 0 is a T-pose: most of its rotations are exactly zero and it

@@ -13,9 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from exertion.errors import InputError
-from exertion.io.session_file import load_session
+from exertion.io.session_file import SESSION_FILE, load_session
 
-SESSION_FILE = "session.toml"
 SESSION_FOLDERS = ("annotations", "poses")
 
 

@@ -19,14 +19,13 @@ generation's journal.
 
 from __future__ import annotations
 
-import time
-from datetime import datetime
-from dataclasses import dataclass, field
-from pathlib import Path
-
 import os
 import socket
 import threading
+import time
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
 
 from exertion.annotation import Annotation
 from exertion.editor import Editor
@@ -231,9 +230,7 @@ def pending_entries(contents, generation: int, annotation) -> tuple[list, bool]:
     (each entry is validated when it is replayed)."""
     saved_seq = getattr(annotation, "journal_seq", 0)
     g = contents.generation
-    if g is None:
-        return list(contents.entries), False
-    if g == generation:
+    if g is None or g == generation:
         return list(contents.entries), False
     if g == generation - 1:
         return [e for e in contents.entries if e.seq > saved_seq], False

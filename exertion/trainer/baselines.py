@@ -17,6 +17,8 @@ from sklearn.kernel_ridge import KernelRidge
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from exertion.trainer.expression import oof_predict, rmse
+
 
 class GameRule(RegressorMixin, BaseEstimator):
     """``clip(b + a max(rcn - t, 0), 0, 1)`` on the column ``rcn_column``:
@@ -115,7 +117,7 @@ class MultiOutput(RegressorMixin, BaseEstimator):
         return tags
 
 
-def select_multi_output(X, Y, folds, oof_predict, rmse) -> tuple[float, float]:
+def select_multi_output(X, Y, folds) -> tuple[float, float]:
     """(alpha, gamma) of MultiOutput with the lowest out-of-fold RMSE."""
     scores = {(a, g): rmse(oof_predict(lambda: MultiOutput(a, g), X, Y, folds), Y)
               for a in MultiOutput.GRID_ALPHA for g in MultiOutput.GRID_GAMMA}

@@ -33,7 +33,7 @@ import numpy as np
 from exertion.io.atomic import atomic_write_text
 from exertion.io.bvh import Motion, MotionError
 from exertion.trainer.kinematics import forward_kinematics
-from exertion.trainer.skeleton import Skeleton, map_skeleton
+from exertion.trainer.skeleton import Skeleton, map_skeleton, point_tracks
 
 G = 9.81
 
@@ -126,7 +126,7 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
     scale = height_m / h_units if h_units > 0 else 1.0
     needed = {i for kind, i in points.values()} | set(sk.orient.values())
     pos, rot, ends = forward_kinematics(motion, scale=scale, needed=needed)
-    tr = {p: (pos[:, i] if kind == "joint" else ends[i]) for p, (kind, i) in points.items()}
+    tr = point_tracks(points, pos, ends)
     dt = motion.frame_time
     n = len(pos)
     t = np.arange(n) * dt

@@ -24,6 +24,13 @@ class ExportPlan:
 
     jobs: list = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    videos: dict = field(default_factory=dict)    # session folder -> VideoInfo, read once
+
+    def video(self, session):
+        """The session video's facts, indexed once for planning and export."""
+        if session.folder not in self.videos:
+            self.videos[session.folder] = video_info(session)
+        return self.videos[session.folder]
 
 
 def plan_export(folders, annotator: str | None = None, all_annotators: bool = False) \
@@ -38,7 +45,7 @@ def plan_export(folders, annotator: str | None = None, all_annotators: bool = Fa
                                  f"(annotators: {', '.join(names) or 'none'})")
             names = [annotator]
         elif not all_annotators and len(names) > 1:
-            fps = video_info(s).fps if s.video else None
+            fps = plan.video(s).fps if s.video else None
             full = [n for n in names if not pose_only(s, current_keys(s, n, fps).annotation)]
             if not full:
                 raise InputError(f"{folder}: every annotator ({', '.join(names)}) keyed only "
@@ -58,11 +65,11 @@ def plan_export(folders, annotator: str | None = None, all_annotators: bool = Fa
 def export_tables(plan: ExportPlan, rate="hr", progress=None) -> tuple[Table, list[Table]]:
     """The rows of every planned (session, annotator), one table each and all
     together. Unsaved journal edits are included (and named in the notes)."""
-    tables, cache = [], {}
+    tables, logs = [], {}
     for s, name in plan.jobs:
-        if s.folder not in cache:
-            cache[s.folder] = (read_hr_log(s.hr_log, s.hr_format), video_info(s))
-        log, v = cache[s.folder]
+        if s.folder not in logs:
+            logs[s.folder] = read_hr_log(s.hr_log, s.hr_format)
+        log, v = logs[s.folder], plan.video(s)
         keys = current_keys(s, name, v.fps)
         if keys.journal_edits:
             plan.notes.append(f"{s.folder}: {name}: {keys.journal_edits} edit"

@@ -95,12 +95,9 @@ class JointTree:
         if self.side[i]:
             return self.side[i]
         votes = {"l": 0, "r": 0}
-        stack = list(self.kids[i])
-        while stack:
-            k = stack.pop()
+        for k in subtree(self, i)[1:]:
             if self.side[k]:
                 votes[self.side[k]] += 1
-            stack += self.kids[k]
         if votes["l"] != votes["r"]:
             return "l" if votes["l"] > votes["r"] else "r"
         return None

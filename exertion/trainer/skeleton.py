@@ -40,11 +40,11 @@ from exertion.trainer.joints import (ARM_WORDS, LEG_WORDS, LIMB, SIDES, ChainPoi
                                      role_name, side_of, subtree)
 from exertion.trainer.kinematics import forward_kinematics
 
-__all__ = ["Skeleton", "POINTS", "map_skeleton", "side_of", "plain", "role_name"]
+__all__ = ["Skeleton", "POINTS", "map_skeleton", "point_tracks", "side_of", "plain",
+           "role_name"]
 
 POINTS = ("head_top", "neck", "hips") + tuple(f"{s}_{p}" for s in SIDES for limb in LIMB
                                               for p in LIMB[limb])
-END_POINTS = ("head_top", "l_hand_end", "r_hand_end", "l_toe_end", "r_toe_end")
 ANKLE_HEIGHT = 0.039      # of the standing height (Drillis & Contini 1966)
 AXES = "xyz"
 
@@ -92,6 +92,12 @@ class Skeleton:
                 "height_units": round(self.height_units, 4), "height_method": self.height_method,
                 "units": self.units, "points": {p: self.where(p) for p in POINTS},
                 "how": {p: self.how.get(p, "hierarchy") for p in POINTS}, "notes": self.notes}
+
+
+def point_tracks(points: dict, pos: np.ndarray, ends: dict) -> dict[str, np.ndarray]:
+    """Each point's positions over frames, from ``forward_kinematics``'s joint
+    positions and End Sites."""
+    return {p: (pos[:, i] if kind == "joint" else ends[i]) for p, (kind, i) in points.items()}
 
 
 # -- the whole body -------------------------------------------------------
@@ -185,8 +191,7 @@ def _by_hierarchy(t: JointTree):
     return found, notes
 
 
-def _up_axis(tr: dict, motion: Motion, forced: str | None, source) -> tuple[int, float, bool,
-                                                                             str | None]:
+def _up_axis(tr: dict, forced: str | None, source) -> tuple[int, float, bool, str | None]:
     if forced is not None:
         f = forced.strip().lower()
         m = re.fullmatch(r"([+-]?)([xyz])", f)
@@ -237,9 +242,8 @@ def map_skeleton(motion: Motion, mapping_file=None) -> Skeleton:
     sample = motion.frames[np.unique(np.linspace(0, n - 1, min(n, 240)).astype(int))]
     needed = {i for _, i in points.values()}
     pos, _, ends = forward_kinematics(motion, sample, needed=needed)
-    tr = {p: (pos[:, i] if k == "joint" else ends[i]).astype(float)
-          for p, (k, i) in points.items()}
-    up, sign, detected, note = _up_axis(tr, motion, up_forced, mapping_file)
+    tr = {p: v.astype(float) for p, v in point_tracks(points, pos, ends).items()}
+    up, sign, detected, note = _up_axis(tr, up_forced, mapping_file)
     if note:
         notes.append(note)
     height, method = _standing_height(t, points, tr, up, sign)

@@ -143,7 +143,7 @@ def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=N
                 oof[s][m][ch] = p
                 cv[ch][m][s] = 100 * ex.rmse(p, y)
         tick(ch)
-    mo = select_multi_output(X, Y, schemes[sel], ex.oof_predict, ex.rmse)
+    mo = select_multi_output(X, Y, schemes[sel])
     for s, folds in schemes.items():
         P = ex.oof_predict(lambda: MultiOutput(*mo), X, Y, folds)
         for j, ch in enumerate(chans):
