@@ -181,14 +181,6 @@ def _motion_checked(data: bytes, must_read: bool) -> None:
     shutil.rmtree(p.parent)
 
 
-def test_bvh_reader_and_mapping_raise_only_their_own_errors():
-    @FUZZ
-    @given(mutated(_bvh_seed()))
-    def run(data):
-        _motion_checked(data, must_read=False)
-    run()
-
-
 @st.composite
 def finite_frames(draw, seed: bytes):
     """The seed BVH with frame values replaced by finite numbers of any size
@@ -206,11 +198,15 @@ def finite_frames(draw, seed: bytes):
     return head + b"Frame Time:" + t_line + b"\n" + b"\n".join(lines)
 
 
-def test_bvh_mapping_and_kinematics_take_any_finite_motion():
+@pytest.mark.parametrize("damage, must_read", [
+    (mutated, False),          # any damage: the reader and the mapping raise only ours
+    (finite_frames, True),     # any finite motion: it reads, and the kinematics stay finite
+], ids=["mutated", "finite-frames"])
+def test_bvh_reader_mapping_and_kinematics(damage, must_read):
     @FUZZ
-    @given(finite_frames(_bvh_seed()))
+    @given(damage(_bvh_seed()))
     def run(data):
-        _motion_checked(data, must_read=True)
+        _motion_checked(data, must_read)
     run()
 
 

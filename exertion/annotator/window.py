@@ -60,7 +60,6 @@ class AnnotatorWindow(QMainWindow):
                  hr_log=None, jump_frames: int = 10, reaction_delay_ms: int = 0,
                  avatar_size: int = 512, poses: list[float] | None = None, devices=None):
         super().__init__()
-        self.devices = devices
         self.session = session
         self.store = store
         self.video = video

@@ -8,8 +8,6 @@ import sys
 import click
 
 from exertion.cli.params import Number, OutputPath
-from exertion.io.guard import check_output
-from exertion.io.session_file import load_session
 
 
 def _app():
@@ -35,9 +33,6 @@ def annotate(session, annotator, poses_name, screenshot, quit_after, model):
     bindings file: the keys.toml in exertion's config folder
     (e.g. ~/.config/exertion/keys.toml): [keys] undo = "Ctrl+Z".
     """
-    if screenshot:
-        check_output(screenshot, sessions=[load_session(session, check_files=False)],
-                     suffixes=(".png",), what="--screenshot")
     sys.exit(_app().run(session, annotator, poses_name, screenshot, quit_after, model))
 
 
@@ -51,9 +46,6 @@ def demo(annotator, sample, screenshot, quit_after):
     """Open a bundled sample session (copied to your data folder) to key."""
     app = _app()
     folder = app.prepare_demo(sample)
-    if screenshot:
-        check_output(screenshot, sessions=[load_session(folder, check_files=False)],
-                     suffixes=(".png",), what="--screenshot")
     click.echo(f"demo session: {folder}")
     sys.exit(app.run(folder, annotator, None, screenshot, quit_after))
 

@@ -9,7 +9,6 @@ import click
 from exertion.cli.params import Number, OutputPath, fmt_s, to_json
 from exertion.errors import SessionError
 from exertion.io.audio import read_audio
-from exertion.io.guard import check_output
 from exertion.io.inspect import check_session, session_info
 from exertion.io.session_file import load_session
 from exertion.io.sync import sync_session
@@ -106,8 +105,6 @@ def sync(session, beep_hz, window, pick, as_json, plot):
     if window and window[1] <= window[0]:
         raise click.BadParameter(f"{window[0]:g} {window[1]:g}: END must come after START",
                                  param_hint="--window")
-    if plot:
-        check_output(plot, sessions=[s], suffixes=(".png",), what="--plot")
     audio = read_audio(s.video, tuple(window) if window else None) if s.video else None
     r = sync_session(s, beep_hz, window, None if pick is None else pick - 1, audio)
     if plot:

@@ -122,7 +122,7 @@ def _find_frequency(y, fs, t0):
         c1 = int(min(len(y), (t[j] + 2.0) * fs))
         env = envelope(y[c0:c1], fs, freq, COARSE_SMOOTH_S)
         floor = float(np.median(env)) + 1e-12
-        cands = _candidates(env, fs, floor, y[c0:c1], freq)
+        cands = _pure(_candidates(env, fs, floor), y[c0:c1], fs, freq)
         if not cands:
             continue
         score = max(sc for _, _, sc in cands)
@@ -156,10 +156,14 @@ def purity(y: np.ndarray, fs: float, s: int, e: int, freq: float) -> float:
     return float(narrow / wide)
 
 
-def _candidates(env, fs, floor, y=None, freq=None):
+def _pure(cands, y, fs, freq):
+    """The candidates that are one steady pitch (a voice's harmonics are not)."""
+    return [c for c in cands if purity(y, fs, c[0], c[1], freq) >= MIN_PURITY]
+
+
+def _candidates(env, fs, floor):
     """(start, end, score dB) of steady stretches over the threshold: a beep
-    holds its level (a clank or a vowel rises and decays) in one pitch (a
-    voice's harmonics do not: ``purity``, when the sound is given)."""
+    holds its level (a clank or a vowel rises and decays)."""
     above = env > floor * 10 ** (THRESHOLD_DB / 20)
     out = []
     for s, e in _segments(above):
@@ -171,7 +175,7 @@ def _candidates(env, fs, floor, y=None, freq=None):
         first, last = env[s: s + q], env[e - q: e]
         steady = (np.std(mid) < 0.35 * level and len(first) and len(last)
                   and np.mean(last) > 0.75 * np.mean(first))
-        if steady and (y is None or purity(y, fs, s, e, freq) >= MIN_PURITY):
+        if steady:
             out.append((s, e, float(20 * np.log10(level / floor))))
     return out
 
@@ -223,9 +227,9 @@ def detect_beep(audio: Audio, frequency: float | None = None, window=None,
         frequency, _ = _find_frequency(y, fs, t0)
     env = envelope(y, fs, frequency, COARSE_SMOOTH_S)
     floor = float(np.median(env)) + 1e-12
-    cands = _candidates(env, fs, floor, y, frequency)
+    loud = _candidates(env, fs, floor)
+    cands = _pure(loud, y, fs, frequency)
     if not cands:
-        loud = _candidates(env, fs, floor)
         best = float(20 * np.log10(env.max() / floor))
         where = t0 + int(np.argmax(env)) / fs
         if loud:
