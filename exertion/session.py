@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from exertion.channels import DEFAULT_CHANNELS, Channel
+from exertion.proposal import is_proposal_file
 
 SEXES = ("female", "male")
 EXERCISE_KINDS = ("cardio", "strength")
@@ -116,9 +117,17 @@ class Session:
         return self.annotations_dir / f"{annotator}.json"
 
     def annotators(self) -> list[str]:
+        """Whose keys the session holds (proposal layers are nobody's)."""
         if not self.annotations_dir.is_dir():
             return []
-        return sorted(p.stem for p in self.annotations_dir.glob("*.json"))
+        return sorted(p.stem for p in self.annotations_dir.glob("*.json")
+                      if not is_proposal_file(p))
+
+    def proposal_layers(self) -> list[str]:
+        """The layers ``exertion assist`` wrote (annotations/<layer>.json)."""
+        if not self.annotations_dir.is_dir():
+            return []
+        return sorted(p.stem for p in self.annotations_dir.glob("*.json") if is_proposal_file(p))
 
     def exercise_at(self, t: float) -> Exercise | None:
         for e in self.exercises:

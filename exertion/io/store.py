@@ -30,13 +30,14 @@ from pathlib import Path
 from exertion.annotation import Annotation
 from exertion.editor import Editor
 from exertion.edits import Change
-from exertion.errors import LockedError
+from exertion.errors import InputError, LockedError
 from exertion.io.annotation_file import (annotation_text, check_annotator_name,
                                          read_annotation, write_annotation)
 from exertion.io.atomic import atomic_write_text
 from exertion.io.atomic import remove_stale_temporaries
 from exertion.io.journal import JournalWriter, read_journal
 from exertion.io.lock import AnnotatorLock
+from exertion.proposal import is_proposal_file
 from exertion.session import Session
 
 
@@ -72,6 +73,9 @@ class AnnotationStore:
                  autosave_s: float = 10.0, fsync_interval_s: float = 0.25):
         self.session = session
         self.annotator = check_annotator_name(annotator)
+        if is_proposal_file(session.annotation_path(annotator)):
+            raise InputError(f"annotations/{annotator}.json is a proposal layer (exertion "
+                             "assist), not an annotator's keys: choose another annotator name")
         self.frame_rate = frame_rate
         self.autosave_s = autosave_s
         folder = session.annotations_dir

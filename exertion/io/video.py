@@ -296,6 +296,26 @@ class VideoSource:
         i = self.index_at(t)
         return i, self.frame(i)
 
+    def iter_frames(self, start: int = 0, stop: int | None = None):
+        """Every frame from ``start`` to before ``stop``, in order: (index, RGB).
+
+        For a pass over the whole video (analysis): a decoder of its own,
+        no cache, no seeking after the first; the viewer's frames are not
+        disturbed. A frame the file cannot decode is skipped."""
+        stop = len(self.index) if stop is None else min(stop, len(self.index))
+        if start >= stop:
+            return
+        dec = _Decoder(self.decode_path, self._decode_index, self.rotation)
+        try:
+            dec.seek_before(start)
+            for i, frame in dec.frames():
+                if i >= stop:
+                    break
+                if i >= start:
+                    yield i, dec._rgb(frame)
+        finally:
+            dec.close()
+
     def cached(self, i: int) -> bool:
         return i in self._cache
 

@@ -1,0 +1,170 @@
+"""``annotations/<layer>.json`` of schema ``exertion-proposals``: a proposal
+layer, read and written.
+
+The schema comes first in the file, so that a listing tells layers from
+annotators' files by their first bytes (``exertion.proposal``). Writing
+never replaces an annotator's file; reading names every problem.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from exertion._version import __version__
+from exertion.channels import channel_for
+from exertion.errors import InputError, SessionError
+from exertion.io.annotation_file import check_annotator_name
+from exertion.io.atomic import atomic_write_text
+from exertion.io.checks import Checker, shown
+from exertion.io.jsonsafe import finite
+from exertion.proposal import (PROPOSAL_SCHEMA, PROPOSAL_SCHEMA_VERSION, ProposalLayer,
+                               ProposedChannel, is_proposal_file)
+
+
+def layer_to_json(layer: ProposalLayer) -> dict:
+    return {
+        "schema": PROPOSAL_SCHEMA,
+        "schema_version": PROPOSAL_SCHEMA_VERSION,
+        "layer": layer.name,
+        "created": layer.created,
+        "modified": layer.modified or layer.created,
+        "tool_version": __version__,
+        "frame_rate": layer.frame_rate,
+        "provenance": finite(layer.provenance),
+        "gaps": [[round(a, 6), round(b, 6)] for a, b in layer.gaps],
+        "channels": [
+            {"id": pc.channel.id, "label": pc.channel.label, "colour": pc.channel.colour,
+             "lo": pc.lo, "hi": pc.hi,
+             "times": np.round(pc.times, 6).tolist(), "values": np.round(pc.values, 5).tolist()}
+            for pc in layer.channels.values()
+        ],
+    }
+
+
+def write_layer(path: str | Path, layer: ProposalLayer) -> None:
+    """Write (or replace) a layer; an annotator's file of that name is refused."""
+    path = Path(path)
+    check_annotator_name(layer.name)
+    if path.exists() and not is_proposal_file(path):
+        raise InputError(f"annotations/{path.name} holds an annotator's keys: a proposal layer "
+                         "never replaces them (choose another --layer name)")
+    atomic_write_text(path, json.dumps(layer_to_json(layer), separators=(",", ":"),
+                                         allow_nan=False) + "\n")
+
+
+def read_layer(path: str | Path, channels=None) -> ProposalLayer:
+    path = Path(path)
+    label = f"annotations/{path.name}"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise SessionError(f"{label}: not UTF-8 text (byte {e.start})") from None
+    except OSError as e:
+        raise InputError(f"{label}: cannot read ({e.strerror})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise SessionError(f"{label}: not valid JSON (line {e.lineno}, column {e.colno}): "
+                           f"{e.msg}") from None
+    return parse_layer(data, label, channels)
+
+
+def parse_layer(data, label: str, channels=None) -> ProposalLayer:
+    if not isinstance(data, dict):
+        raise SessionError(f"{label}: expected a JSON object, got {shown(data)}")
+    c = Checker(label)
+    if data.get("schema") != PROPOSAL_SCHEMA:
+        raise SessionError(f"{label}: schema: expected {PROPOSAL_SCHEMA!r}, "
+                           f"got {shown(data.get('schema'))}")
+    version = data.get("schema_version")
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise SessionError(f"{label}: schema_version: expected a whole number of at least 1, "
+                           f"got {shown(version)}")
+    if version > PROPOSAL_SCHEMA_VERSION:
+        raise SessionError(f"{label}: schema_version {version} is newer than this exertion "
+                           f"understands ({PROPOSAL_SCHEMA_VERSION}); update exertion")
+    name = c.string(data, "layer", "layer")
+    rate = c.number(data, "frame_rate", "frame_rate", lo=1e-3, hi=1e4)
+    created = c.string(data, "created", "created", required=False, default="")
+    modified = c.string(data, "modified", "modified", required=False, default="")
+    provenance = data.get("provenance", {})
+    if not isinstance(provenance, dict):
+        c.problem("provenance", f"expected an object, got {shown(provenance)}")
+        provenance = {}
+    gaps = []
+    raw_gaps = data.get("gaps", [])
+    if not isinstance(raw_gaps, list):
+        c.problem("gaps", f"expected a list of [start, end] pairs, got {shown(raw_gaps)}")
+        raw_gaps = []
+    for i, g in enumerate(raw_gaps):
+        if (not isinstance(g, list) or len(g) != 2 or not all(_finite(x) for x in g)
+                or g[0] > g[1]):
+            c.problem(f"gaps[{i}]", f"expected [start, end] seconds, got {shown(g)}")
+            continue
+        gaps.append((float(g[0]), float(g[1])))
+    known = {ch.id: ch for ch in channels or ()}
+    out: dict[str, ProposedChannel] = {}
+    items = data.get("channels")
+    if not isinstance(items, list):
+        c.problem("channels", f"expected a list, got {shown(items)}")
+        items = []
+    for i, ch in enumerate(items):
+        f = f"channels[{i}]"
+        if not isinstance(ch, dict):
+            c.problem(f, f"expected an object, got {shown(ch)}")
+            continue
+        cid = c.string(ch, "id", f + ".id")
+        if cid is None:
+            continue
+        if cid in out:
+            c.problem(f + ".id", f"duplicate channel {cid!r}")
+            continue
+        lo = c.number(ch, "lo", f + ".lo", lo=0, hi=1, required=False, default=0.0)
+        hi = c.number(ch, "hi", f + ".hi", lo=0, hi=1, required=False, default=1.0)
+        t = _numbers(c, ch.get("times"), f + ".times")
+        v = _numbers(c, ch.get("values"), f + ".values")
+        if t is None or v is None or lo is None or hi is None:
+            continue
+        if len(t) != len(v):
+            c.problem(f, f"times has {len(t)} entries but values has {len(v)}")
+            continue
+        if len(t) > 1 and np.any(np.diff(t) <= 0):
+            j = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+            c.problem(f + f".times[{j}]", f"times must increase, got {t[j]:g} after {t[j-1]:g}")
+            continue
+        if np.any(t < 0) or np.any((v < 0) | (v > 1)):
+            c.problem(f, "times must be at or after 0 s and values from 0 to 1")
+            continue
+        if hi < lo:
+            c.problem(f + ".hi", f"expected at least lo ({lo:g}), got {hi:g}")
+            continue
+        try:
+            channel = known.get(cid) or channel_for(cid, ch.get("label"), ch.get("colour"),
+                                                    index=i)
+        except ValueError as e:
+            c.problem(f, str(e))
+            continue
+        out[cid] = ProposedChannel(channel, t, v, float(lo), float(hi))
+    if c.problems:
+        raise SessionError(c.problems)
+    return ProposalLayer(name, out, float(rate), gaps, provenance, created, modified)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _numbers(c: Checker, value, field: str):
+    if not isinstance(value, list):
+        c.problem(field, f"expected a list of numbers, got {shown(value)}")
+        return None
+    for j, x in enumerate(value):
+        if not _finite(x):
+            c.problem(f"{field}[{j}]", f"expected a number, got {shown(x)}")
+            return None
+    return np.asarray(value, dtype=np.float64)
+
