@@ -133,6 +133,15 @@ class Editor:
         return self.do(edits.write_keys(self.annotation, channel, times, values, replace_span=True),
                        gesture, "write keys")
 
+    def replace_spans(self, keys: dict, t0: float, t1: float, label: str = "accept proposals",
+                      gesture=None) -> bool:
+        """``keys``: channel -> (times, values); each channel's keys in
+        [t0, t1] become those, all channels in one undo step."""
+        changes = []
+        for ch, (t, v) in keys.items():
+            changes += edits.replace_span(self.annotation, ch, t0, t1, t, v)
+        return self.do(changes, gesture, label)
+
     def delete_keys(self, t0: float, t1: float, channels=None, gesture=None) -> bool:
         return self.do(edits.delete_keys(self.annotation, t0, t1, channels), gesture,
                        "delete keys")

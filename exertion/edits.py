@@ -167,6 +167,30 @@ def write_keys(annotation: Annotation, channel: str, times, values,
     return [] if change.empty else [change]
 
 
+def replace_span(annotation: Annotation, channel: str, t0: float, t1: float, times,
+                 values) -> list[Change]:
+    """Every key with t0 <= time <= t1 goes; the given keys inside the span
+    come (accepting a proposal over a span: what was there is replaced)."""
+    track = annotation.track(channel)
+    ch = annotation.channel(channel)
+    t = np.asarray(times, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if t.shape != v.shape or not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise ValueError("times and values must be finite and of one length")
+    lo, hi = min(t0, t1), max(t0, t1)
+    inside = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+    t = np.atleast_1d(track.snap(np.maximum(t[inside], 0.0)))
+    v = np.atleast_1d(ch.clip(v[inside]))
+    if len(t) > 1:
+        last = np.append(np.diff(t) > 1e-6, True)
+        t, v = t[last], v[last]
+    idx = track.between(lo, hi)
+    old_t, old_v = track.times[idx].copy(), track.values[idx].copy()
+    if np.array_equal(old_t, t) and np.array_equal(old_v, v):
+        return []
+    return [KeyChange(channel, old_t, old_v, t, v)]
+
+
 def set_key(annotation: Annotation, channel: str, t: float, value: float) -> list[Change]:
     return write_keys(annotation, channel, [t], [value])
 

@@ -51,6 +51,9 @@ class Actions:
             "save": lambda: self.w.store.save(),
             "pass_mode": self.toggle_pass_mode,
             "toggle_ghost": self.toggle_ghost,
+            "toggle_proposals": self.toggle_proposals,
+            "accept_proposal": lambda: self.accept([self.k.active_channel]),
+            "accept_proposals_all": lambda: self.accept(list(self.w.channel_ids)),
             "help": lambda: self.w.help.setVisible(not self.w.help.isVisible()),
         }
 
@@ -130,6 +133,16 @@ class Actions:
 
     def toggle_pass_mode(self):
         self.k.pass_mode = not self.k.pass_mode
+
+    def accept(self, channels):
+        self.w.statusBar().showMessage(self.w.accept_proposals(channels), 6000)
+
+    def toggle_proposals(self):
+        tl = self.w.timeline
+        if tl.has_proposals:
+            tl.show_proposals(not tl.proposals_visible)
+        else:
+            self.w.show_banner("no proposals to show: exertion assist SESSION makes them")
 
     def toggle_ghost(self):
         tl = self.w.timeline

@@ -101,7 +101,7 @@ def configure_process() -> None:
 
 def build_window(session_dir, annotator: str, poses_name: str | None = None,
                  avatar_size: int = 384, autosave_s: float = 10.0, devices=None,
-                 model: str | None = None):
+                 model: str | None = None, proposals: str | None = None):
     """Open everything a keying session needs; returns (window, messages)."""
     configure_process()
 
@@ -132,6 +132,10 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
                              hr_log=hr, avatar_size=avatar_size, poses=poses, devices=devices)
     if model:
         messages.append(_attach_model(window, model))
+    if poses is None and proposals != "none":
+        note = _attach_proposals(window, session, proposals)
+        if note:
+            messages.append(note)
     for m in messages:
         window.show_banner(m)
     return window, messages
@@ -152,9 +156,30 @@ def _attach_model(window, model: str) -> str:
         return f"model prediction not shown: {e}"
 
 
+def _attach_proposals(window, session, name: str | None) -> str | None:
+    """The named proposal layer, or the most recently written one; blind
+    mode never shows any (they would tell the annotator what to key)."""
+    from exertion.io.proposal_file import read_layer
+
+    layers = session.proposal_layers()
+    if name is None:
+        if not layers:
+            return None
+        name = max(layers, key=lambda n: session.annotation_path(n).stat().st_mtime)
+    elif name not in layers:
+        return (f"proposals not shown: no layer {name!r} in annotations/ "
+                f"(layers: {', '.join(layers) or 'none'})")
+    path = session.annotation_path(name)
+    try:
+        layer = read_layer(path, session.channels)
+    except InputError as e:
+        return f"proposals not shown: {e}"
+    return window.set_proposals(layer, path)
+
+
 def run(session_dir, annotator: str | None = None, poses_name: str | None = None,
         screenshot: str | None = None, quit_after: float | None = None,
-        model: str | None = None) -> int:
+        model: str | None = None, proposals: str | None = None) -> int:
     offscreen = headless()
     if not offscreen:
         check_display()
@@ -179,7 +204,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     devices.start()
     try:
         window, messages = build_window(session_dir, annotator, poses_name, devices=devices,
-                                        model=model)
+                                        model=model, proposals=proposals)
     except BaseException:
         devices.stop()
         raise

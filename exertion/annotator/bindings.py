@@ -55,6 +55,10 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
     "save": (("Ctrl+S",), "save now"),
     "pass_mode": (("Ctrl+P",), "guided pass mode on / off"),
     "toggle_ghost": (("G",), "show / hide the model's prediction (dashed)"),
+    "toggle_proposals": (("P",), "show / hide the proposals of exertion assist (dash-dotted)"),
+    "accept_proposal": (("T",), "accept the active channel's proposals over the loop (or all)"),
+    "accept_proposals_all": (("Shift+T",), "accept every channel's proposals over the loop "
+                             "(or all)"),
     "help": (("F1", "?"), "this help"),
 }
 

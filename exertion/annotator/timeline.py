@@ -60,10 +60,64 @@ class _Keys(pg.ScatterPlotItem):
         ev.accept()
 
 
+class _Proposal(pg.PlotCurveItem):
+    """A proposal layer's channel, dashed; dragging it up or down rescales
+    its range (the top follows the hand; with Shift the whole range moves)."""
+
+    def __init__(self, timeline, channel):
+        c = QColor(channel.colour).lighter(150)
+        super().__init__(pen=pg.mkPen(c, width=1.6, style=Qt.PenStyle.DashDotLine))
+        self.setClickable(True, width=10)
+        self.setZValue(15)
+        self.timeline = timeline
+        self.channel = channel.id
+        self._start = None
+
+    def mouseDragEvent(self, ev):
+        if ev.button() != Qt.MouseButton.LeftButton:
+            ev.ignore()
+            return
+        vb = self.getViewBox()
+        if ev.isStart():
+            if not self.mouseShape().contains(ev.buttonDownPos()):
+                ev.ignore()
+                return
+            pc = self.timeline.proposal_channel(self.channel)
+            y0 = float(vb.mapSceneToView(ev.buttonDownScenePos()).y())
+            self._start = (pc.lo, pc.hi, y0)
+        if self._start is None:
+            ev.ignore()
+            return
+        lo, hi, y0 = self._start
+        y = float(vb.mapSceneToView(ev.scenePos()).y())
+        shift = bool(ev.modifiers() & Qt.KeyboardModifier.ShiftModifier)
+        new = rescale(lo, hi, y0, y, shift)
+        self.timeline.preview_rescale(self.channel, *new)
+        if ev.isFinish():
+            self._start = None
+            self.timeline.rescale_requested.emit(self.channel, *new)
+        ev.accept()
+
+
+def rescale(lo: float, hi: float, y0: float, y: float, shift: bool) -> tuple[float, float]:
+    """The range after dragging a proposal curve from y0 to y: the point
+    grabbed follows the hand (its share of the range kept), or with Shift
+    the range moves as a whole."""
+    if shift:
+        d = float(np.clip(y - y0, -lo, 1 - hi))
+        return lo + d, hi + d
+    share = (y0 - lo) / (hi - lo) if hi - lo > 1e-6 else 1.0
+    if share <= 0.05:                          # grabbed near the bottom: move the bottom
+        return float(np.clip(y, 0, hi)), hi
+    top = lo + (y - lo) / share
+    return lo, float(np.clip(top, lo + 0.01, 1.0))
+
+
 class Timeline(pg.PlotWidget):
     seek_requested = Signal(float)
     move_requested = Signal(str, object, float, float)  # channel, times, dt, dv
     selection_changed = Signal()
+    rescale_requested = Signal(str, float, float)        # channel, lo, hi
 
     def __init__(self, channels, duration: float, fps: float):
         super().__init__(background="#1b1d21")
@@ -122,6 +176,12 @@ class Timeline(pg.PlotWidget):
             item.setZValue(20)      # over the keys: the point is to compare
             p.addItem(item)
             self.ghost_curves[ch.id] = item
+        self._layer = None          # a ProposalLayer (exertion assist)
+        self.proposal_curves = {}
+        for ch in channels:
+            item = _Proposal(self, ch)
+            p.addItem(item)
+            self.proposal_curves[ch.id] = item
 
     def _sync_views(self):
         self.hr_view.setGeometry(self.getPlotItem().getViewBox().sceneBoundingRect())
@@ -181,6 +241,50 @@ class Timeline(pg.PlotWidget):
             tr = self._tracks.get(cid)
             top = float(tr.values.max()) if tr is not None and len(tr) else None
             item.setData(g.times, scaled(g, cid, top), connect="finite")
+
+    # -- proposals -------------------------------------------------------------
+    def set_proposals(self, layer):
+        """A proposal layer (or None) drawn dash-dotted in each channel's colour,
+        broken where no face was found."""
+        self._layer = layer
+        for cid, item in self.proposal_curves.items():
+            pc = layer.channels.get(cid) if layer is not None else None
+            if pc is None:
+                item.setData([], [])
+            else:
+                self._draw_proposal(item, pc)
+
+    def _draw_proposal(self, item, pc, lo=None, hi=None):
+        if lo is not None:
+            pc = pc.rescaled(lo, hi)
+        t, v = pc.times, pc.scaled()
+        if len(t) > 1 and self._layer.gaps:
+            starts = np.array([a for a, _ in self._layer.gaps])
+            before = np.searchsorted(t, starts) - 1       # the key before each gap
+            broken = np.unique(before[(before >= 0) & (before < len(t) - 1)])
+            mid = (t[broken] + t[broken + 1]) / 2
+            t = np.insert(t, broken + 1, mid)
+            v = np.insert(v, broken + 1, np.nan)
+        item.setData(t, v, connect="finite")
+
+    def proposal_channel(self, cid: str):
+        return self._layer.channels[cid]
+
+    def preview_rescale(self, cid: str, lo: float, hi: float):
+        self._draw_proposal(self.proposal_curves[cid], self._layer.channels[cid], lo, hi)
+
+    def show_proposals(self, on: bool):
+        for item in self.proposal_curves.values():
+            item.setVisible(on)
+
+    @property
+    def has_proposals(self) -> bool:
+        return self._layer is not None
+
+    @property
+    def proposals_visible(self) -> bool:
+        return self._layer is not None and any(i.isVisible()
+                                               for i in self.proposal_curves.values())
 
     def set_tracks(self, tracks: dict):
         self._tracks = tracks

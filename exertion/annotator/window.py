@@ -92,6 +92,9 @@ class AnnotatorWindow(QMainWindow):
         self.timeline.set_exercises(session.exercises)
         self.timeline.seek_requested.connect(self.seek)
         self.timeline.move_requested.connect(self._move_keys)
+        self.timeline.rescale_requested.connect(self._rescale_proposal)
+        self.proposals = None           # a ProposalLayer, and the file it came from
+        self.proposals_path = None
         self.panel = ChannelPanel(session.channels)
         for s in self.panel.sliders.values():
             s.moved.connect(self._slider_moved)
@@ -221,6 +224,53 @@ class AnnotatorWindow(QMainWindow):
         self.timeline.show_ghost(True)
         return f"dashed curves: {label}'s prediction (G hides them)" + \
             (f"; {g.note}" if g.note else "")
+
+    def set_proposals(self, layer, path) -> str:
+        """Show a proposal layer (exertion assist) as dash-dotted curves; its keys
+        enter this annotator's only by accepting (T, Shift+T)."""
+        self.proposals, self.proposals_path = layer, path
+        self.timeline.set_proposals(layer)
+        self.timeline.show_proposals(True)
+        weak = [cid for cid, info in layer.provenance.get("scaling", {}).items()
+                if isinstance(info, dict) and info.get("note")]
+        return (f"dash-dotted curves: proposals of layer {layer.name!r}; T accepts the active "
+                "channel's over the loop (or all of it), Shift+T every channel's, P hides them; "
+                "drag a curve to rescale it"
+                + (f"; weak measure: {', '.join(weak)}" if weak else ""))
+
+    def accept_proposals(self, channels: list[str]) -> str:
+        """The proposals of ``channels`` replace their keys over the loop span
+        (or the whole video): one undo step. Returns the status line."""
+        layer = self.proposals
+        if layer is None:
+            return "no proposals: run exertion assist on this session first"
+        span = self.transport.loop or (0.0, self.transport.duration)
+        keys = {c: layer.channels[c].between(*span) for c in channels if c in layer.channels}
+        if not keys:
+            return "the proposal layer has none of these channels"
+        self.keying.release_all()
+        before = {c: len(self.store.annotation.track(c).between(*span)) for c in keys}
+        if not self.store.editor.replace_spans(keys, *span):
+            return "the proposals are already the keys there"
+        added = sum(len(t) for t, _ in keys.values())
+        where = "over the loop" if self.transport.loop else "over the whole video"
+        names = ", ".join(self.session.channels[self.channel_ids.index(c)].label for c in keys)
+        return (f"accepted {names} {where}: {added} keys (replacing {sum(before.values())}); "
+                "Ctrl+Z undoes")
+
+    def _rescale_proposal(self, cid: str, lo: float, hi: float):
+        from exertion.annotation import now_iso
+        from exertion.io.proposal_file import write_layer
+
+        layer = self.proposals
+        layer.channels[cid] = layer.channels[cid].rescaled(lo, hi)
+        layer.modified = now_iso()
+        self.timeline.set_proposals(layer)
+        try:
+            write_layer(self.proposals_path, layer)
+            self.statusBar().showMessage(f"{cid} proposals now span {lo:.2f}-{hi:.2f}", 3000)
+        except (OSError, InputError) as e:
+            self.statusBar().showMessage(f"proposal range not saved: {e}", 5000)
 
     def _show_heart_rate(self):
         s, log = self.session.sync, self.hr_log

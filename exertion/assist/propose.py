@@ -49,6 +49,7 @@ def _noise(m: np.ndarray) -> float:
 @dataclass
 class Settings:
     smooth_s: float = 0.07          # Gaussian sigma
+    median_s: float = 0.2           # running median before it (outliers)
     peak_percentile: float = 99.0   # full intensity
     tolerance: float = DEFAULT_TOLERANCE
     blink_ratio: float = 0.6        # an eye below this share of its running median
@@ -73,12 +74,17 @@ def runs(ok: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
-def _smooth(v: np.ndarray, sigma: float) -> np.ndarray:
+def _smooth(v: np.ndarray, sigma: float, median: int) -> np.ndarray:
+    """A running median first (a landmark that jumps for a frame or a few is
+    an outlier, not a movement), then a Gaussian; each run on its own."""
     out = v.copy()
-    if sigma <= 0:
-        return out
     for a, b in runs(np.isfinite(v)):
-        out[a:b] = gaussian_filter1d(v[a:b], sigma, mode="nearest")
+        seg = v[a:b]
+        if median > 1 and len(seg) >= median:
+            seg = median_filter(seg, size=median, mode="nearest")
+        if sigma > 0:
+            seg = gaussian_filter1d(seg, sigma, mode="nearest")
+        out[a:b] = seg
     return out
 
 
@@ -157,7 +163,7 @@ def propose(fm: FaceMeasures, channels: list[str], exercises=(), settings: Setti
         if name == "eye_aperture":
             m, blinks = reject_blinks(m, fps, s.blink_ratio, s.blink_max_s)
         noise = _noise(m)
-        m = _smooth(m, s.smooth_s * fps)
+        m = _smooth(m, s.smooth_s * fps, int(round(s.median_s * fps)) | 1)
         v, info = scale(m, direction, rest, fps, s.peak_percentile, noise)
         info["measure"] = name
         out[ch], scaling[ch] = v, info

@@ -25,7 +25,9 @@ def _app():
 @click.option("--quit-after", type=Number(0, 86400, "s"), help="Close after this many seconds.")
 @click.option("--model", metavar="DIR|default",
               help="Show this model's prediction as dashed ghost curves (G toggles them).")
-def annotate(session, annotator, poses_name, screenshot, quit_after, model):
+@click.option("--proposals", metavar="LAYER|none",
+              help="The proposal layer to show (exertion assist; default: the newest).")
+def annotate(session, annotator, poses_name, screenshot, quit_after, model, proposals):
     """Key a session: the participant video beside the avatar.
 
     Every change of a channel at the current time becomes a key; work is
@@ -33,7 +35,8 @@ def annotate(session, annotator, poses_name, screenshot, quit_after, model):
     bindings file: the keys.toml in exertion's config folder
     (e.g. ~/.config/exertion/keys.toml): [keys] undo = "Ctrl+Z".
     """
-    sys.exit(_app().run(session, annotator, poses_name, screenshot, quit_after, model))
+    sys.exit(_app().run(session, annotator, poses_name, screenshot, quit_after, model,
+                        proposals))
 
 
 @click.command()
