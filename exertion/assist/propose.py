@@ -143,8 +143,9 @@ def scale(m: np.ndarray, direction: int, rest: np.ndarray, fps: float,
         info["note"] = "no movement beyond the neutral: all 0"
         return np.where(ok, 0.0, np.nan), info
     if noise > 0 and span < WEAK_SNR * noise:
-        info["note"] = (f"weak: the measure moves {span / noise:.1f}x its frame-to-frame noise "
-                        "(the model hardly sees this feature on this face); check by eye")
+        info["note"] = (f"weak: the measure moves only {span / noise:.1f}x its frame-to-frame "
+                        "noise (little movement, or a feature the model hardly sees on this "
+                        "face); check by eye")
     return np.where(ok, np.clip((m - neutral) / (peak - neutral), 0, 1), np.nan), info
 
 
