@@ -48,8 +48,8 @@ def _noise(m: np.ndarray) -> float:
 
 @dataclass
 class Settings:
-    smooth_s: float = 0.07          # Gaussian sigma
-    median_s: float = 0.2           # running median before it (outliers)
+    smooth_s: float = 0.2           # Gaussian sigma: effort builds over seconds
+    median_s: float = 0.5           # running median before it (outliers, jitter)
     peak_percentile: float = 99.0   # full intensity
     tolerance: float = DEFAULT_TOLERANCE
     blink_ratio: float = 0.6        # an eye below this share of its running median

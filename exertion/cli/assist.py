@@ -44,7 +44,7 @@ def _channels(text: str | None, session) -> list[str]:
               help="Also write the per-frame proposals (time, frame, one column per channel).")
 @click.option("--peak-percentile", default=99.0, show_default=True,
               type=click.FloatRange(50, 100), help="The session's share that is full intensity.")
-@click.option("--smooth", "smooth_s", default=0.07, show_default=True,
+@click.option("--smooth", "smooth_s", default=0.2, show_default=True,
               type=click.FloatRange(0, 2), help="Smoothing (Gaussian sigma, s).")
 def assist(session, channels, layer, output, peak_percentile, smooth_s):
     """Propose keys from the participant's face (a face-landmark model inside

@@ -85,6 +85,10 @@ def info(session, as_json):
         unsaved = f"; {pending} edit{'s' if pending != 1 else ''} in the journal not yet " \
                   "saved (included)" if pending else ""
         click.echo(f"annotator    {name}: {a['keys']} keys ({per}){unsaved}")
+    for name, p in i.get("proposal_layers", {}).items():
+        per = ", ".join(f"{k} {v}" for k, v in p["keys"].items())
+        click.echo(f"proposals    {name}: {sum(p['keys'].values())} keys ({per}), "
+                   f"{p['model'] or 'unknown model'}; nobody's keys until accepted")
     for w in i.get("warnings", []):
         click.echo(f"warning      {w}")
 

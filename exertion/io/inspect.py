@@ -10,6 +10,7 @@ from exertion.errors import InputError, SessionError
 from exertion.io.store import current_keys
 from exertion.io.bvh import read_bvh
 from exertion.io.hr import read_hr_log
+from exertion.io.proposal_file import read_layer
 from exertion.io.session_file import load_session
 from exertion.io.video import VideoSource
 from exertion.io.worklog import read_work_log
@@ -88,6 +89,13 @@ def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
                          f"{'s' if keys.journal_edits != 1 else ''} in the journal not yet "
                          "saved (exertion annotate saves them; export includes them)")
         notes += [f"annotations/{name}.json: {n}" for n in keys.notes]
+    for name in session.proposal_layers():
+        try:
+            read_layer(session.annotation_path(name), session.channels)
+        except SessionError as e:
+            problems.extend(e.problems)
+        except InputError as e:
+            problems.append(str(e))
     return session, problems, notes
 
 
@@ -136,4 +144,14 @@ def session_info(folder: str | Path) -> dict:
                                     "modified": a.modified,
                                     "journal_edits": keys.journal_edits}
         info["warnings"] += [f"annotations/{name}.json: {n}" for n in keys.notes]
+    info["proposal_layers"] = {}
+    for name in session.proposal_layers():
+        try:
+            layer = read_layer(session.annotation_path(name), session.channels)
+        except InputError as e:
+            info["warnings"].append(str(e))
+            continue
+        info["proposal_layers"][name] = {
+            "keys": {c: len(pc.times) for c, pc in layer.channels.items()},
+            "model": layer.provenance.get("model_package", ""), "modified": layer.modified}
     return info
