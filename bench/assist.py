@@ -22,7 +22,6 @@ Goal (issue 15): speed >= 1x real time for 720p30 on one core.
 import os
 import sys
 import time
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +31,7 @@ from exertion.assist.measures import measure
 from exertion.assist.propose import Settings, propose, thin_keys
 from exertion.io.session_file import load_session
 from exertion.io.video import VideoSource
+from exertion.samples.testvideo import copy_clip
 
 ROOT = Path(__file__).resolve().parents[1]
 CHANNELS = ["mouth_stretch", "mouth_open", "eye_squint", "brows"]
@@ -137,28 +137,6 @@ def grid():
           f"{'after' if best > 0 else 'before'} the sound")
 
 
-def _scaled_clip(src, dst, size, seconds=10.0):
-    import av
-    import cv2
-
-    inp = av.open(str(src))
-    out = av.open(str(dst), "w")
-    vs = out.add_stream("libx264", rate=30)
-    vs.width, vs.height, vs.pix_fmt = size[0], size[1], "yuv420p"
-    for i, frame in enumerate(inp.decode(video=0)):
-        if i >= seconds * 30:
-            break
-        img = cv2.resize(frame.to_ndarray(format="rgb24"), size, interpolation=cv2.INTER_CUBIC)
-        f = av.VideoFrame.from_ndarray(img, format="rgb24")
-        f.pts, f.time_base = i, Fraction(1, 30)
-        for p in vs.encode(f):
-            out.mux(p)
-    for p in vs.encode(None):
-        out.mux(p)
-    out.close()
-    inp.close()
-
-
 def speed():
     import tempfile
 
@@ -169,7 +147,7 @@ def speed():
         clips = {}
         for size in ((640, 480), (1280, 720)):
             clips[size] = Path(d) / f"{size[1]}p.mp4"
-            _scaled_clip(src, clips[size], size)
+            copy_clip(src, clips[size], 10.0, size)
         os.sched_setaffinity(0, {0})
         try:
             res = {}

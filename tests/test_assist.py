@@ -3,7 +3,6 @@ annotator's accept, with the real face-landmark model where it is needed."""
 
 import json
 import shutil
-from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -245,26 +244,12 @@ def test_mouth_aperture_follows_speech_on_a_real_talking_face():
 
 def _short_session(tmp_path, seconds=8.0):
     """The cardio sample cut to its first seconds (rest, then walking)."""
-    import av
+    from exertion.samples.testvideo import copy_clip
 
     d = tmp_path / "short"
     shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations",
                                                                          "video.mp4"))
-    src = av.open(str(SAMPLES / "cardio" / "video.mp4"))
-    out = av.open(str(d / "video.mp4"), "w")
-    vs = out.add_stream("libx264", rate=30)
-    vs.width, vs.height, vs.pix_fmt = 640, 480, "yuv420p"
-    for i, frame in enumerate(src.decode(video=0)):
-        if i >= seconds * 30:
-            break
-        f = av.VideoFrame.from_ndarray(frame.to_ndarray(format="rgb24"), format="rgb24")
-        f.pts, f.time_base = i, Fraction(1, 30)
-        for p in vs.encode(f):
-            out.mux(p)
-    for p in vs.encode(None):
-        out.mux(p)
-    out.close()
-    src.close()
+    copy_clip(SAMPLES / "cardio" / "video.mp4", d / "video.mp4", seconds)
     return d
 
 

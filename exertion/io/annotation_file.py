@@ -7,7 +7,6 @@ schemas migrate (``exertion.io.compat``); newer ones are refused.
 from __future__ import annotations
 
 import json
-import math
 import re
 from pathlib import Path
 
@@ -18,7 +17,8 @@ from exertion.channels import Channel, channel_for
 from exertion.errors import InputError, SessionError
 from exertion.interpolation import Interpolation
 from exertion.io.atomic import atomic_write_text
-from exertion.io.checks import Checker, shown
+from exertion.io.checks import (Checker, channel_entries, check_schema_version, key_arrays,
+                                read_json, shown)
 from exertion.io.compat import ANNOTATION_SCHEMA, migrate_annotation
 from exertion.track import Track
 
@@ -74,17 +74,7 @@ def read_annotation(path: str | Path, channels: tuple[Channel, ...] | None = Non
     """
     path = Path(path)
     label = label or f"annotations/{path.name}"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SessionError(f"{label}: not UTF-8 text (byte {e.start})") from None
-    except OSError as e:
-        raise InputError(f"{label}: cannot read ({e.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise SessionError(f"{label}: not valid JSON (line {e.lineno}, column {e.colno}): "
-                           f"{e.msg}") from None
+    data = read_json(path, label)
     return parse_annotation(data, label, channels, frame_rate)
 
 
@@ -92,13 +82,7 @@ def parse_annotation(data, label: str, channels=None, frame_rate=None):
     c = Checker(label)
     if not isinstance(data, dict):
         raise SessionError(f"{label}: expected a JSON object, got {shown(data)}")
-    version = data.get("schema_version")
-    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
-        raise SessionError(f"{label}: schema_version: expected a whole number of at least 1, "
-                           f"got {shown(version) if version is not None else 'nothing'}")
-    if version > ANNOTATION_SCHEMA:
-        raise SessionError(f"{label}: schema_version {version} is newer than this exertion "
-                           f"understands ({ANNOTATION_SCHEMA}); update exertion")
+    check_schema_version(data, label, ANNOTATION_SCHEMA)
     try:
         data, notes = migrate_annotation(data)
     except ValueError as e:
@@ -115,22 +99,8 @@ def parse_annotation(data, label: str, channels=None, frame_rate=None):
     if not isinstance(file_rate, (int, float)) or isinstance(file_rate, bool) or file_rate <= 0:
         file_rate = None
     rate = frame_rate or file_rate
-    items = data.get("channels")
-    if not isinstance(items, list):
-        c.problem("channels", f"expected a list, got {shown(items)}")
-        items = []
     by_id: dict[str, tuple[Channel, Track]] = {}
-    for i, ch in enumerate(items):
-        f = f"channels[{i}]"
-        if not isinstance(ch, dict):
-            c.problem(f, f"expected an object, got {shown(ch)}")
-            continue
-        cid = c.string(ch, "id", f + ".id")
-        if cid is None:
-            continue
-        if cid in by_id:
-            c.problem(f + ".id", f"duplicate channel {cid!r}")
-            continue
+    for i, f, ch, cid in channel_entries(c, data):
         mode = ch.get("interpolation", "linear")
         try:
             mode = Interpolation(mode)
@@ -138,17 +108,10 @@ def parse_annotation(data, label: str, channels=None, frame_rate=None):
             c.problem(f + ".interpolation", "expected one of "
                       + ", ".join(m.value for m in Interpolation) + f", got {shown(mode)}")
             continue
-        t = _numbers(c, ch.get("times"), f + ".times")
-        v = _numbers(c, ch.get("values"), f + ".values")
-        if t is None or v is None:
+        keys = key_arrays(c, ch, f)
+        if keys is None:
             continue
-        if len(t) != len(v):
-            c.problem(f, f"times has {len(t)} entries but values has {len(v)}")
-            continue
-        if len(t) > 1 and np.any(np.diff(t) <= 0):
-            j = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-            c.problem(f + f".times[{j}]", f"times must increase, got {t[j]:g} after {t[j-1]:g}")
-            continue
+        t, v = keys
         if np.any(t < 0):
             # only a key dragged past the start by exertion before 0.1.0's fix
             # gets there: the one nearest 0 s moves to 0 s (unless a key is
@@ -188,15 +151,3 @@ def parse_annotation(data, label: str, channels=None, frame_rate=None):
                    frame_rate=rate, created=created, modified=modified, tool_version=tool)
     a.journal_seq = journal_seq  # the last journal entry this save contains
     return a, generation, notes
-
-
-def _numbers(c: Checker, value, field: str):
-    if not isinstance(value, list):
-        c.problem(field, f"expected a list of numbers, got "
-                  f"{shown(value) if value is not None else 'nothing'}")
-        return None
-    for j, x in enumerate(value):
-        if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x):
-            c.problem(f"{field}[{j}]", f"expected a number, got {shown(x)}")
-            return None
-    return np.asarray(value, dtype=np.float64)

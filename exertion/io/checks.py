@@ -7,7 +7,9 @@ what was expected.
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 _MISSING = object()
 
@@ -107,3 +109,90 @@ class Checker:
             if key not in known:
                 where = f"{field}.{key}" if field else key
                 self.problem(where, f"unknown field (known here: {', '.join(known)})")
+
+
+def read_json(path: Path, label: str):
+    """A JSON file's content, or one SessionError/InputError naming the file."""
+    from exertion.errors import InputError, SessionError
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise SessionError(f"{label}: not UTF-8 text (byte {e.start})") from None
+    except OSError as e:
+        raise InputError(f"{label}: cannot read ({e.strerror})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise SessionError(f"{label}: not valid JSON (line {e.lineno}, column {e.colno}): "
+                           f"{e.msg}") from None
+
+
+def check_schema_version(data: dict, label: str, newest: int) -> int:
+    """The file's schema_version (1..newest), or a SessionError saying why not."""
+    from exertion.errors import SessionError
+
+    version = data.get("schema_version")
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise SessionError(f"{label}: schema_version: expected a whole number of at least 1, "
+                           f"got {shown(version) if version is not None else 'nothing'}")
+    if version > newest:
+        raise SessionError(f"{label}: schema_version {version} is newer than this exertion "
+                           f"understands ({newest}); update exertion")
+    return version
+
+
+def number_list(c: Checker, value, field: str):
+    """A list of finite numbers as a float array, or None with the problem noted."""
+    import numpy as np
+
+    if not isinstance(value, list):
+        c.problem(field, f"expected a list of numbers, got "
+                  f"{shown(value) if value is not None else 'nothing'}")
+        return None
+    for j, x in enumerate(value):
+        if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x):
+            c.problem(f"{field}[{j}]", f"expected a number, got {shown(x)}")
+            return None
+    return np.asarray(value, dtype=np.float64)
+
+
+def channel_entries(c: Checker, data: dict):
+    """(index, field, entry, id) for each well-formed, not repeated entry of
+    ``data["channels"]``; every other one becomes a problem."""
+    items = data.get("channels")
+    if not isinstance(items, list):
+        c.problem("channels", f"expected a list, got {shown(items)}")
+        return
+    seen = set()
+    for i, ch in enumerate(items):
+        f = f"channels[{i}]"
+        if not isinstance(ch, dict):
+            c.problem(f, f"expected an object, got {shown(ch)}")
+            continue
+        cid = c.string(ch, "id", f + ".id")
+        if cid is None:
+            continue
+        if cid in seen:
+            c.problem(f + ".id", f"duplicate channel {cid!r}")
+            continue
+        seen.add(cid)
+        yield i, f, ch, cid
+
+
+def key_arrays(c: Checker, ch: dict, f: str):
+    """A channel entry's times and values (same length, times increasing), or None."""
+    import numpy as np
+
+    t = number_list(c, ch.get("times"), f + ".times")
+    v = number_list(c, ch.get("values"), f + ".values")
+    if t is None or v is None:
+        return None
+    if len(t) != len(v):
+        c.problem(f, f"times has {len(t)} entries but values has {len(v)}")
+        return None
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        j = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        c.problem(f + f".times[{j}]", f"times must increase, got {t[j]:g} after {t[j-1]:g}")
+        return None
+    return t, v

@@ -19,7 +19,8 @@ from exertion.channels import channel_for
 from exertion.errors import InputError, SessionError
 from exertion.io.annotation_file import check_annotator_name
 from exertion.io.atomic import atomic_write_text
-from exertion.io.checks import Checker, shown
+from exertion.io.checks import (Checker, channel_entries, check_schema_version, key_arrays,
+                                read_json, shown)
 from exertion.io.jsonsafe import finite
 from exertion.proposal import (PROPOSAL_SCHEMA, PROPOSAL_SCHEMA_VERSION, ProposalLayer,
                                ProposedChannel, is_proposal_file)
@@ -59,17 +60,7 @@ def write_layer(path: str | Path, layer: ProposalLayer) -> None:
 def read_layer(path: str | Path, channels=None) -> ProposalLayer:
     path = Path(path)
     label = f"annotations/{path.name}"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SessionError(f"{label}: not UTF-8 text (byte {e.start})") from None
-    except OSError as e:
-        raise InputError(f"{label}: cannot read ({e.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise SessionError(f"{label}: not valid JSON (line {e.lineno}, column {e.colno}): "
-                           f"{e.msg}") from None
+    data = read_json(path, label)
     return parse_layer(data, label, channels)
 
 
@@ -80,13 +71,7 @@ def parse_layer(data, label: str, channels=None) -> ProposalLayer:
     if data.get("schema") != PROPOSAL_SCHEMA:
         raise SessionError(f"{label}: schema: expected {PROPOSAL_SCHEMA!r}, "
                            f"got {shown(data.get('schema'))}")
-    version = data.get("schema_version")
-    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
-        raise SessionError(f"{label}: schema_version: expected a whole number of at least 1, "
-                           f"got {shown(version)}")
-    if version > PROPOSAL_SCHEMA_VERSION:
-        raise SessionError(f"{label}: schema_version {version} is newer than this exertion "
-                           f"understands ({PROPOSAL_SCHEMA_VERSION}); update exertion")
+    check_schema_version(data, label, PROPOSAL_SCHEMA_VERSION)
     name = c.string(data, "layer", "layer")
     rate = c.number(data, "frame_rate", "frame_rate", lo=1e-3, hi=1e4)
     created = c.string(data, "created", "created", required=False, default="")
@@ -108,34 +93,13 @@ def parse_layer(data, label: str, channels=None) -> ProposalLayer:
         gaps.append((float(g[0]), float(g[1])))
     known = {ch.id: ch for ch in channels or ()}
     out: dict[str, ProposedChannel] = {}
-    items = data.get("channels")
-    if not isinstance(items, list):
-        c.problem("channels", f"expected a list, got {shown(items)}")
-        items = []
-    for i, ch in enumerate(items):
-        f = f"channels[{i}]"
-        if not isinstance(ch, dict):
-            c.problem(f, f"expected an object, got {shown(ch)}")
-            continue
-        cid = c.string(ch, "id", f + ".id")
-        if cid is None:
-            continue
-        if cid in out:
-            c.problem(f + ".id", f"duplicate channel {cid!r}")
-            continue
+    for i, f, ch, cid in channel_entries(c, data):
         lo = c.number(ch, "lo", f + ".lo", lo=0, hi=1, required=False, default=0.0)
         hi = c.number(ch, "hi", f + ".hi", lo=0, hi=1, required=False, default=1.0)
-        t = _numbers(c, ch.get("times"), f + ".times")
-        v = _numbers(c, ch.get("values"), f + ".values")
-        if t is None or v is None or lo is None or hi is None:
+        keys = key_arrays(c, ch, f)
+        if keys is None or lo is None or hi is None:
             continue
-        if len(t) != len(v):
-            c.problem(f, f"times has {len(t)} entries but values has {len(v)}")
-            continue
-        if len(t) > 1 and np.any(np.diff(t) <= 0):
-            j = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-            c.problem(f + f".times[{j}]", f"times must increase, got {t[j]:g} after {t[j-1]:g}")
-            continue
+        t, v = keys
         if np.any(t < 0) or np.any((v < 0) | (v > 1)):
             c.problem(f, "times must be at or after 0 s and values from 0 to 1")
             continue
@@ -156,15 +120,3 @@ def parse_layer(data, label: str, channels=None) -> ProposalLayer:
 
 def _finite(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _numbers(c: Checker, value, field: str):
-    if not isinstance(value, list):
-        c.problem(field, f"expected a list of numbers, got {shown(value)}")
-        return None
-    for j, x in enumerate(value):
-        if not _finite(x):
-            c.problem(f"{field}[{j}]", f"expected a number, got {shown(x)}")
-            return None
-    return np.asarray(value, dtype=np.float64)
-

@@ -1,4 +1,5 @@
-"""Videos whose frames carry their own index in pixels, for frame-exact tests.
+"""Videos for tests: frames that carry their own index in pixels (for
+frame-exact tests), and short or scaled copies of a sample's video.
 
 Bit b of the frame index is a block in the top row: white for 1, black for
 0, large enough to survive lossy compression. The rest of the picture moves
@@ -85,3 +86,37 @@ def write_index_video(path: str | Path, frames: int, width: int = 320, height: i
             out.mux(p)
     out.close()
     return path
+
+
+def copy_clip(src: str | Path, dst: str | Path, seconds: float, size: tuple[int, int] | None = None,
+              fps: int = 30) -> int:
+    """The first ``seconds`` of a video re-encoded (H.264, no sound), scaled to
+    ``size`` (w, h) if given: short and large clips of a sample for tests and
+    benchmarks. Returns the frame count."""
+    import av
+    import cv2
+
+    inp = av.open(str(src))
+    out = av.open(str(dst), "w")
+    vs = None
+    n = 0
+    for frame in inp.decode(video=0):
+        if n >= seconds * fps:
+            break
+        img = frame.to_ndarray(format="rgb24")
+        if size is not None:
+            img = cv2.resize(img, size, interpolation=cv2.INTER_CUBIC)
+        if vs is None:
+            vs = out.add_stream("libx264", rate=fps)
+            vs.width, vs.height, vs.pix_fmt = img.shape[1], img.shape[0], "yuv420p"
+        f = av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format="rgb24")
+        f.pts, f.time_base = n, Fraction(1, fps)
+        for p in vs.encode(f):
+            out.mux(p)
+        n += 1
+    if vs is not None:
+        for p in vs.encode(None):
+            out.mux(p)
+    out.close()
+    inp.close()
+    return n
