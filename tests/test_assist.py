@@ -363,3 +363,54 @@ def test_the_rescale_drag_keeps_the_grabbed_point_under_the_hand():
     lo, hi = rescale(0.0, 0.5, 0.4, 0.6, True)
     assert (lo, hi) == (pytest.approx(0.2), pytest.approx(0.7))
     assert rescale(0.2, 0.8, 0.2, 0.1, False) == (pytest.approx(0.1), 0.8)
+
+
+def test_dragging_a_proposal_curve_with_the_mouse_rescales_it(qtbot, assisted):
+    from PySide6.QtCore import QEvent, QPointF, Qt
+    from PySide6.QtGui import QMouseEvent
+    from PySide6.QtWidgets import QApplication
+
+    from exertion.annotator.app import build_window
+
+    w, _ = build_window(assisted, "dee", avatar_size=128)
+    qtbot.addWidget(w)
+    w.resize(1280, 900)
+    w.show()
+    try:
+        tl = w.timeline
+        for cid, item in tl.proposal_curves.items():     # only mouth_open to grab
+            item.setVisible(cid == "mouth_open")
+        pc = w.proposals.channels["mouth_open"]
+        i = int(np.argmax(pc.values))
+        t, v = float(pc.times[i]), float(pc.scaled()[i])
+        vb = tl.getPlotItem().getViewBox()
+        w.seek(max(0.0, t - 1.5))        # the view follows the playhead: near, not on, the point
+        tl.getPlotItem().setXRange(max(0.0, t - 2), t + 2, padding=0)
+        qtbot.wait(200)
+        start = tl.mapFromScene(vb.mapViewToScene(pg_point(t, v)))
+        end = tl.mapFromScene(vb.mapViewToScene(pg_point(t, v / 2)))
+        vp = tl.viewport()
+        left, none = Qt.MouseButton.LeftButton, Qt.MouseButton.NoButton
+
+        def send(kind, pos, button, buttons):
+            p = QPointF(pos)
+            ev = QMouseEvent(kind, p, vp.mapToGlobal(p), button, buttons,
+                             Qt.KeyboardModifier.NoModifier)
+            QApplication.sendEvent(vp, ev)
+
+        send(QEvent.Type.MouseButtonPress, start, left, left)
+        for k in range(1, 11):           # a held button moving: pyqtgraph's drag
+            send(QEvent.Type.MouseMove, start + (end - start) * (k / 10), none, left)
+            qtbot.wait(15)
+        send(QEvent.Type.MouseButtonRelease, end, left, none)
+        qtbot.waitUntil(lambda: w.proposals.channels["mouth_open"].hi < 0.7, timeout=3000)
+        assert read_layer(assisted / "annotations" / "assist.json").channels[
+            "mouth_open"].hi == pytest.approx(w.proposals.channels["mouth_open"].hi)
+    finally:
+        w.shutdown()
+
+
+def pg_point(x, y):
+    from PySide6.QtCore import QPointF
+
+    return QPointF(x, y)
