@@ -414,3 +414,19 @@ def pg_point(x, y):
     from PySide6.QtCore import QPointF
 
     return QPointF(x, y)
+
+
+def test_a_video_without_any_face_is_one_line_and_no_layer(tmp_path, capsys):
+    from exertion.cli import main
+    from exertion.samples.testvideo import write_index_video
+
+    d = tmp_path / "noface"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations",
+                                                                         "video.mp4"))
+    write_index_video(d / "video.mp4", 60)
+    with pytest.raises(SystemExit) as e:
+        main(["assist", str(d)])
+    err = capsys.readouterr().err
+    assert e.value.code == 1 and "no face found in any of its 60 frames" in err
+    assert err.count("\n") == 1
+    assert not (d / "annotations" / "assist.json").exists()

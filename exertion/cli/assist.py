@@ -12,7 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from exertion.cli.params import OutputPath
-from exertion.errors import InputError
+from exertion.errors import ExertionError, InputError
 from exertion.io.atomic import atomic_write_text
 from exertion.io.guard import check_output
 from exertion.io.session_file import load_session
@@ -83,6 +83,9 @@ def assist(session, channels, layer, output, peak_percentile, smooth_s):
             track = track_video(video, bar.update)
         fps, n = video.fps, video.frame_count
         video_name = video.path.name
+    if not track.found.any():
+        raise ExertionError(f"{s.video}: no face found in any of its {n} frames: nothing to "
+                            "propose (the face should be frontal and at least ~100 px wide)")
     fm = measure(track, settings.max_turn_deg)
     props = propose(fm, chans, s.exercises, settings)
     prov = {"model": MODEL_NAME, "model_package": f"{MODEL_PACKAGE} {model_version()}",
