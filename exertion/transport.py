@@ -16,12 +16,13 @@ SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 
 
 def format_time(t: float, fps: float) -> str:
-    """mm:ss.ff (ff: the frame within the second) and the frame number."""
+    """mm:ss.mmm (decimal seconds, milliseconds always shown) and the frame
+    number: ``01:01.500  frame 1845``. Never ``mm:ss.ff`` with frames after
+    the point, which reads as hundredths of a second."""
     frame = int(math.floor(t * fps + 1e-6))
-    whole = frame // int(round(fps)) if fps >= 1 else int(t)
-    ff = frame - whole * int(round(fps)) if fps >= 1 else 0
-    m, s = divmod(whole, 60)
-    return f"{m:02d}:{s:02d}.{ff:02d}  #{frame}"
+    ms = int(round(max(t, 0.0) * 1000))
+    m, rest = divmod(ms, 60_000)
+    return f"{m:02d}:{rest // 1000:02d}.{rest % 1000:03d}  frame {frame}"
 
 
 @dataclass

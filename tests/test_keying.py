@@ -17,8 +17,9 @@ def make(**kw):
 
 
 def test_time_format_and_frames():
-    assert format_time(0, 30) == "00:00.00  #0"
-    assert format_time(61 + 15 / 30, 30) == "01:01.15  #1845"
+    assert format_time(0, 30) == "00:00.000  frame 0"
+    assert format_time(61 + 15 / 30, 30) == "01:01.500  frame 1845"   # not "01:01.15"
+    assert format_time(59.9996, 30) == "01:00.000  frame 1799"
     tr = Transport(fps=30.0, duration=10.0)
     tr.seek(1.017)
     assert tr.frame == 30 and tr.time == 1.0

@@ -46,9 +46,17 @@ class Actions:
             "delete_key": self.delete_key,
             "delete_key_all": lambda: self.w.store.editor.delete_keys(self.tr.time,
                                                                       self.tr.time),
-            "undo": lambda: self.w.store.editor.undo(),
-            "redo": lambda: self.w.store.editor.redo(),
-            "save": lambda: self.w.store.save(),
+            "undo": lambda: self.undo(False),
+            "redo": lambda: self.undo(True),
+            "save": self.save,
+            "quit": lambda: self.w.close(),
+            "open_session": self.open_session,
+            "export_table": self.export_table,
+            "zoom_in": lambda: self.zoom(0.5),
+            "zoom_out": lambda: self.zoom(2.0),
+            "zoom_all": lambda: self.zoom(None),
+            "devices_status": self.devices_status,
+            "about": self.about,
             "pass_mode": self.toggle_pass_mode,
             "toggle_ghost": self.toggle_ghost,
             "toggle_proposals": self.toggle_proposals,
@@ -133,6 +141,80 @@ class Actions:
 
     def toggle_pass_mode(self):
         self.k.pass_mode = not self.k.pass_mode
+
+    def say(self, text: str, ms: int = 4000):
+        self.w.statusBar().showMessage(text, ms)
+
+    def undo(self, redo: bool):
+        """Undo (or redo) a step and say which."""
+        ed = self.w.store.editor
+        steps = ed.history.redo_steps if redo else ed.history.undo_steps
+        label = (steps[-1].label or "edit") if steps else ""
+        if not (ed.redo() if redo else ed.undo()):
+            self.say(f"nothing to {'redo' if redo else 'undo'}")
+            return
+        self.say(f"{'redone' if redo else 'undone'}: {label}")
+
+    def save(self):
+        self.w.store.save()
+        self.say(self.w.store.save_error or f"saved {self.w.store.path}")
+
+    def open_session(self):
+        from PySide6.QtWidgets import QFileDialog
+
+        folder = QFileDialog.getExistingDirectory(self.w, "Open a session folder",
+                                                  str(self.w.session.folder.parent))
+        if folder:
+            self.w.open_session.emit(folder)
+
+    def export_table(self):
+        """This annotator's keys of this session as a training table (unsaved
+        journal edits included), to a file the user names."""
+        from PySide6.QtWidgets import QFileDialog
+
+        from exertion.errors import ExertionError
+        from exertion.io.guard import check_output
+        from exertion.io.tables import write_table
+        from exertion.trainer.export import export_tables, plan_export
+
+        name = f"{self.w.session.folder.name}-{self.w.store.annotator}.csv"
+        path, _ = QFileDialog.getSaveFileName(
+            self.w, "Export a training table", str(self.w.session.folder.parent / name),
+            "CSV (*.csv);;Parquet (*.parquet);;ARFF (*.arff)")
+        if not path:
+            return
+        try:
+            check_output(path, sessions=[self.w.session])
+            self.w.store.save()
+            plan = plan_export([str(self.w.session.folder)], self.w.store.annotator)
+            table, _ = export_tables(plan)
+            write_table(table, path)
+        except ExertionError as e:
+            self.w.show_banner(f"export: {e}")
+            return
+        self.say(f"{path}: {table.rows} rows", 6000)
+
+    def zoom(self, factor: float | None):
+        vb = self.w.timeline.getPlotItem().getViewBox()
+        if factor is None:
+            vb.setXRange(0, self.w.transport.duration, padding=0)
+            return
+        x0, x1 = vb.viewRange()[0]
+        half = max((x1 - x0) * factor / 2, 0.5)
+        t = self.tr.time
+        vb.setXRange(max(0.0, t - half), t + half, padding=0)
+
+    def devices_status(self):
+        from PySide6.QtWidgets import QMessageBox
+
+        QMessageBox.information(self.w, "exertion: devices", self.w.status_devices.text())
+
+    def about(self):
+        from PySide6.QtWidgets import QMessageBox
+
+        from exertion.annotator.menus import ABOUT
+
+        QMessageBox.about(self.w, "About exertion", ABOUT)
 
     def accept(self, channels):
         self.w.statusBar().showMessage(self.w.accept_proposals(channels), 6000)

@@ -16,13 +16,13 @@ from pathlib import Path
 
 import platformdirs
 
+from exertion.annotator import settings
 from exertion.annotator.bindings import load_bindings
 from exertion.annotator.platform import check_display
 from exertion.annotator.window import AnnotatorWindow
 from exertion.devices.manager import Devices
 from exertion.errors import InputError
 from exertion.io.annotation_file import check_annotator_name
-from exertion.io.atomic import atomic_write_text
 from exertion.io.hr import read_hr_log
 from exertion.io.poses import load_pose_set
 from exertion.io.session_file import load_session
@@ -31,39 +31,10 @@ from exertion.io.sync import sync_session
 from exertion.io.video import VideoSource
 from exertion.viewer.procedural import build_head
 
-APP = "exertion"
-
-
-def config_dir() -> Path:
-    return Path(platformdirs.user_config_dir(APP))
-
-
-def keys_file() -> Path:
-    return config_dir() / "keys.toml"
-
-
-def remembered_annotator() -> str | None:
-    import tomllib
-
-    f = config_dir() / "settings.toml"
-    try:
-        return tomllib.loads(f.read_text(encoding="utf-8")).get("annotator")
-    except (OSError, ValueError):
-        return None
-
-
-def remember_annotator(name: str) -> None:
-    import tomlkit
-
-    d = config_dir()
-    d.mkdir(parents=True, exist_ok=True)
-    f = d / "settings.toml"
-    try:
-        doc = tomlkit.parse(f.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        doc = tomlkit.document()
-    doc["annotator"] = name
-    atomic_write_text(f, tomlkit.dumps(doc))
+APP = settings.APP
+config_dir, keys_file = settings.config_dir, settings.keys_file
+remembered_annotator, remember_annotator = settings.remembered_annotator, \
+    settings.remember_annotator
 
 
 def default_annotator() -> str:
@@ -104,8 +75,14 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
                  model: str | None = None, proposals: str | None = None):
     """Open everything a keying session needs; returns (window, messages)."""
     configure_process()
+    from PySide6.QtWidgets import QApplication
 
+    from exertion.annotator.theme import apply_theme
+
+    if QApplication.instance() is not None:
+        apply_theme(QApplication.instance())
     check_annotator_name(annotator)
+    bindings = load_bindings(keys_file())     # a bad key file stops us before any lock is taken
     session = load_session(session_dir)
     if session.video is None:
         raise InputError(f"{session_dir}: session.toml has no [media] video to key against")
@@ -128,7 +105,7 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
         video.close()
         raise
     messages += store.recovery.messages()
-    window = AnnotatorWindow(session, store, video, build_head(), load_bindings(keys_file()),
+    window = AnnotatorWindow(session, store, video, build_head(), bindings, keys_path=keys_file(),
                              hr_log=hr, avatar_size=avatar_size, poses=poses, devices=devices)
     if model:
         messages.append(_attach_model(window, model))
@@ -198,6 +175,10 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
         qInstallMessageHandler(quiet)
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setApplicationName("exertion")
+    if annotator is None and remembered_annotator() is None and not offscreen:
+        annotator = ask_annotator(default_annotator())
+        if annotator is None:
+            return 1
     annotator = annotator or default_annotator()
 
     devices = Devices()
@@ -209,6 +190,43 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
         devices.stop()
         raise
     remember_annotator(annotator)
+    settings.remember_session(session_dir)
+    current = {"window": window}
+
+    def open_other(folder: str):
+        """File > Open: this window closes (its edits saved), the other opens;
+        a session that cannot open leaves this one open and says why."""
+        old = current["window"]
+        try:
+            load_session(folder)
+        except InputError as e:
+            old.show_banner(f"cannot open {folder}: {e}")
+            return
+        app.setQuitOnLastWindowClosed(False)
+        old_folder = old.session.folder
+        old.close()
+        for target in (folder, old_folder):
+            devs = Devices()
+            devs.start()
+            try:
+                new, msgs = build_window(target, annotator, devices=devs)
+            except InputError as e:
+                devs.stop()
+                err = f"cannot open {folder}: {e}"
+                continue
+            new.open_session.connect(open_other)
+            new.show()
+            for m in msgs:
+                new.show_banner(m)
+            if target != folder:
+                new.show_banner(err)
+            else:
+                settings.remember_session(folder)
+            current["window"] = new
+            break
+        app.setQuitOnLastWindowClosed(True)
+
+    window.open_session.connect(open_other)
     window.show()
     for m in messages:
         print(m)
@@ -229,8 +247,26 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
                 QTimer.singleShot(100, wait_for_pictures)
         QTimer.singleShot(100, wait_for_pictures)
     code = app.exec()
-    window.shutdown()
+    current["window"].shutdown()
     return code
+
+
+def ask_annotator(default: str) -> str | None:
+    """On the first open, the annotator's name (remembered afterwards): asked,
+    never taken silently from the login. None if the user cancels."""
+    from PySide6.QtWidgets import QInputDialog, QMessageBox
+
+    while True:
+        name, ok = QInputDialog.getText(
+            None, "exertion: who is keying?",
+            "Your name, as your keys will be stored (annotations/NAME.json):", text=default)
+        if not ok:
+            return None
+        try:
+            return check_annotator_name(name.strip())
+        except InputError as e:
+            default = name
+            QMessageBox.warning(None, "exertion", str(e))
 
 
 def demo_folder() -> Path:

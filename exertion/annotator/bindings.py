@@ -53,6 +53,12 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
     "undo": (("Ctrl+Z",), "undo"),
     "redo": (("Ctrl+Shift+Z", "Ctrl+Y"), "redo"),
     "save": (("Ctrl+S",), "save now"),
+    "quit": (("Ctrl+Q",), "quit (everything is saved)"),
+    "open_session": (("Ctrl+O",), "open another session"),
+    "export_table": (("Ctrl+E",), "export this keying as a training table"),
+    "zoom_in": (("Ctrl+=",), "zoom the timeline in (around the playhead)"),
+    "zoom_out": (("Ctrl+-",), "zoom the timeline out"),
+    "zoom_all": (("Ctrl+0",), "the whole video on the timeline"),
     "pass_mode": (("Ctrl+P",), "guided pass mode on / off"),
     "toggle_ghost": (("G",), "show / hide the model's prediction (dashed)"),
     "toggle_proposals": (("P",), "show / hide the proposals of exertion assist (dash-dotted)"),
@@ -60,27 +66,65 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
     "accept_proposals_all": (("Shift+T",), "accept every channel's proposals over the loop "
                              "(or all)"),
     "help": (("F1", "?"), "this help"),
+    "devices_status": ((), "the MIDI surface and 3D mouse: what is found"),
+    "about": ((), "about exertion"),
 }
 
 
+def canonical(key: str) -> str | None:
+    """Qt's own spelling of a key ("Delete" -> "Del"), or None for a name Qt
+    does not know ("Ctrl+Bogus")."""
+    from PySide6.QtGui import QKeySequence
+
+    seq = QKeySequence(key)
+    text = seq.toString()
+    return normalise(text) if text and seq.count() == 1 else None
+
+
 def load_bindings(path: Path | None) -> dict[str, str]:
-    """key string -> action, defaults overridden by the user's file."""
+    """key string -> action, defaults overridden by the user's file.
+
+    Every problem of the file is named: an unknown action, a key name Qt
+    does not know, and a key that two actions would share."""
     actions = {a: list(keys) for a, (keys, _) in DEFAULTS.items()}
+    problems = []
+    user: set[str] = set()
     if path is not None and path.is_file():
         data = read_toml(path)
-        for action, keys in (data.get("keys") or {}).items():
+        table_ = data.get("keys") or {}
+        if not isinstance(table_, dict):
+            raise InputError(f"{path}: keys: expected a table of action = \"key\"")
+        for action, keys in table_.items():
             if action not in DEFAULTS:
-                raise InputError(f"{path}: keys.{action}: unknown action (known: "
-                                 f"{', '.join(DEFAULTS)})")
+                problems.append(f"{path}: keys.{action}: unknown action (known: "
+                                f"{', '.join(DEFAULTS)})")
+                continue
             if isinstance(keys, str):
                 keys = [keys]
             if not isinstance(keys, list) or not all(isinstance(k, str) for k in keys):
-                raise InputError(f"{path}: keys.{action}: expected a key or a list of keys")
+                problems.append(f"{path}: keys.{action}: expected a key or a list of keys")
+                continue
+            bad = [k for k in keys if canonical(k) is None]
+            if bad:
+                problems.append(f"{path}: keys.{action}: {', '.join(map(repr, bad))} "
+                                "is not a key name (examples: \"Ctrl+Z\", \"Shift+Left\", "
+                                "\"F2\", \"W\")")
+                continue
             actions[action] = keys
+            user.add(action)
     table: dict[str, str] = {}
     for action, keys in actions.items():
         for k in keys:
-            table[normalise(k)] = action
+            for name in {normalise(k), canonical(k) or normalise(k)}:
+                other = table.get(name)
+                if other is not None and other != action and (action in user or other in user):
+                    mine, theirs = (action, other) if action in user else (other, action)
+                    problems.append(f"{path}: keys.{mine}: {k} is already the key of {theirs} "
+                                    f"({DEFAULTS[theirs][1]}); give {theirs} another key in "
+                                    "the same file, or choose another")
+                table[name] = action
+    if problems:
+        raise InputError("\n".join(dict.fromkeys(problems)))
     return table
 
 

@@ -1,12 +1,16 @@
 """One slider per channel: the value at the playhead, whether a key sits on
 this frame, the pass progress; dragging, the wheel and clicks feed the same
-Keying path as the keyboard and devices."""
+Keying path as the keyboard and devices.
+
+Each channel is one compact horizontal strip (name, slider, value, key
+mark, fader position, progress), so that the timeline keeps the height on
+a laptop screen."""
 
 from __future__ import annotations
 
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtWidgets import (QFrame, QHBoxLayout, QLabel, QProgressBar, QSlider, QVBoxLayout,
-                               QWidget)
+from PySide6.QtWidgets import (QFrame, QGridLayout, QHBoxLayout, QLabel, QProgressBar, QSlider,
+                               QVBoxLayout, QWidget)
 
 STEPS = 1000
 
@@ -22,29 +26,34 @@ class ChannelSlider(QFrame):
         self.setFrameShape(QFrame.Shape.StyledPanel)
         self.title = QLabel(f"{index + 1}  {channel.label}")
         self.title.setStyleSheet(f"color: {channel.colour}; font-weight: bold;")
-        self.slider = QSlider(Qt.Orientation.Vertical)
+        self.title.setMinimumWidth(120)
+        self.slider = QSlider(Qt.Orientation.Horizontal)
         self.slider.setRange(0, STEPS)
-        self.slider.setMinimumHeight(120)
+        self.slider.setMinimumWidth(120)
         self.value_label = QLabel("0.00")
+        self.value_label.setMinimumWidth(34)
         self.key_label = QLabel("")
         self.key_label.setToolTip("a key sits on this frame")
+        self.key_label.setMinimumWidth(44)
         self.device_label = QLabel("")
         self.device_label.setToolTip("the fader's position, until it picks the value up")
+        self.device_label.setMinimumWidth(70)
         self.progress = QProgressBar()
         self.progress.setRange(0, 100)
         self.progress.setTextVisible(False)
-        self.progress.setMaximumHeight(6)
+        self.progress.setMaximumHeight(4)
         self.progress.setToolTip("keyed through (pass progress)")
         lay = QVBoxLayout(self)
-        lay.addWidget(self.title, alignment=Qt.AlignmentFlag.AlignHCenter)
+        lay.setContentsMargins(6, 2, 6, 2)
+        lay.setSpacing(1)
         row = QHBoxLayout()
-        row.addStretch()
-        row.addWidget(self.slider)
-        row.addStretch()
-        lay.addLayout(row, 1)
-        lay.addWidget(self.value_label, alignment=Qt.AlignmentFlag.AlignHCenter)
-        lay.addWidget(self.key_label, alignment=Qt.AlignmentFlag.AlignHCenter)
-        lay.addWidget(self.device_label, alignment=Qt.AlignmentFlag.AlignHCenter)
+        row.setSpacing(8)
+        row.addWidget(self.title)
+        row.addWidget(self.slider, 1)
+        row.addWidget(self.value_label)
+        row.addWidget(self.key_label)
+        row.addWidget(self.device_label)
+        lay.addLayout(row)
         lay.addWidget(self.progress)
         self._writing = False
         self._state = None
@@ -96,12 +105,17 @@ class ChannelSlider(QFrame):
 
 
 class ChannelPanel(QWidget):
+    """The strips in two columns (one for up to two channels)."""
+
     def __init__(self, channels):
         super().__init__()
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(4, 4, 4, 4)
+        lay = QGridLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        lay.setHorizontalSpacing(6)
+        lay.setVerticalSpacing(2)
         self.sliders = {}
+        cols = 2 if len(channels) > 2 else 1
         for i, ch in enumerate(channels):
             s = ChannelSlider(ch, i)
             self.sliders[ch.id] = s
-            lay.addWidget(s)
+            lay.addWidget(s, i // cols, i % cols)

@@ -9,11 +9,23 @@ undo step when the drag finishes), Delete removes them.
 
 from __future__ import annotations
 
+import html
+
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QColor
 from exertion.trainer.ghost import scaled
+
+
+def legend_html(channels) -> str:
+    """The timeline's legend, drawn beside it (inside, it hides the first
+    seconds and the playhead)."""
+    items = [f"<span style='color:{c.colour}'>&#9472;&#9472; {html.escape(c.label)}</span>"
+             for c in channels]
+    items += ["<span style='color:#e8e8e8'>- - heart rate</span>",
+              "<span style='color:#9aa0a6'>- - model (G) &nbsp; -·- proposals (P)</span>"]
+    return " &nbsp;&nbsp; ".join(items)
 
 
 class _Keys(pg.ScatterPlotItem):
@@ -133,8 +145,6 @@ class Timeline(pg.PlotWidget):
         p.setXRange(0, min(duration, 60), padding=0)
         p.getViewBox().setLimits(xMin=-1, xMax=duration + 1, yMin=-0.1, yMax=1.2)
         p.getViewBox().setMouseEnabled(x=True, y=False)
-        legend = self.addLegend(offset=(10, 5))
-        legend.setBrush(pg.mkBrush(27, 29, 33, 200))
         self.spans = []
         self.curves = {}
         self.keys = {}
@@ -310,9 +320,9 @@ class Timeline(pg.PlotWidget):
             if len(tr) == 0:
                 self.curves[cid].setData([], [])
                 continue
-            lo, hi = tr.times[0], tr.times[-1]
-            tt = t[(t >= lo) & (t <= hi)]
-            tt = np.union1d(tt, tr.times[(tr.times >= x0) & (tr.times <= x1)])
+            # the whole view: before the first key and after the last the
+            # value is held, and the avatar shows it, so the curve says so
+            tt = np.union1d(t, tr.times[(tr.times >= x0) & (tr.times <= x1)])
             self.curves[cid].setData(tt, tr.sample(tt))
 
     def set_playhead(self, t: float):

@@ -7,6 +7,7 @@ views redraw from the model on the next tick.
 
 from __future__ import annotations
 
+import html
 from collections import deque
 
 from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
@@ -20,8 +21,10 @@ from exertion.annotator.bindings import help_rows, normalise
 from exertion.annotator.controls import ChannelPanel
 from exertion.annotator.device_input import DeviceInput
 from exertion.annotator.images import ImageView
+from exertion.annotator.menus import build_menus
+from exertion.annotator.settings import recent_sessions
 from exertion.annotator.syncpanel import SyncPanel
-from exertion.annotator.timeline import Timeline
+from exertion.annotator.timeline import Timeline, legend_html
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
 from exertion.errors import InputError
 from exertion.keying import Keying
@@ -51,19 +54,55 @@ class _Keys(QObject):
         return False
 
 
+class Banner(QFrame):
+    """Messages over the window's top, each line until its × is clicked."""
+
+    def __init__(self):
+        super().__init__()
+        self.setStyleSheet("Banner { background: #3b3520; } QLabel { color: #f5e6a8; }")
+        self.label = QLabel("")
+        self.label.setWordWrap(True)
+        close = QPushButton("×")
+        close.setFlat(True)
+        close.setFixedWidth(28)
+        close.setToolTip("close these messages")
+        close.setStyleSheet("color: #f5e6a8; font-size: 16px; border: none;")
+        close.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+        close.clicked.connect(self.dismiss)
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(8, 4, 4, 4)
+        lay.addWidget(self.label, 1)
+        lay.addWidget(close, 0, Qt.AlignmentFlag.AlignTop)
+        self.close_button = close
+        self.hide()
+
+    def text(self) -> str:
+        return self.label.text()
+
+    def setText(self, text: str) -> None:
+        self.label.setText(text)
+
+    def dismiss(self) -> None:
+        self.label.setText("")
+        self.hide()
+
+
 class AnnotatorWindow(QMainWindow):
     # a device thread says "events are waiting": queued to the UI thread, so
     # a fader move is applied at once rather than at the next timer tick
     device_event = Signal()
+    open_session = Signal(str)      # File > Open: the app swaps the window for that session
 
     def __init__(self, session, store, video, head, bindings: dict[str, str],
                  hr_log=None, jump_frames: int = 10, reaction_delay_ms: int = 0,
-                 avatar_size: int = 512, poses: list[float] | None = None, devices=None):
+                 avatar_size: int = 512, poses: list[float] | None = None, devices=None,
+                 keys_path=None):
         super().__init__()
         self.session = session
         self.store = store
         self.video = video
         self.bindings = bindings
+        self.keys_path = keys_path
         self.jump_frames = jump_frames
         self.channel_ids = [c.id for c in session.channels]
         self.transport = Transport(fps=video.fps, duration=video.frame_count / video.fps)
@@ -100,10 +139,7 @@ class AnnotatorWindow(QMainWindow):
             s.moved.connect(self._slider_moved)
             s.released.connect(self.keying.release)
             s.picked.connect(self._pick)
-        self.banner = QLabel("")
-        self.banner.setWordWrap(True)
-        self.banner.setStyleSheet("background: #3b3520; color: #f5e6a8; padding: 6px;")
-        self.banner.hide()
+        self.banner = Banner()
         self.help = QTextBrowser()
         self.help.setHtml(self._help_html())
         self.help.setWindowTitle("exertion: keys")
@@ -151,11 +187,27 @@ class AnnotatorWindow(QMainWindow):
         bl.addLayout(bar)
         bl.addWidget(self.sync_panel)
         bl.addWidget(self.panel)
+        self.legend = QLabel(legend_html(session.channels))
+        self.legend.setStyleSheet("font-size: 11px; padding: 0 4px;")
+        timeline_box = QWidget()
+        tl = QVBoxLayout(timeline_box)
+        tl.setContentsMargins(0, 0, 0, 0)
+        tl.setSpacing(0)
+        tl.addWidget(self.legend)
+        tl.addWidget(self.timeline, 1)
+        self.timeline.setMinimumHeight(120)
+        top.setMinimumHeight(140)
         main = QSplitter(Qt.Orientation.Vertical)
+        main.setChildrenCollapsible(False)
         main.addWidget(top)
-        main.addWidget(self.timeline)
+        main.addWidget(timeline_box)
         main.addWidget(bottom)
-        main.setSizes([430, 220, 260])
+        # shares of the height: pictures, timeline (>= 35 %), controls
+        main.setStretchFactor(0, 40)
+        main.setStretchFactor(1, 40)
+        main.setStretchFactor(2, 0)
+        main.setSizes([400, 400, 10])
+        self.splitter = main
         central = QWidget()
         cl = QVBoxLayout(central)
         cl.setContentsMargins(2, 2, 2, 2)
@@ -188,6 +240,7 @@ class AnnotatorWindow(QMainWindow):
         store.editor.subscribe(self._edited)
 
         self.actions = Actions(self)
+        self.menu_actions = build_menus(self)
         self.device_input = DeviceInput(self, devices)
         self._keys_filter = _Keys(self)
         self.timer = QTimer(self)
@@ -271,6 +324,9 @@ class AnnotatorWindow(QMainWindow):
             self.statusBar().showMessage(f"{cid} proposals now span {lo:.2f}-{hi:.2f}", 3000)
         except (OSError, InputError) as e:
             self.statusBar().showMessage(f"proposal range not saved: {e}", 5000)
+
+    def recent_sessions(self) -> list[str]:
+        return recent_sessions()
 
     def _show_heart_rate(self):
         s, log = self.session.sync, self.hr_log
@@ -435,10 +491,11 @@ class AnnotatorWindow(QMainWindow):
         self.latencies["avatar"].append(now() - asked)
 
     def _help_html(self) -> str:
-        rows = "".join(f"<tr><td><b>{k}</b></td><td>{d}</td></tr>"
+        rows = "".join(f"<tr><td><b>{html.escape(k)}</b></td><td>{html.escape(d)}</td></tr>"
                        for k, d in help_rows(self.bindings))
-        return ("<h3>Keys</h3><p>Change them in the key file named by "
-                "<code>exertion annotate --help</code>.</p>"
+        where = html.escape(str(self.keys_path)) if self.keys_path else "keys.toml"
+        return ("<h3>Keys</h3><p>Change them in <code>" + where + "</code> "
+                "(<code>[keys]</code>, then for example <code>undo = \"Ctrl+Z\"</code>).</p>"
                 f"<table cellpadding='3'>{rows}</table>"
                 "<p>Mouse: click the timeline to seek, drag the yellow playhead to scrub, "
                 "wheel to zoom; click keys to select (Shift adds) and drag them; the wheel "

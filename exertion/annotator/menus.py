@@ -1,0 +1,93 @@
+"""The window's menu bar: every action is there to find, with its key.
+
+Menu entries run the same named actions as the keys (``Actions``); the keys
+stay in the user's bindings (no Qt shortcut is set here, so a remapped key
+and its menu entry never disagree), and each entry shows the key bound now.
+Undo and Redo name the step they would take back.
+"""
+
+from __future__ import annotations
+
+from PySide6.QtGui import QAction
+
+from exertion._version import __version__
+
+# menu -> entries: (action name or None for a separator, text)
+MENUS: dict[str, list[tuple[str | None, str]]] = {
+    "&File": [("open_session", "Open session…"), ("open_recent", "Open recent"), (None, ""),
+              ("save", "Save"), ("export_table", "Export table…"), (None, ""),
+              ("quit", "Quit")],
+    "&Edit": [("undo", "Undo"), ("redo", "Redo"), (None, ""),
+              ("accept_proposal", "Accept the active channel's proposals"),
+              ("accept_proposals_all", "Accept every channel's proposals"), (None, ""),
+              ("delete_key", "Delete key"), ("pass_mode", "Guided pass mode")],
+    "&View": [("zoom_in", "Zoom in"), ("zoom_out", "Zoom out"), ("zoom_all", "Whole video"),
+              (None, ""), ("toggle_ghost", "Model prediction (dashed)"),
+              ("toggle_proposals", "Proposals (dash-dotted)")],
+    "&Devices": [("devices_status", "Status")],
+    "&Help": [("help", "Keys"), ("about", "About exertion")],
+}
+
+
+def key_for(bindings: dict[str, str], action: str) -> str:
+    keys = sorted(k for k, a in bindings.items() if a == action)
+    return keys[0] if keys else ""
+
+
+def build_menus(window) -> dict[str, QAction]:
+    """The menu bar of ``window`` (an AnnotatorWindow); returns the QActions by name."""
+    bar = window.menuBar()
+    out: dict[str, QAction] = {}
+    for title, entries in MENUS.items():
+        menu = bar.addMenu(title)
+        for name, text in entries:
+            if name is None:
+                menu.addSeparator()
+                continue
+            if name == "open_recent":
+                out[name] = menu.addMenu(text).menuAction()
+                continue
+            act = QAction(text, window)
+            act.triggered.connect(lambda _=False, n=name: window.act(n))
+            menu.addAction(act)
+            out[name] = act
+        if title == "&Edit":
+            menu.aboutToShow.connect(lambda: name_undo_steps(window, out))
+        if title == "&File":
+            menu.aboutToShow.connect(lambda: fill_recent(window, out["open_recent"].menu()))
+    label_keys(window.bindings, out)
+    return out
+
+
+def label_keys(bindings: dict[str, str], actions: dict[str, QAction]) -> None:
+    """Each entry's text with the key bound to it now (after a tab, as menus show keys)."""
+    for name, act in actions.items():
+        base = act.text().split("\t")[0]
+        key = key_for(bindings, name)
+        act.setText(f"{base}\t{key}" if key else base)
+
+
+def name_undo_steps(window, actions: dict[str, QAction]) -> None:
+    h = window.store.editor.history
+    undo, redo = actions["undo"], actions["redo"]
+    undo.setEnabled(h.can_undo)
+    redo.setEnabled(h.can_redo)
+    u = h.undo_steps[-1].label if h.can_undo else ""
+    r = h.redo_steps[-1].label if h.can_redo else ""
+    undo.setText(f"Undo {u}".strip() + f"\t{key_for(window.bindings, 'undo')}")
+    redo.setText(f"Redo {r}".strip() + f"\t{key_for(window.bindings, 'redo')}")
+
+
+def fill_recent(window, menu) -> None:
+    menu.clear()
+    recent = [p for p in window.recent_sessions() if p != str(window.session.folder)]
+    if not recent:
+        menu.addAction("(none yet)").setEnabled(False)
+    for path in recent:
+        act = menu.addAction(path)
+        act.triggered.connect(lambda _=False, p=path: window.open_session.emit(p))
+
+
+ABOUT = (f"<h3>exertion {__version__}</h3><p>Key, export and learn the facial expression of "
+         "physical effort.</p><p>Keys are journaled edit by edit and autosaved; F1 lists "
+         "every key.</p>")
