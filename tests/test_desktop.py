@@ -1,0 +1,220 @@
+"""The annotator as a desktop application: menus, layout on laptop screens,
+the key file's checks, the theme, banners, the first open's name."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+pytest.importorskip("PySide6")
+from PySide6.QtCore import Qt  # noqa: E402
+
+from conftest import SAMPLES  # noqa: E402
+from exertion.errors import InputError  # noqa: E402
+
+
+@pytest.fixture
+def config(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    return tmp_path / "config" / "exertion"
+
+
+@pytest.fixture
+def session_dir(tmp_path):
+    d = tmp_path / "cardio"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+    return d
+
+
+def _open(qtbot, session_dir, name="ann", size=None):
+    from exertion.annotator.app import build_window
+
+    w, msgs = build_window(session_dir, name, avatar_size=128)
+    qtbot.addWidget(w)
+    if size:
+        w.resize(*size)
+    w.show()
+    qtbot.waitUntil(lambda: w.video_view.shown, timeout=20000)
+    return w, msgs
+
+
+@pytest.mark.parametrize("size", [(1024, 700), (1366, 768)])
+def test_the_timeline_keeps_over_a_third_of_a_laptop_screen(qtbot, session_dir, config, size):
+    w, _ = _open(qtbot, session_dir, size=size)
+    try:
+        qtbot.wait(100)
+        assert w.height() == size[1]
+        assert w.timeline.height() >= 0.35 * size[1] - 20, w.timeline.height()
+        # the legend sits beside the plot, not over its first seconds
+        assert w.legend.isVisible() and w.timeline.getPlotItem().legend is None
+        assert w.splitter.count() == 3 and not w.splitter.childrenCollapsible()
+    finally:
+        w.shutdown()
+
+
+def test_the_held_value_is_drawn_before_the_first_and_after_the_last_key(qtbot, session_dir,
+                                                                         config):
+    w, _ = _open(qtbot, session_dir)
+    try:
+        w.store.editor.set_key("brows", 30.0, 0.4)
+        w.timeline.getPlotItem().setXRange(0, 60, padding=0)
+        w.timeline.set_tracks(w.store.annotation.tracks)
+        x, y = w.timeline.curves["brows"].getData()
+        assert x.min() <= 0.1 and x.max() >= 59.9         # one key: a line across the view
+        assert np.allclose(y, 0.4)
+    finally:
+        w.shutdown()
+
+
+def test_menus_name_the_undo_step_and_the_status_bar_says_what_was_undone(qtbot, session_dir,
+                                                                         config):
+    from exertion.annotator.menus import name_undo_steps
+
+    w, _ = _open(qtbot, session_dir)
+    try:
+        titles = [a.text() for a in w.menuBar().actions()]
+        assert titles == ["&File", "&Edit", "&View", "&Devices", "&Help"]
+        assert w.menu_actions["quit"].text().endswith("\tCtrl+Q")
+        w.seek(3.0)
+        w.panel.sliders["brows"].slider.setValue(500)
+        w.keying.release_all()
+        name_undo_steps(w, w.menu_actions)
+        assert w.menu_actions["undo"].text().startswith("Undo set key")
+        assert not w.menu_actions["redo"].isEnabled()
+        w.menu_actions["undo"].trigger()
+        assert len(w.store.annotation.tracks["brows"]) == 0
+        assert w.statusBar().currentMessage() == "undone: set key"
+        name_undo_steps(w, w.menu_actions)
+        assert w.menu_actions["redo"].text().startswith("Redo set key")
+        w.act("undo")
+        assert w.statusBar().currentMessage() == "nothing to undo"
+    finally:
+        w.shutdown()
+
+
+def test_ctrl_q_quits_and_saves(qtbot, session_dir, config):
+    import json
+
+    w, _ = _open(qtbot, session_dir)
+    w.seek(2.0)
+    w.panel.sliders["mouth_open"].slider.setValue(300)
+    qtbot.keyClick(w, Qt.Key.Key_Q, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: not w.isVisible(), timeout=3000)
+    data = json.loads((session_dir / "annotations" / "ann.json").read_text())
+    ch = next(c for c in data["channels"] if c["id"] == "mouth_open")
+    assert ch["values"] == [0.3]
+
+
+def test_view_zoom_keeps_the_playhead_in_view(qtbot, session_dir, config):
+    w, _ = _open(qtbot, session_dir)
+    try:
+        w.seek(90.0)
+        vb = w.timeline.getPlotItem().getViewBox()
+        w.act("zoom_all")
+        assert vb.viewRange()[0][1] - vb.viewRange()[0][0] == pytest.approx(180, abs=1)
+        w.act("zoom_in")
+        x0, x1 = vb.viewRange()[0]
+        assert x1 - x0 == pytest.approx(90, abs=1) and x0 <= 90 <= x1
+    finally:
+        w.shutdown()
+
+
+def test_banners_close(qtbot, session_dir, config):
+    w, _ = _open(qtbot, session_dir)
+    try:
+        w.show_banner("something to say")
+        assert w.banner.isVisible()
+        qtbot.mouseClick(w.banner.close_button, Qt.MouseButton.LeftButton)
+        assert not w.banner.isVisible() and w.banner.text() == ""
+    finally:
+        w.shutdown()
+
+
+def test_one_dark_theme_throughout(qtbot, session_dir, config):
+    from PySide6.QtGui import QPalette
+    from PySide6.QtWidgets import QApplication
+
+    w, _ = _open(qtbot, session_dir)
+    try:
+        pal = QApplication.instance().palette()
+        assert pal.color(QPalette.ColorRole.Window).lightness() < 60
+        img = w.grab().toImage()
+        # the controls at the bottom are dark too (they were Qt's light grey)
+        c = img.pixelColor(img.width() // 2, img.height() - 40)
+        assert c.lightness() < 90, c.name()
+    finally:
+        w.shutdown()
+
+
+def test_help_lists_every_key_escaped_and_names_the_real_key_file(qtbot, session_dir, config):
+    w, _ = _open(qtbot, session_dir)
+    try:
+        text = w.help.toPlainText()
+        assert "previous key (any channel)" in text and "<" in text
+        assert str(config / "keys.toml") in text
+    finally:
+        w.shutdown()
+
+
+# -- the key file ------------------------------------------------------------------
+
+def _keys(config, text):
+    config.mkdir(parents=True, exist_ok=True)
+    (config / "keys.toml").write_text(text, encoding="utf-8")
+
+
+def test_a_key_file_with_problems_names_each_and_takes_no_lock(qtbot, session_dir, config):
+    from exertion.annotator.app import build_window
+
+    _keys(config, '[keys]\nplay_pause = "W"\nundo = "Ctrl+Bogus"\nfly = "X"\n')
+    with pytest.raises(InputError) as e:
+        build_window(session_dir, "ann", avatar_size=128)
+    msg = str(e.value)
+    assert "keys.undo: 'Ctrl+Bogus' is not a key name" in msg
+    assert "keys.fly: unknown action" in msg
+    assert "keys.play_pause: W is already the key of ch2_up" in msg
+    assert not (session_dir / "annotations" / ".ann.lock").exists()
+
+
+def test_a_remap_that_moves_the_other_action_too_is_fine(config):
+    from exertion.annotator.bindings import load_bindings
+
+    _keys(config, '[keys]\nplay_pause = "W"\nch2_up = "Y"\n')
+    table = load_bindings(config / "keys.toml")
+    assert table["W"] == "play_pause" and table["Y"] == "ch2_up"
+    assert table["Del"] == "delete_key"         # Qt's spelling of Delete reaches it too
+
+
+# -- the first open ---------------------------------------------------------------------
+
+def test_the_name_is_asked_on_first_open_not_taken_from_the_login(monkeypatch):
+    from PySide6.QtWidgets import QInputDialog, QMessageBox
+
+    from exertion.annotator.app import ask_annotator
+
+    answers = iter([("bad name!", True), ("Dana", True)])
+    asked = []
+
+    def fake(parent, title, label, text=""):
+        asked.append(text)
+        return next(answers)
+
+    monkeypatch.setattr(QInputDialog, "getText", staticmethod(fake))
+    monkeypatch.setattr(QMessageBox, "warning", staticmethod(lambda *a: None))
+    assert ask_annotator("login") == "Dana"
+    assert asked == ["login", "bad name!"]
+    monkeypatch.setattr(QInputDialog, "getText", staticmethod(lambda *a, **k: ("", False)))
+    assert ask_annotator("login") is None
+
+
+def test_recent_sessions_are_remembered_newest_first(config, session_dir, tmp_path):
+    from exertion.annotator import settings
+
+    other = tmp_path / "other"
+    shutil.copytree(session_dir, other)
+    settings.remember_session(session_dir)
+    settings.remember_session(other)
+    settings.remember_session(session_dir)
+    assert settings.recent_sessions() == [str(session_dir.resolve()), str(other.resolve())]
+    shutil.rmtree(other)
+    assert settings.recent_sessions() == [str(session_dir.resolve())]
