@@ -7,9 +7,19 @@ they merge into one step until ``end_gesture`` or a different id.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 from exertion.edits import Change
+
+_order = itertools.count(1)
+
+
+def next_order() -> int:
+    """A number that grows with every step made anywhere in the process, so
+    that steps kept in different histories (keys, session settings) can be
+    undone in the order they were made."""
+    return next(_order)
 
 
 @dataclass
@@ -18,6 +28,7 @@ class Step:
     gesture: object = None
     label: str = ""
     open: bool = False
+    order: int = field(default_factory=next_order)
 
 
 @dataclass
@@ -40,6 +51,7 @@ class History:
             for step in reversed(self.undo_steps):
                 if step.open and step.gesture == gesture:
                     step.changes.extend(changes)
+                    step.order = next_order()       # its latest change is now the newest
                     return
                 if touched & {c.channel for c in step.changes}:
                     break

@@ -218,3 +218,23 @@ def test_recent_sessions_are_remembered_newest_first(config, session_dir, tmp_pa
     assert settings.recent_sessions() == [str(session_dir.resolve()), str(other.resolve())]
     shutil.rmtree(other)
     assert settings.recent_sessions() == [str(session_dir.resolve())]
+
+
+def test_ctrl_z_after_a_sync_nudge_undoes_the_nudge_not_a_key(qtbot, session_dir, config):
+    w, _ = _open(qtbot, session_dir)
+    try:
+        w.seek(100.0)
+        w.panel.sliders["brows"].slider.setValue(500)
+        w.keying.release_all()
+        w.seek(2.0)                                          # the key is out of view now
+        before = w.session.sync.hr_offset_s
+        w.sync_panel.nudge(0.01)
+        assert w.session.sync.hr_offset_s == round(before + 0.01, 6)
+        qtbot.keyClick(w, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+        assert w.session.sync.hr_offset_s == before
+        assert len(w.store.annotation.tracks["brows"]) == 1
+        assert w.statusBar().currentMessage() == "undone: sync nudge"
+        w.act("redo")
+        assert w.session.sync.hr_offset_s == round(before + 0.01, 6)
+    finally:
+        w.shutdown()

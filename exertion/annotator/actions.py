@@ -146,11 +146,10 @@ class Actions:
         self.w.statusBar().showMessage(text, ms)
 
     def undo(self, redo: bool):
-        """Undo (or redo) a step and say which."""
-        ed = self.w.store.editor
-        steps = ed.history.redo_steps if redo else ed.history.undo_steps
-        label = (steps[-1].label or "edit") if steps else ""
-        if not (ed.redo() if redo else ed.undo()):
+        """Undo (or redo) the newest step, keys or sync, and say which."""
+        self.k.release_all()
+        label = self.w.history.redo() if redo else self.w.history.undo()
+        if label is None:
             self.say(f"nothing to {'redo' if redo else 'undo'}")
             return
         self.say(f"{'redone' if redo else 'undone'}: {label}")

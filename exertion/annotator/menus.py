@@ -68,12 +68,12 @@ def label_keys(bindings: dict[str, str], actions: dict[str, QAction]) -> None:
 
 
 def name_undo_steps(window, actions: dict[str, QAction]) -> None:
-    h = window.store.editor.history
+    h = window.history
     undo, redo = actions["undo"], actions["redo"]
-    undo.setEnabled(h.can_undo)
-    redo.setEnabled(h.can_redo)
-    u = h.undo_steps[-1].label if h.can_undo else ""
-    r = h.redo_steps[-1].label if h.can_redo else ""
+    u, r = h.undo_label(), h.redo_label()
+    undo.setEnabled(u is not None)
+    redo.setEnabled(r is not None)
+    u, r = u or "", r or ""
     undo.setText(f"Undo {u}".strip() + f"\t{key_for(window.bindings, 'undo')}")
     redo.setText(f"Redo {r}".strip() + f"\t{key_for(window.bindings, 'redo')}")
 

@@ -18,6 +18,7 @@ from exertion.session import Sync
 
 class SyncPanel(QWidget):
     changed = Signal(object)       # the new Sync
+    recorded = Signal(object, object, str)  # before, after, what: a change to undo
     _detected = Signal(object, str)
 
     def __init__(self, session, fps: float):
@@ -77,9 +78,15 @@ class SyncPanel(QWidget):
     def nudge(self, step: float):
         self.set_offset((self.session.sync.hr_offset_s or 0.0) + step, "manual")
 
-    def set_offset(self, value: float, method: str, confidence: float | None = None):
-        self.session.sync = Sync(round(value, 6), method,
-                                 confidence if method == "auto" else None)
+    def set_offset(self, value: float, method: str, confidence: float | None = None,
+                   what: str = "sync nudge"):
+        before = self.session.sync
+        self.restore(Sync(round(value, 6), method, confidence if method == "auto" else None))
+        self.recorded.emit(before, self.session.sync, what)
+
+    def restore(self, sync: Sync):
+        """Set the sync (an undo or redo, too): shown, drawn, saved shortly."""
+        self.session.sync = sync
         self._show()
         self.changed.emit(self.session.sync)
         self._save_timer.start()
@@ -116,4 +123,4 @@ class SyncPanel(QWidget):
         if result is None:
             self.state.setText(error.split(": ", 1)[-1])
             return
-        self.set_offset(result.onset_s, "auto", round(result.confidence, 3))
+        self.set_offset(result.onset_s, "auto", round(result.confidence, 3), what="beep found")

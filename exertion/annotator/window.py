@@ -28,6 +28,7 @@ from exertion.annotator.timeline import Timeline, legend_html
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
 from exertion.errors import InputError
 from exertion.keying import Keying
+from exertion.session_undo import SessionUndo
 from exertion.trainer.ghost import session_ghost
 from exertion.transport import Transport, format_time
 
@@ -180,6 +181,10 @@ class AnnotatorWindow(QMainWindow):
         self.hr_log = hr_log
         self.sync_panel = SyncPanel(session, video.fps)
         self.sync_panel.changed.connect(lambda _s: self._show_heart_rate())
+        self.history = SessionUndo(store.editor, self._apply_setting)
+        self.sync_panel.recorded.connect(
+            lambda before, after, what: self.history.record_setting("sync", before, after, what,
+                                                                    now()))
         self.sync_panel.setVisible(hr_log is not None)
         bottom = QWidget()
         bl = QVBoxLayout(bottom)
@@ -324,6 +329,10 @@ class AnnotatorWindow(QMainWindow):
             self.statusBar().showMessage(f"{cid} proposals now span {lo:.2f}-{hi:.2f}", 3000)
         except (OSError, InputError) as e:
             self.statusBar().showMessage(f"proposal range not saved: {e}", 5000)
+
+    def _apply_setting(self, name: str, value):
+        if name == "sync":
+            self.sync_panel.restore(value)
 
     def recent_sessions(self) -> list[str]:
         return recent_sessions()
