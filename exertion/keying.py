@@ -8,7 +8,8 @@ faders and the 3D mouse all call ``change``; the Editor does the rest.
 - Playing: a moved control counts as held until ``hold_s`` passes with no
   change; while held it writes a key on every frame the playhead reaches
   (shifted earlier by the reaction delay); on release the written run is
-  thinned within tolerance, in the same undo step.
+  thinned within tolerance, in the same undo step. A change is keyed at
+  the media time of its arrival (``now``), not of the tick that applies it.
 - Pass mode (the thesis's protocol): channels are keyed one at a time in
   the session's order; only the active channel accepts input.
 """
@@ -112,7 +113,7 @@ class Keying:
         held.value = value
         held.last_change = now
         if self.transport.playing:
-            self._write(channel, held)
+            self._write(channel, held, self.transport.time_at(now), replace=True)
         else:
             self.editor.set_key(channel, self.transport.time, value, gesture=held.gesture)
         return True
@@ -137,7 +138,7 @@ class Keying:
             if now - held.last_change > self.hold_s:
                 self._release(channel)
             elif self.transport.playing:
-                self._write(channel, held)
+                self._write(channel, held, self.transport.time)
 
     # -- values ------------------------------------------------------------
     def value(self, channel: str) -> float:
@@ -162,13 +163,17 @@ class Keying:
         return min(1.0, float(tr.times[-1]) / max(self.transport.last_time, 1e-9))
 
     # -- internals -----------------------------------------------------------
-    def _write(self, channel: str, held: _Held) -> None:
+    def _write(self, channel: str, held: _Held, media_t: float, replace: bool = False) -> None:
+        """A key at media time ``media_t`` (the picture when the change arrived,
+        or the playhead on a tick) less the reaction delay, on its frame. A
+        tick writes a frame once (the control held still); a change writes
+        its frame whatever is there (the latest value within a frame wins)."""
         tr = self.transport
-        t = max(tr.time - self.reaction_delay_s, 0.0)
+        t = max(media_t - self.reaction_delay_s, 0.0)
         frame = int(np.floor(t * tr.fps + 1e-6))
-        if frame == held.last_frame:
+        if frame == held.last_frame and not replace:
             return
-        held.last_frame = frame
+        held.last_frame = max(frame, held.last_frame if held.last_frame is not None else frame)
         t = frame / tr.fps
         self.editor.set_key(channel, t, held.value, gesture=held.gesture)
         held.run_start = t if held.run_start is None else min(held.run_start, t)

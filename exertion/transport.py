@@ -149,6 +149,24 @@ class Transport:
         else:
             self.loop = (min(t0, t1), max(t0, t1))
 
+    def time_at(self, now: float) -> float:
+        """The media time at wall-clock ``now`` (before or after the last
+        tick): where the picture was when an input arrived, so that a key
+        lands where the hand moved, not where the UI thread got round to it."""
+        if not self.playing or self._last is None:
+            return self.time
+        t = self._wrap(self.time + (now - self._last) * self.speed)
+        return min(max(t, 0.0), self.last_time)
+
+    def _wrap(self, t: float) -> float:
+        if self.loop is not None:
+            lo, hi = self.loop
+            if t > hi and self.speed > 0:
+                t = lo + (t - hi) % max(hi - lo, 1e-9)
+            elif t < lo and self.speed < 0:
+                t = hi - (lo - t) % max(hi - lo, 1e-9)
+        return t
+
     def tick(self, now: float) -> bool:
         """Advance by the time since the last tick; True if the time moved."""
         if not self.playing:
@@ -159,8 +177,7 @@ class Transport:
             return False
         dt = (now - self._last) * self.speed
         self._last = now
-        t = self.time + dt
-        lo, hi = (0.0, self.last_time)
+        t = self._wrap(self.time + dt)
         if self.loop is not None:
             lo, hi = self.loop
             if t > hi and self.speed > 0:

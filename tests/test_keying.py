@@ -152,3 +152,57 @@ def test_the_value_shown_is_the_held_control_or_the_curve():
     k.change("brows", 0.9, 0.0)
     assert k.value("brows") == 0.9 and k.key_here("brows")
     assert k.value("mouth_open") == 0.0  # no keys yet
+
+
+def test_a_change_while_playing_is_keyed_at_its_arrival_not_at_the_tick_that_applies_it():
+    from exertion.annotation import Annotation
+    from exertion.editor import Editor
+    from exertion.keying import Keying
+    from exertion.transport import Transport
+
+    ed = Editor(Annotation("a", frame_rate=30.0))
+    tr = Transport(fps=30.0, duration=60.0)
+    k = Keying(ed, tr, ["mouth_open"])
+    tr.seek(10.0)
+    tr.play(1.0)
+    tr.tick(100.0)                     # playing from 10 s at wall clock 100 s
+    tr.tick(100.5)                     # the UI thread gets round to it at 10.5 s
+    assert tr.time_at(100.2) == pytest.approx(10.2)
+    k.change("mouth_open", 0.4, 100.2)       # arrived at 100.2 s: the picture showed 10.2 s
+    k.change("mouth_open", 0.5, 100.21)      # later in the same frame: the latest wins
+    times = ed.annotation.track("mouth_open").times
+    values = ed.annotation.track("mouth_open").values
+    assert times.tolist() == [pytest.approx(306 / 30)] and values.tolist() == [0.5]
+
+
+def test_time_at_follows_a_loop_and_stops_at_the_ends():
+    from exertion.transport import Transport
+
+    tr = Transport(fps=30.0, duration=10.0)
+    tr.set_loop(2.0, 4.0)
+    tr.seek(3.5)
+    tr.play(1.0)
+    tr.tick(0.0)
+    assert tr.time_at(1.0) == pytest.approx(2.5)       # 4.5 wraps to 2.5
+    tr.set_loop(None)
+    assert tr.time_at(100.0) == tr.last_time
+    tr.pause()
+    assert tr.time_at(5.0) == tr.time
+
+
+def test_the_arrival_clock_undoes_the_interpreters_delays():
+    import numpy as np
+
+    from exertion.devices.clock import ArrivalClock
+
+    rng = np.random.default_rng(1)
+    true = 50.0 + np.cumsum(np.full(400, 0.005))      # 200 Hz
+    late = true + np.abs(rng.exponential(0.02, 400))    # callbacks late by up to ~0.1 s
+    late[::37] = true[::37] + 0.0003                    # now and then one runs at once
+    c = ArrivalClock()
+    est = np.array([c.arrival(0.0 if i == 0 else 0.005, s) for i, s in enumerate(late)])
+    err = np.abs(est - true)[40:]
+    assert np.percentile(err, 95) < 0.001 and np.all(est <= late + 1e-12)
+    assert np.percentile(np.abs(late - true)[40:], 95) > 0.03        # what it corrects
+    # a long silence starts again from the callback's own clock
+    assert c.arrival(30.0, late[-1] + 30.0) == late[-1] + 30.0

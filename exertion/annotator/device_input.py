@@ -70,13 +70,13 @@ class DeviceInput(QObject):
             ch = w.channel_ids[e.index]
             if self.takeover[ch].feed(e.value, k.value(ch)):
                 self.positions.pop(ch, None)
-                w.change(ch, e.value, now(), refresh=False)
+                w.change(ch, e.value, e.time or now(), refresh=False)   # keyed at arrival
             else:
                 self.positions[ch] = e.value
         elif isinstance(e, ev.Transport):
             if e.action == "record":
                 for c in w.channel_ids:
-                    w.change(c, k.value(c), now())
+                    w.change(c, k.value(c), e.time or now())
             elif e.action == "cycle":
                 w.act("loop_clear" if tr.loop else "loop_in")
             elif e.action in TRANSPORT_ACTIONS:
@@ -97,7 +97,7 @@ class DeviceInput(QObject):
             if e.name == "select" and not k.pass_mode:
                 k.select(ch)
             elif e.name == "key_here":
-                w.change(ch, k.value(ch), now())
+                w.change(ch, k.value(ch), e.time or now())
             elif e.name == "delete_here":
                 w.store.editor.delete_key_at(ch, tr.time)
             elif e.name == "play_pause":

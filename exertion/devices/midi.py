@@ -12,6 +12,7 @@ import os
 import queue
 import time
 
+from exertion.devices.clock import ArrivalClock
 from exertion.devices.events import Button, ChannelValue, Transport
 from exertion.devices.polled import PolledDevice
 from exertion.devices.profile import Profile, builtin_profiles
@@ -141,6 +142,7 @@ class MidiSurface(PolledDevice):
             except (OSError, SystemError, IOError) as e:
                 self.set_status(f"cannot open MIDI port {name}: {e}")
                 return
+            self._stamp_at_arrival(self._in)
             self.profile, self.port_name = prof, name
             self._out = None
             if prof.leds:
@@ -178,8 +180,33 @@ class MidiSurface(PolledDevice):
         self._in = self._out = None
 
     # -- messages -------------------------------------------------------------------
-    def _message(self, msg) -> None:
-        now = time.perf_counter()
+    def _stamp_at_arrival(self, port) -> None:
+        """With python-rtmidi under mido, take the messages from rtmidi itself,
+        with its own time between messages, so that each event carries when it
+        arrived (ArrivalClock), not when Python's callback got to run."""
+        rt = getattr(port, "_rt", None)
+        if rt is None or not hasattr(rt, "set_callback"):
+            return
+        import mido
+
+        clock = ArrivalClock()
+
+        def raw(msg_data, _data=None):
+            data, delta = msg_data
+            seen = time.perf_counter()
+            try:
+                msg = mido.Message.from_bytes(data)
+            except (ValueError, TypeError):
+                return
+            self._message(msg, clock.arrival(float(delta), seen))
+        try:
+            rt.cancel_callback()
+            rt.set_callback(raw)
+        except Exception:           # an rtmidi we do not know: mido's callback stays
+            port.callback = self._message
+
+    def _message(self, msg, arrived: float | None = None) -> None:
+        now = time.perf_counter() if arrived is None else arrived
         self.received += 1
         if msg.type != "control_change" or self.profile is None:
             return
