@@ -126,10 +126,8 @@ class Track:
         if np.any(idx < 0):
             missing = np.asarray(times)[idx < 0][0]
             raise KeyError(f"no key at {missing:.6f} s")
-        keep = np.ones(len(self._t), bool)
-        keep[idx] = False
-        self._t = self._t[keep]
-        self._v = self._v[keep]
+        self._t = np.delete(self._t, idx)
+        self._v = np.delete(self._v, idx)
 
     def _insert(self, times: np.ndarray, values: np.ndarray) -> None:
         if len(times) == 0:
@@ -137,7 +135,12 @@ class Track:
         times = np.asarray(times, dtype=np.float64)
         if np.any(self.find(times) >= 0):
             raise KeyError("a key already exists at an inserted time")
-        t = np.concatenate([self._t, times])
-        v = np.concatenate([self._v, np.asarray(values, dtype=np.float64)])
-        order = np.argsort(t, kind="stable")
-        self._t, self._v = t[order], v[order]
+        values = np.asarray(values, dtype=np.float64)
+        if len(times) > 1:
+            order = np.argsort(times, kind="stable")
+            times, values = times[order], values[order]
+        # merge by position: one copy of the arrays, no sort of the whole track
+        # (a 45-minute keying has 81,000 keys a channel)
+        at = np.searchsorted(self._t, times)
+        self._t = np.insert(self._t, at, times)
+        self._v = np.insert(self._v, at, values)

@@ -238,3 +238,26 @@ def test_ctrl_z_after_a_sync_nudge_undoes_the_nudge_not_a_key(qtbot, session_dir
         assert w.session.sync.hr_offset_s == round(before + 0.01, 6)
     finally:
         w.shutdown()
+
+
+def test_a_long_keying_draws_a_bounded_number_of_markers_and_keeps_its_peaks(qtbot):
+    from exertion.annotator.timeline import MAX_MARKERS, Timeline
+    from exertion.channels import DEFAULT_CHANNELS
+    from exertion.track import Track
+
+    n = 81_000                                 # 45 minutes keyed on every frame
+    t = np.arange(n) / 30.0
+    v = np.zeros(n)
+    v[40_000] = 1.0                            # one frame's peak
+    tl = Timeline(DEFAULT_CHANNELS, n / 30.0, 30.0)
+    qtbot.addWidget(tl)
+    tracks = {c.id: Track(t, v, frame_rate=30.0) for c in DEFAULT_CHANNELS}
+    tl.getPlotItem().setXRange(0, n / 30.0, padding=0)
+    tl.set_tracks(tracks)
+    for c in DEFAULT_CHANNELS:
+        assert len(tl.keys[c.id].data) <= MAX_MARKERS
+        x, y = tl.curves[c.id].getData()
+        assert len(x) <= 2000 and y.max() == 1.0     # the peak survives the envelope
+    tl.getPlotItem().setXRange(1330, 1336, padding=0)   # zoomed in: every key, exactly
+    tl.set_tracks(tracks)
+    assert len(tl.keys["brows"].data) == 6 * 30 + 1

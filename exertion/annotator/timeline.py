@@ -18,6 +18,24 @@ from PySide6.QtGui import QColor
 from exertion.trainer.ghost import scaled
 
 
+MAX_MARKERS = 600       # key markers drawn per channel (decimated beyond)
+CURVE_POINTS = 1500     # samples of each curve across the view
+
+
+def envelope(times: np.ndarray, values: np.ndarray, x0: float, x1: float,
+             bins: int = CURVE_POINTS // 2):
+    """Dense keys as a waveform view draws them: each bin's lowest and highest
+    value, so no peak is lost when thousands of keys share a pixel."""
+    edges = np.searchsorted(times, np.linspace(x0, x1, bins + 1)[:-1])
+    edges = np.unique(np.clip(edges, 0, len(times) - 1))
+    lo = np.minimum.reduceat(values, edges)
+    hi = np.maximum.reduceat(values, edges)
+    x = np.repeat(times[edges], 2)
+    y = np.empty(2 * len(edges))
+    y[0::2], y[1::2] = lo, hi
+    return x, y
+
+
 def legend_html(channels) -> str:
     """The timeline's legend, drawn beside it (inside, it hides the first
     seconds and the playhead)."""
@@ -149,8 +167,10 @@ class Timeline(pg.PlotWidget):
         self.curves = {}
         self.keys = {}
         self._tracks = {}
+        self._pens = {ch.id: (pg.mkPen(ch.colour, width=2), pg.mkPen(ch.colour, width=1))
+                      for ch in channels}
         for ch in channels:
-            self.curves[ch.id] = p.plot([], [], pen=pg.mkPen(ch.colour, width=2), name=ch.label)
+            self.curves[ch.id] = p.plot([], [], pen=self._pens[ch.id][0], name=ch.label)
             k = _Keys(self, ch)
             p.addItem(k)
             self.keys[ch.id] = k
@@ -298,9 +318,6 @@ class Timeline(pg.PlotWidget):
 
     def set_tracks(self, tracks: dict):
         self._tracks = tracks
-        for cid, tr in tracks.items():
-            if cid in self.keys:
-                self.keys[cid].setData(tr.times, tr.values)
         self.selection = {(c, t) for c, t in self.selection
                           if c in tracks and tracks[c].has_key(t)}
         self._show_selection()
@@ -309,21 +326,39 @@ class Timeline(pg.PlotWidget):
             self._redraw_ghosts()
 
     def _redraw_curves(self):
+        """The curves and key markers of the visible span only. Zoomed out over
+        a long keying (81,000 keys a channel), markers are decimated to at
+        most MAX_MARKERS per channel, evenly over the span, and the curve is
+        drawn from CURVE_POINTS samples, as a waveform view does."""
         x0, x1 = self.getPlotItem().getViewBox().viewRange()[0]
         x0, x1 = max(x0, 0.0), min(x1, self.duration)
         if x1 <= x0:
             return
-        t = np.linspace(x0, x1, 1500)
+        t = np.linspace(x0, x1, CURVE_POINTS)
         for cid, tr in self._tracks.items():
             if cid not in self.curves:
                 continue
             if len(tr) == 0:
                 self.curves[cid].setData([], [])
+                self.keys[cid].setData([], [])
                 continue
+            times = tr.times
+            a, b = np.searchsorted(times, x0), np.searchsorted(times, x1, side="right")
+            shown_t, shown_v = times[a:b], tr.values[a:b]
+            if b - a > MAX_MARKERS:
+                pick = np.linspace(0, b - a - 1, MAX_MARKERS).round().astype(int)
+                shown_t, shown_v = shown_t[pick], shown_v[pick]
             # the whole view: before the first key and after the last the
-            # value is held, and the avatar shows it, so the curve says so
-            tt = np.union1d(t, tr.times[(tr.times >= x0) & (tr.times <= x1)])
-            self.curves[cid].setData(tt, tr.sample(tt))
+            # value is held, and the avatar shows it, so the curve says so;
+            # every key's corner is drawn while there are few enough
+            curve = self.curves[cid]
+            if b - a <= CURVE_POINTS:
+                tt = np.union1d(t, times[a:b])
+                curve.setData(tt, tr.sample(tt), pen=self._pens[cid][0])
+            else:           # a thin pen: wide lines cost a software rasteriser dearly
+                curve.setData(*envelope(times[a:b], tr.values[a:b], x0, x1),
+                              pen=self._pens[cid][1])
+            self.keys[cid].setData(shown_t, shown_v)
 
     def set_playhead(self, t: float):
         self.playhead.blockSignals(True)
