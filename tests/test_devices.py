@@ -286,3 +286,65 @@ def test_real_jack_port_named_like_a_nanokontrol2_is_found_and_keys(qtbot, jack,
             w.shutdown()
     finally:
         out.close()
+
+
+def test_midi_learn_gives_each_channel_the_fader_moved_and_keeps_it(qtbot, tmp_path,
+                                                                    monkeypatch):
+    from exertion.annotator.app import build_window
+    from exertion.devices.manager import Devices
+    from exertion.devices.profile import builtin_profiles, user_profile_dir
+
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    d = tmp_path / "cardio"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+    fake = FakeMidi([K2])
+    devices = Devices(MidiSystem(fake), FakeHid(present=False), poll_s=0.05)
+    devices.start()
+    w, _ = build_window(d, "alice", avatar_size=128, devices=devices)
+    qtbot.addWidget(w)
+    try:
+        w.show()
+        assert _wait(lambda: fake.opened.get(K2) is not None)
+        port = fake.opened[K2]
+        w.act("midi_learn")
+        assert "move the fader for 1 Mouth stretch" in w.statusBar().currentMessage()
+        for i, control in enumerate((16, 17, 18, 19)):      # the knobs, say
+            port.feed(cc(40, 60))                             # a brush of another control
+            port.feed(cc(40, 62))
+            for v in (10, 20, 40, 60):
+                port.feed(cc(control, v))
+            qtbot.waitUntil(lambda: len(w.device_input.learn.learned) == i + 1
+                            if w.device_input.learn else True, timeout=3000)
+        qtbot.waitUntil(lambda: w.device_input.learn is None, timeout=3000)
+        assert "faders 1: CC 16, 2: CC 17, 3: CC 18, 4: CC 19" in w.statusBar().currentMessage()
+        assert devices.midi.profile.faders == [16, 17, 18, 19]
+        assert 16 not in devices.midi.profile.knobs
+        kept = builtin_profiles(user_profile_dir())[0]     # used from now on
+        assert kept.name == "nanoKONTROL2" and kept.faders == [16, 17, 18, 19]
+        w.seek(3.0)
+        port.feed(cc(17, 0))                               # now CC 17 is mouth open
+        port.feed(cc(17, 64))
+        tr = w.store.annotation.tracks["mouth_open"]
+        qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 64 / 127) < 1e-9,
+                        timeout=3000)
+        w.act("midi_learn")
+        w.act("cancel")
+        assert w.device_input.learn is None and not devices.midi.learning
+        assert "cancelled" in w.statusBar().currentMessage()
+    finally:
+        w.shutdown()
+
+
+def test_midi_learn_without_a_surface_says_so(qtbot, tmp_path, monkeypatch):
+    from exertion.annotator.app import build_window
+
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    d = tmp_path / "cardio"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+    w, _ = build_window(d, "alice", avatar_size=128)
+    qtbot.addWidget(w)
+    try:
+        w.act("midi_learn")
+        assert "needs a MIDI surface connected" in w.statusBar().currentMessage()
+    finally:
+        w.shutdown()

@@ -56,6 +56,8 @@ class Actions:
             "zoom_out": lambda: self.zoom(2.0),
             "zoom_all": lambda: self.zoom(None),
             "devices_status": self.devices_status,
+            "midi_learn": lambda: self.say(self.w.device_input.start_learn(), 0),
+            "cancel": self.cancel,
             "about": self.about,
             "pass_mode": self.toggle_pass_mode,
             "toggle_ghost": self.toggle_ghost,
@@ -202,6 +204,11 @@ class Actions:
         half = max((x1 - x0) * factor / 2, 0.5)
         t = self.tr.time
         vb.setXRange(max(0.0, t - half), t + half, padding=0)
+
+    def cancel(self):
+        said = self.w.device_input.cancel_learn()
+        if said:
+            self.say(said)
 
     def devices_status(self):
         from PySide6.QtWidgets import QMessageBox

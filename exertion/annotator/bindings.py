@@ -67,6 +67,8 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
                              "(or all)"),
     "help": (("F1", "?"), "this help"),
     "devices_status": ((), "the MIDI surface and 3D mouse: what is found"),
+    "midi_learn": ((), "MIDI learn: move each channel's fader in turn"),
+    "cancel": (("Escape",), "cancel MIDI learn"),
     "about": ((), "about exertion"),
 }
 

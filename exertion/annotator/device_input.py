@@ -11,9 +11,14 @@ from __future__ import annotations
 
 from PySide6.QtCore import QObject, Qt, QTimer
 
+import re
+
+from exertion.annotator.midi_learn import MidiLearn
 from exertion.annotator.workers import now
 from exertion.devices import events as ev
+from exertion.devices.profile import profile_toml, user_profile_dir
 from exertion.devices.takeover import TOLERANCE, Takeover
+from exertion.io.atomic import atomic_write_text
 
 POLL_MS = 20             # devices are drained at least this often (and at once on events)
 LED_PERIOD_S = 0.1       # LEDs are refreshed at most this often
@@ -33,6 +38,7 @@ class DeviceInput(QObject):
         self.positions: dict[str, float] = {}    # fader positions not yet picked up
         self.shuttling = False
         self._last_leds = 0.0
+        self.learn: MidiLearn | None = None
         if devices is None:
             return
         window.status_devices.setText(devices.status_text())
@@ -60,8 +66,51 @@ class DeviceInput(QObject):
             self.handle(e)
         self.upkeep()
 
+    # -- MIDI learn ------------------------------------------------------------------
+    def start_learn(self) -> str:
+        midi = self.devices.midi if self.devices is not None else None
+        if midi is None or midi.profile is None:
+            return "MIDI learn needs a MIDI surface connected (Devices > Status says what is found)"
+        labels = [c.label for c in self.w.session.channels]
+        self.learn = MidiLearn(list(self.w.channel_ids), labels, midi.profile)
+        midi.learning = True
+        return self.learn.prompt
+
+    def cancel_learn(self) -> str | None:
+        if self.learn is None:
+            return None
+        self.learn = None
+        self.devices.midi.learning = False
+        return "MIDI learn cancelled: the faders are as they were"
+
+    def _learned(self, e) -> str:
+        learn = self.learn
+        if not learn.feed(e.cc, e.value):
+            return learn.prompt
+        if not learn.done:
+            return learn.prompt
+        midi = self.devices.midi
+        profile = learn.result()
+        self.learn = None
+        midi.learning = False
+        midi.profile = profile
+        midi.profiles.insert(0, profile)
+        folder = user_profile_dir()
+        path = folder / (re.sub(r"[^A-Za-z0-9_.-]", "_", profile.name) + ".toml")
+        ccs = ", ".join(f"{i + 1}: CC {c}" for i, c in enumerate(profile.faders))
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(path, profile_toml(profile, "learned by exertion (MIDI learn)"))
+        except OSError as err:
+            return f"MIDI learn: faders {ccs}; not kept for next time ({err})"
+        return f"MIDI learn: faders {ccs}; kept in {path}"
+
     def handle(self, e):
         w, tr, k = self.w, self.w.transport, self.w.keying
+        if isinstance(e, ev.Control):
+            if self.learn is not None:
+                w.statusBar().showMessage(self._learned(e), 0 if self.learn else 8000)
+            return
         if isinstance(e, ev.Status):
             w.status_devices.setText(self.devices.status_text())
         elif isinstance(e, ev.ChannelValue):

@@ -24,7 +24,7 @@ MENUS: dict[str, list[tuple[str | None, str]]] = {
     "&View": [("zoom_in", "Zoom in"), ("zoom_out", "Zoom out"), ("zoom_all", "Whole video"),
               (None, ""), ("toggle_ghost", "Model prediction (dashed)"),
               ("toggle_proposals", "Proposals (dash-dotted)")],
-    "&Devices": [("devices_status", "Status")],
+    "&Devices": [("devices_status", "Status"), ("midi_learn", "MIDI learn…")],
     "&Help": [("help", "Keys"), ("about", "About exertion")],
 }
 

@@ -46,6 +46,16 @@ class Button:
 
 
 @dataclass(frozen=True)
+class Control:
+    """A raw control change, sent only while the surface is learning (MIDI learn)."""
+
+    cc: int
+    value: int        # 0..127
+    source: str = ""
+    time: float = 0.0
+
+
+@dataclass(frozen=True)
 class Status:
     device: str       # "midi" or "3d mouse"
     text: str         # what the status bar says

@@ -13,9 +13,9 @@ import queue
 import time
 
 from exertion.devices.clock import ArrivalClock
-from exertion.devices.events import Button, ChannelValue, Transport
+from exertion.devices.events import Button, ChannelValue, Control, Transport
 from exertion.devices.polled import PolledDevice
-from exertion.devices.profile import Profile, builtin_profiles
+from exertion.devices.profile import Profile, builtin_profiles, user_profile_dir
 
 
 class MidiSystem:
@@ -97,13 +97,14 @@ class MidiSurface(PolledDevice):
                  poll_s: float = 1.0):
         super().__init__(events, poll_s, "no MIDI surface")
         self._system = system
-        self.profiles = profiles or builtin_profiles()
+        self.profiles = profiles or builtin_profiles(user_profile_dir())
         self.port_hint = port
         self.profile: Profile | None = None
         self.port_name: str | None = None
         self._in = None
         self._out = None
         self.received = 0
+        self.learning = False     # MIDI learn: every control change goes out raw
 
     # -- ports -------------------------------------------------------------------
     def system(self) -> MidiSystem | None:
@@ -209,6 +210,9 @@ class MidiSurface(PolledDevice):
         now = time.perf_counter() if arrived is None else arrived
         self.received += 1
         if msg.type != "control_change" or self.profile is None:
+            return
+        if self.learning:
+            self.events.put(Control(msg.control, msg.value, self.profile.name, now))
             return
         p = self.profile
         if p.channel and msg.channel != p.channel - 1:

@@ -67,8 +67,38 @@ def load_profile(path: str | Path) -> Profile:
     return Profile(transport={k: int(v) for k, v in transport.items()}, **data)
 
 
-def builtin_profiles() -> list[Profile]:
-    return [load_profile(HERE / f"{n}.toml") for n in ("nanokontrol2", "nanokontrol")]
+def user_profile_dir() -> Path:
+    """Where MIDI learn keeps the user's profiles (``~/.config/exertion/midi``)."""
+    import platformdirs
+
+    return Path(platformdirs.user_config_dir("exertion")) / "midi"
+
+
+def builtin_profiles(user_dir: Path | None = None) -> list[Profile]:
+    """The user's learned profiles (``user_dir/*.toml``) first, then the built-in
+    ones: a learned nanoKONTROL2 wins over the factory one. A user file with
+    a problem is skipped."""
+    own = []
+    for f in sorted(user_dir.glob("*.toml")) if user_dir and user_dir.is_dir() else ():
+        try:
+            own.append(load_profile(f))
+        except InputError:
+            continue
+    return own + [load_profile(HERE / f"{n}.toml") for n in ("nanokontrol2", "nanokontrol")]
+
+
+def profile_toml(p: Profile, note: str = "") -> str:
+    """A profile as the TOML file it is read from."""
+    import tomlkit
+
+    doc = tomlkit.document()
+    if note:
+        doc.add(tomlkit.comment(note))
+    for k in ("name", "match", "exclude", "channel", "leds", "faders", "knobs", "select",
+              "key_here", "delete_here"):
+        doc[k] = getattr(p, k)
+    doc["transport"] = dict(p.transport)
+    return tomlkit.dumps(doc)
 
 
 def generic_profile() -> Profile:
