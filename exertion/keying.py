@@ -118,6 +118,11 @@ class Keying:
             self.editor.set_key(channel, self.transport.time, value, gesture=held.gesture)
         return True
 
+    @property
+    def busy(self) -> bool:
+        """A control is being moved (some gesture is open)."""
+        return bool(self._held)
+
     def held(self, channel: str) -> bool:
         """Whether a control of this channel is being moved (a gesture is open)."""
         return channel in self._held

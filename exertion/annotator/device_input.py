@@ -58,13 +58,18 @@ class DeviceInput(QObject):
             self.devices.stop()
 
     def drain(self):
-        """Apply every waiting event; views catch up on the next UI tick, so a
-        burst of fader messages is applied without a redraw after each."""
+        """Apply every waiting event, then redraw once: a burst of fader
+        messages is applied without a redraw after each, and an idle window
+        (whose tick has slowed) still shows a fader at once."""
         if self.devices is None:
             return
-        for e in self.devices.drain():
+        events = self.devices.drain()
+        for e in events:
             self.handle(e)
         self.upkeep()
+        if events:
+            self.w._refresh()
+            self.w._retime()
 
     # -- MIDI learn ------------------------------------------------------------------
     def start_learn(self) -> str:

@@ -361,9 +361,10 @@ class Timeline(pg.PlotWidget):
             self.keys[cid].setData(shown_t, shown_v)
 
     def set_playhead(self, t: float):
-        self.playhead.blockSignals(True)
-        self.playhead.setValue(t)
-        self.playhead.blockSignals(False)
+        if t != self.playhead.value():       # an unchanged line costs a repaint all the same
+            self.playhead.blockSignals(True)
+            self.playhead.setValue(t)
+            self.playhead.blockSignals(False)
         vb = self.getPlotItem().getViewBox()
         x0, x1 = vb.viewRange()[0]
         if not (x0 <= t <= x1):  # keep the playhead in view

@@ -34,6 +34,7 @@ from exertion.transport import Transport, format_time
 
 
 TICK_MS = 15                     # the UI tick: transport, keying, autosave, redraw
+IDLE_TICK_MS = 200               # ... while paused with nothing moving
 TRACKS_REDRAW_PLAYING_S = 0.25   # the timeline's curves redraw at most this often playing
 TRACKS_REDRAW_PAUSED_S = 0.08    # ... and paused
 LATENCY_SAMPLES = 10_000         # change -> picture times kept for the benchmarks
@@ -406,6 +407,7 @@ class AnnotatorWindow(QMainWindow):
         """Do a named action (exertion/annotator/actions.py), then redraw."""
         self.actions.run(action)
         self._refresh()
+        self._retime()
 
     def _pick(self, channel: str):
         if not self.keying.pass_mode:
@@ -426,6 +428,7 @@ class AnnotatorWindow(QMainWindow):
             self._pending_value_time = t
         if refresh:
             self._refresh()
+        self._retime()
         return ok
 
     def _move_keys(self, channel, times, dt, dv):
@@ -450,6 +453,16 @@ class AnnotatorWindow(QMainWindow):
         self.keying.tick(t)
         self.store.maybe_autosave()
         self._refresh()
+        self._retime()
+
+    def _retime(self):
+        """The tick runs every 15 ms while something moves (playing, a control
+        held, curves to redraw), else every 200 ms: paused and idle, the window
+        costs next to nothing."""
+        busy = (self.transport.playing or self.keying.busy or self._tracks_dirty)
+        want = TICK_MS if busy else IDLE_TICK_MS
+        if self.timer.interval() != want:
+            self.timer.setInterval(want)
 
     def _refresh(self, force: bool = False):
         tr, k = self.transport, self.keying

@@ -1,0 +1,90 @@
+"""The annotator paused and idle: CPU use of the whole process over 10 s,
+offscreen and, where Xvfb is installed, in a real X window (Qt's xcb
+platform). Baseline in the same run: the same window ticking every 15 ms
+as it did whether or not anything moved.
+
+Goal (issue 18): paused and idle <= 2 % of one core.
+
+    python bench/annotator_idle.py
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def child(folder: str, mode: str, seconds: float) -> None:
+    from PySide6.QtCore import QTimer
+    from PySide6.QtWidgets import QApplication
+
+    from exertion.annotator import window as win
+    from exertion.annotator.app import build_window
+
+    if mode == "baseline":
+        win.IDLE_TICK_MS = win.TICK_MS
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    w, _ = build_window(folder, "idle", avatar_size=384)
+    w.resize(1280, 800)
+    w.show()
+    end = time.time() + 4                 # the first pictures, then nothing moves
+    while time.time() < end:
+        app.processEvents()
+        time.sleep(0.005)
+    c0, w0 = time.process_time(), time.time()
+    QTimer.singleShot(int(seconds * 1000), app.quit)
+    app.exec()
+    print(100 * (time.process_time() - c0) / (time.time() - w0))
+    w.shutdown()
+
+
+def measure(folder, mode, env, seconds=10.0) -> float:
+    out = subprocess.run([sys.executable, __file__, "--child", str(folder), mode, str(seconds)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    lines = [x for x in out.stdout.splitlines() if x.strip()]
+    if out.returncode != 0 or not lines:
+        raise RuntimeError(out.stderr[-500:])
+    return float(lines[-1])
+
+
+def main():
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
+    tmp = Path(tempfile.mkdtemp(prefix="exertion-idle-"))
+    shutil.copytree(ROOT / "sample_sessions" / "cardio", tmp / "s",
+                    ignore=shutil.ignore_patterns("annotations"))
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", XDG_CONFIG_HOME=str(tmp / "cfg"))
+    displays = [("offscreen", env, None)]
+    xvfb = shutil.which("Xvfb")
+    proc = None
+    if xvfb:
+        proc = subprocess.Popen([xvfb, ":77", "-screen", "0", "1366x768x24"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(1)
+        displays.append(("Xvfb (xcb)", dict(env, QT_QPA_PLATFORM="xcb", DISPLAY=":77"), proc))
+    worst = 0.0
+    try:
+        for name, e, _ in displays:
+            now = measure(tmp / "s", "now", e)
+            base = measure(tmp / "s", "baseline", e)
+            worst = max(worst, now)
+            print(f"{name:12s} paused and idle: {now:4.1f} % of one core; ticking every 15 ms: "
+                  f"{base:4.1f} % ({base / max(now, 0.01):.1f}x)")
+    finally:
+        if proc is not None:
+            proc.terminate()
+            proc.wait(timeout=5)
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"goal <= 2 %: {'met' if worst <= 2 else 'MISSED'} (worst {worst:.1f} %)")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        child(sys.argv[2], sys.argv[3], float(sys.argv[4]))
+    else:
+        main()
