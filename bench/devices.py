@@ -155,10 +155,12 @@ def keys_while_playing(app, w, out, backend, name, mode: str, stack_s: float,
 
     import mido
 
-    di = w.device_input
+    from exertion.annotator.workers import now
+
+    di = w.device_input.router
     handle = di.handle
-    if mode == "drain":
-        di.handle = lambda e: handle(dataclasses.replace(e, time=0.0)
+    if mode == "drain":             # as before: the time the UI thread handles it
+        di.handle = lambda e: handle(dataclasses.replace(e, time=now())
                                      if hasattr(e, "time") else e)
     # the reference: when each message was sent, plus the stack's own median
     # latency (a Python callback's clock would be late by whatever the

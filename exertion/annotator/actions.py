@@ -145,7 +145,7 @@ class Actions:
         self.k.pass_mode = not self.k.pass_mode
 
     def say(self, text: str, ms: int = 4000):
-        self.w.statusBar().showMessage(text, ms)
+        self.w.say(text, ms)
 
     def undo(self, redo: bool):
         """Undo (or redo) the newest step, keys or sync, and say which."""

@@ -331,6 +331,13 @@ class AnnotatorWindow(QMainWindow):
         except (OSError, InputError) as e:
             self.statusBar().showMessage(f"proposal range not saved: {e}", 5000)
 
+    # what the device router needs of the window
+    def say(self, text: str, ms: int = 4000):
+        self.statusBar().showMessage(text, ms)
+
+    def device_status(self, text: str):
+        self.status_devices.setText(text)
+
     def _apply_setting(self, name: str, value):
         if name == "sync":
             self.sync_panel.restore(value)
@@ -451,6 +458,7 @@ class AnnotatorWindow(QMainWindow):
         t = now()
         self.transport.tick(t)
         self.keying.tick(t)
+        self.device_input.upkeep(t)
         self.store.maybe_autosave()
         self._refresh()
         self._retime()
