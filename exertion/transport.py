@@ -178,12 +178,6 @@ class Transport:
         dt = (now - self._last) * self.speed
         self._last = now
         t = self._wrap(self.time + dt)
-        if self.loop is not None:
-            lo, hi = self.loop
-            if t > hi and self.speed > 0:
-                t = lo + (t - hi) % max(hi - lo, 1e-9)
-            elif t < lo and self.speed < 0:
-                t = hi - (lo - t) % max(hi - lo, 1e-9)
         if t >= self.last_time and self.speed > 0:
             self.time = self.last_time
             self.pause()
