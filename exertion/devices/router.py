@@ -68,6 +68,7 @@ class DeviceRouter:
             if e.index >= len(w.channel_ids):
                 return
             ch = w.channel_ids[e.index]
+            self._recheck(ch)         # the value may have moved under it since the last tick
             if self.takeover[ch].feed(e.value, k.value(ch)):
                 self.positions.pop(ch, None)
                 w.change(ch, e.value, _arrival(e), refresh=False)     # keyed at its arrival
@@ -107,15 +108,21 @@ class DeviceRouter:
         """Faders whose value moved under them (seek, undo) must pick it up
         again; the LEDs follow play state and the pass's channel."""
         k = self.t.keying
-        for ch, to in self.takeover.items():
-            if to.picked and to.position is not None and not k.held(ch) \
-                    and abs(k.value(ch) - to.position) > TOLERANCE:
-                to.release()
-                self.positions[ch] = to.position
+        for ch in self.takeover:
+            self._recheck(ch)
         if self.devices is not None and now - self._last_leds > LED_PERIOD_S:
             self._last_leds = now
             self.devices.midi.show_state(self.t.transport.playing,
                                          k.active if k.pass_mode else None)
+
+    def _recheck(self, ch: str) -> None:
+        """A picked-up fader lets go when its channel's value moved away from
+        it (a seek, an undo, another input)."""
+        to, k = self.takeover[ch], self.t.keying
+        if to.picked and to.position is not None and not k.held(ch) \
+                and abs(k.value(ch) - to.position) > TOLERANCE:
+            to.release()
+            self.positions[ch] = to.position
 
     # -- MIDI learn ------------------------------------------------------------------
     def start_learn(self) -> str:
