@@ -31,14 +31,10 @@ from exertion.io.sync import sync_session
 from exertion.io.video import VideoSource
 from exertion.viewer.procedural import build_head
 
-APP = settings.APP
-config_dir, keys_file = settings.config_dir, settings.keys_file
-remembered_annotator, remember_annotator = settings.remembered_annotator, \
-    settings.remember_annotator
 
 
 def default_annotator() -> str:
-    name = remembered_annotator()
+    name = settings.remembered_annotator()
     if name:
         return name
     try:
@@ -82,7 +78,8 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
     if QApplication.instance() is not None:
         apply_theme(QApplication.instance())
     check_annotator_name(annotator)
-    bindings = load_bindings(keys_file())     # a bad key file stops us before any lock is taken
+    keys_path = settings.keys_file()
+    bindings = load_bindings(keys_path)       # a bad key file stops us before any lock is taken
     session = load_session(session_dir)
     if session.video is None:
         raise InputError(f"{session_dir}: session.toml has no [media] video to key against")
@@ -105,7 +102,7 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
         video.close()
         raise
     messages += store.recovery.messages()
-    window = AnnotatorWindow(session, store, video, build_head(), bindings, keys_path=keys_file(),
+    window = AnnotatorWindow(session, store, video, build_head(), bindings, keys_path=keys_path,
                              hr_log=hr, avatar_size=avatar_size, poses=poses, devices=devices)
     if model:
         messages.append(_attach_model(window, model))
@@ -175,7 +172,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
         qInstallMessageHandler(quiet)
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setApplicationName("exertion")
-    if annotator is None and remembered_annotator() is None and not offscreen:
+    if annotator is None and settings.remembered_annotator() is None and not offscreen:
         annotator = ask_annotator(default_annotator())
         if annotator is None:
             return 1
@@ -189,7 +186,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     except BaseException:
         devices.stop()
         raise
-    remember_annotator(annotator)
+    settings.remember_annotator(annotator)
     settings.remember_session(session_dir)
     current = {"window": window}
 
@@ -270,7 +267,7 @@ def ask_annotator(default: str) -> str | None:
 
 
 def demo_folder() -> Path:
-    return Path(platformdirs.user_data_dir(APP)) / "demo"
+    return Path(platformdirs.user_data_dir(settings.APP)) / "demo"
 
 
 def bundled_samples() -> Path | None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 from PySide6.QtGui import QAction
 
 from exertion._version import __version__
+from exertion.annotator.settings import recent_sessions
 
 # menu -> entries: (action name or None for a separator, text)
 MENUS: dict[str, list[tuple[str | None, str]]] = {
@@ -80,7 +81,7 @@ def name_undo_steps(window, actions: dict[str, QAction]) -> None:
 
 def fill_recent(window, menu) -> None:
     menu.clear()
-    recent = [p for p in window.recent_sessions() if p != str(window.session.folder)]
+    recent = [p for p in recent_sessions() if p != str(window.session.folder.resolve())]
     if not recent:
         menu.addAction("(none yet)").setEnabled(False)
     for path in recent:

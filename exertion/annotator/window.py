@@ -22,7 +22,6 @@ from exertion.annotator.controls import ChannelPanel
 from exertion.annotator.device_input import DeviceInput
 from exertion.annotator.images import ImageView
 from exertion.annotator.menus import build_menus
-from exertion.annotator.settings import recent_sessions
 from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline, legend_html
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
@@ -341,9 +340,6 @@ class AnnotatorWindow(QMainWindow):
     def _apply_setting(self, name: str, value):
         if name == "sync":
             self.sync_panel.restore(value)
-
-    def recent_sessions(self) -> list[str]:
-        return recent_sessions()
 
     def _show_heart_rate(self):
         s, log = self.session.sync, self.hr_log

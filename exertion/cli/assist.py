@@ -57,8 +57,7 @@ def assist(session, channels, layer, output, peak_percentile, smooth_s):
     from exertion.assist.measures import measure
     from exertion.assist.propose import Settings, propose, to_layer
     from exertion.io.annotation_file import check_annotator_name
-    from exertion.io.proposal_file import write_layer
-    from exertion.proposal import is_proposal_file
+    from exertion.io.proposal_file import check_layer_path, write_layer
 
     try:
         check_annotator_name(layer)
@@ -70,9 +69,7 @@ def assist(session, channels, layer, output, peak_percentile, smooth_s):
         raise InputError(f"{session}: session.toml has no [media] video to measure the face in")
     chans = _channels(channels, s)
     path = s.annotation_path(layer)
-    if path.exists() and not is_proposal_file(path):
-        raise InputError(f"{path}: that is an annotator's keys; a proposal layer never replaces "
-                         "them (choose another --layer)")
+    check_layer_path(path)          # before the long pass, not after it
     if output is not None:
         check_output(output, sessions=[s])
     settings = Settings(smooth_s=smooth_s, peak_percentile=peak_percentile)

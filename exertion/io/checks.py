@@ -151,10 +151,15 @@ def number_list(c: Checker, value, field: str):
                   f"{shown(value) if value is not None else 'nothing'}")
         return None
     for j, x in enumerate(value):
-        if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x):
+        if not finite_number(x):
             c.problem(f"{field}[{j}]", f"expected a number, got {shown(x)}")
             return None
     return np.asarray(value, dtype=np.float64)
+
+
+def finite_number(x) -> bool:
+    """A JSON number that is finite (not a bool, not NaN or infinite)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def channel_entries(c: Checker, data: dict):

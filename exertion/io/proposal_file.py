@@ -9,7 +9,6 @@ never replaces an annotator's file; reading names every problem.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -19,8 +18,8 @@ from exertion.channels import channel_for
 from exertion.errors import InputError, SessionError
 from exertion.io.annotation_file import check_annotator_name
 from exertion.io.atomic import atomic_write_text
-from exertion.io.checks import (Checker, channel_entries, check_schema_version, key_arrays,
-                                read_json, shown)
+from exertion.io.checks import (Checker, channel_entries, check_schema_version,
+                                finite_number, key_arrays, read_json, shown)
 from exertion.io.jsonsafe import finite
 from exertion.proposal import (PROPOSAL_SCHEMA, PROPOSAL_SCHEMA_VERSION, ProposalLayer,
                                ProposedChannel, is_proposal_file)
@@ -46,13 +45,19 @@ def layer_to_json(layer: ProposalLayer) -> dict:
     }
 
 
+def check_layer_path(path: str | Path) -> None:
+    """A layer may go to ``path``: nothing there, or a layer; never an annotator's file."""
+    path = Path(path)
+    if path.exists() and not is_proposal_file(path):
+        raise InputError(f"annotations/{path.name} holds an annotator's keys: a proposal layer "
+                         "never replaces them (choose another --layer name)")
+
+
 def write_layer(path: str | Path, layer: ProposalLayer) -> None:
     """Write (or replace) a layer; an annotator's file of that name is refused."""
     path = Path(path)
     check_annotator_name(layer.name)
-    if path.exists() and not is_proposal_file(path):
-        raise InputError(f"annotations/{path.name} holds an annotator's keys: a proposal layer "
-                         "never replaces them (choose another --layer name)")
+    check_layer_path(path)
     atomic_write_text(path, json.dumps(layer_to_json(layer), separators=(",", ":"),
                                          allow_nan=False) + "\n")
 
@@ -86,7 +91,7 @@ def parse_layer(data, label: str, channels=None) -> ProposalLayer:
         c.problem("gaps", f"expected a list of [start, end] pairs, got {shown(raw_gaps)}")
         raw_gaps = []
     for i, g in enumerate(raw_gaps):
-        if (not isinstance(g, list) or len(g) != 2 or not all(_finite(x) for x in g)
+        if (not isinstance(g, list) or len(g) != 2 or not all(finite_number(x) for x in g)
                 or g[0] > g[1]):
             c.problem(f"gaps[{i}]", f"expected [start, end] seconds, got {shown(g)}")
             continue
@@ -116,7 +121,3 @@ def parse_layer(data, label: str, channels=None) -> ProposalLayer:
     if c.problems:
         raise SessionError(c.problems)
     return ProposalLayer(name, out, float(rate), gaps, provenance, created, modified)
-
-
-def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

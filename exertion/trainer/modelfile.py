@@ -16,6 +16,7 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
+from exertion.io.checks import finite_number
 from exertion.io.jsonsafe import dumps
 from exertion.trainer.expression import rbf_predict
 from exertion.trainer.metabolic import TrendModel
@@ -148,10 +149,6 @@ class Model:
         return out
 
 
-def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
-
-
 def check_manifest(m, mf: Path) -> None:
     """Every field a model needs, of the right kind and in range (a manifest
     whose checksum matches can still be malformed)."""
@@ -177,15 +174,15 @@ def check_manifest(m, mf: Path) -> None:
         if not isinstance(c, dict):
             bad(f"channels.{ch}: expected an object")
         for k in ("C", "gamma"):
-            if not (_finite(c.get(k)) and c[k] > 0):
+            if not (finite_number(c.get(k)) and c[k] > 0):
                 bad(f"channels.{ch}.{k}: expected a positive number, got {c.get(k)!r}")
-        if not _finite(c.get("intercept")):
+        if not finite_number(c.get("intercept")):
             bad(f"channels.{ch}.intercept: expected a number, got {c.get('intercept')!r}")
     ranges = m.get("input_ranges", {})
     if not isinstance(ranges, dict):
         bad("input_ranges: expected an object")
     for k, r in ranges.items():
-        if not (isinstance(r, list) and len(r) == 2 and all(_finite(x) for x in r)
+        if not (isinstance(r, list) and len(r) == 2 and all(finite_number(x) for x in r)
                 and r[0] <= r[1]):
             bad(f"input_ranges.{k}: expected [low, high]")
     meta = m.get("metabolic", METABOLIC_DEFAULT)
@@ -193,7 +190,7 @@ def check_manifest(m, mf: Path) -> None:
         bad("metabolic: expected an object")
     if meta.get("model", "published") not in ("published", "fitted"):
         bad(f"metabolic.model: {meta.get('model')!r} (published or fitted)")
-    if not (_finite(meta.get("step_s", 60.0)) and meta.get("step_s", 60.0) > 0):
+    if not (finite_number(meta.get("step_s", 60.0)) and meta.get("step_s", 60.0) > 0):
         bad("metabolic.step_s: expected a positive number of seconds")
     trend = meta.get("trend")
     if trend is not None:
@@ -201,7 +198,7 @@ def check_manifest(m, mf: Path) -> None:
             bad("metabolic.trend: expected an object")
         for k in ("s", "c_up", "c_down"):
             t = trend.get(k)
-            if not (isinstance(t, list) and len(t) == 2 and all(_finite(x) for x in t)):
+            if not (isinstance(t, list) and len(t) == 2 and all(finite_number(x) for x in t)):
                 bad(f"metabolic.trend.{k}: expected [intercept, slope]")
     for k in ("provenance", "evaluation"):
         if not isinstance(m.get(k, {}), dict):
