@@ -54,14 +54,6 @@ class ProposalLayer:
     created: str = field(default_factory=now_iso)
     modified: str = ""
 
-    def gap_mask(self, t: np.ndarray) -> np.ndarray:
-        """True where ``t`` falls in a gap (no face was found there)."""
-        t = np.asarray(t, dtype=np.float64)
-        out = np.zeros(t.shape, bool)
-        for a, b in self.gaps:
-            out |= (t >= a) & (t <= b)
-        return out
-
 
 def is_proposal_file(path) -> bool:
     """A layer file says so in its first bytes (``{"schema":"exertion-proposals"``):

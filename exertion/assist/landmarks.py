@@ -116,9 +116,6 @@ class FaceTrack:
     def found(self) -> np.ndarray:
         return np.isfinite(self.points[:, 0, 0])
 
-    def point(self, landmark: int) -> np.ndarray:
-        return self.points[:, INDEX[landmark]]
-
 
 class FaceMesh:
     """One tracking face-landmark model (a context manager)."""
