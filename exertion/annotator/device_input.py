@@ -1,18 +1,16 @@
 """The MIDI surface and the 3D mouse, wired into the window: one trigger
 (the device threads' queued signal) drains their events into the Qt-free
-``DeviceRouter``; upkeep (soft takeover, LEDs) runs on the window's tick.
+``DeviceRouter``. Soft takeover is rechecked as each fader event arrives
+and on the window's tick, which also drives the LEDs.
 """
 
 from __future__ import annotations
 
-from PySide6.QtCore import QObject, Qt, QTimer
+from PySide6.QtCore import QObject, Qt
 
 from exertion.devices.profile import profile_toml
 from exertion.devices.router import DeviceRouter, learned_profile_path
 from exertion.io.atomic import atomic_write_text
-
-
-SWEEP_MS = 100           # the queue is also drained this often (a lost wake-up)
 
 
 class DeviceInput(QObject):
@@ -28,12 +26,6 @@ class DeviceInput(QObject):
         # so a fader move is applied at once, not at the next tick
         window.device_event.connect(self.drain, Qt.ConnectionType.QueuedConnection)
         devices.notify = window.device_event.emit
-        # a wake-up from a device thread is now and then lost (seen once in
-        # seven runs on the real JACK stack): a slow sweep picks such events up
-        self.sweep = QTimer(self)
-        self.sweep.setInterval(SWEEP_MS)
-        self.sweep.timeout.connect(self.drain)
-        self.sweep.start()
 
     # what the window and tests read
     @property
@@ -53,7 +45,6 @@ class DeviceInput(QObject):
     def stop(self):
         """Stop the devices' threads (the window closes)."""
         if self.devices is not None:
-            self.sweep.stop()
             self.devices.notify = None
             self.devices.stop()
 
