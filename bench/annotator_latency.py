@@ -1,85 +1,171 @@
-"""Annotator responsiveness, measured on the real window offscreen.
+"""Annotator responsiveness, measured on the real window, offscreen and in a
+real X window (Xvfb with Qt's xcb platform) where Xvfb is installed.
 
-1. A channel control changes at 60 Hz for 10 s: time from the change to the
-   avatar image for it on screen (p50/p95), images shown per second, and the
-   longest the UI thread went without its 15 ms tick (freezes).
-2. Random seeks, with the cache warm (the same seeks made once before):
-   time from the seek to the frame on screen; and cold, for comparison.
+1. A channel slider changes at 60 Hz for 10 s: time from the change to the
+   avatar image for it on screen (p50/p95), avatar images per second, and
+   the longest the UI thread went without serving a 5 ms probe timer. For
+   the built-in head and for the ICT head (26,719 vertices, the issue's
+   reference size) when ../shared/data has it. Baseline in the same run:
+   the renderer as it was (morph targets deformed in numpy and the vertex
+   buffer uploaded per pose, one full-detail mesh).
+2. A scripted keying session (--minutes, default 10) with the ICT head:
+   playing with fader bursts, pausing, stepping frames back and forth,
+   seeking, undoing, for the longest UI-thread gap.
+3. Random seeks, warm (the same seeks made once before) and cold: seek ->
+   frame on screen.
 
-Goals (issue 4): <= 33 ms to the avatar, <= 16 ms to the frame (warm), no
-freeze over 50 ms.
+Goals (issue 18): change -> avatar p95 <= 33 ms (aiming at 16.7 ms); the
+longest UI-thread gap <= 50 ms; warm seeks <= 16 ms.
 
-    python bench/annotator_latency.py
+    python bench/annotator_latency.py [--minutes 10]
 """
 
+import argparse
+import json
 import os
 import random
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+ICT = ROOT.parent / "shared" / "data" / "head" / "ict-face-arkit.glb"
 
 
-def main():
+# -- the child: one window, one measurement ------------------------------------
+def _open(folder, head_name, baseline):
+    from PySide6.QtCore import QTimer
     from PySide6.QtWidgets import QApplication
 
+    from exertion.annotator import workers
     from exertion.annotator.app import build_window
+    from exertion.viewer.render import HeadRenderer
 
+    if baseline:
+        def before(*a, **kw):
+            return HeadRenderer(*a, gpu_morph=False, light_triangles=None, **kw)
+        workers.HeadRenderer = before
+    head = None
+    if head_name == "ict":
+        from exertion.viewer.gltf import load_gltf
+
+        head = load_gltf(ICT)
     app = QApplication.instance() or QApplication(sys.argv[:1])
-    tmp = Path(tempfile.mkdtemp(prefix="exertion-latency-"))
-    shutil.copytree(ROOT / "sample_sessions" / "cardio", tmp / "cardio",
-                    ignore=shutil.ignore_patterns("annotations"))
-    w, _ = build_window(tmp / "cardio", "bench")
+    w, _ = build_window(folder, "bench", head=head)
+    w.resize(1366, 740)
     w.show()
-    ticks = []
-    original_tick = w._tick
+    probe = {"last": time.perf_counter(), "gap": 0.0}
 
-    def timed_tick():
-        ticks.append(time.perf_counter())
-        original_tick()
-    w.timer.timeout.disconnect()
-    w.timer.timeout.connect(timed_tick)
+    def beat():
+        t = time.perf_counter()
+        probe["gap"] = max(probe["gap"], t - probe["last"])
+        probe["last"] = t
+    timer = QTimer()
+    timer.setInterval(5)
+    timer.timeout.connect(beat)
+    timer.start()
+    w._bench_probe = (timer, probe)
+    return app, w, probe
 
-    def pump(seconds):
-        end = time.perf_counter() + seconds
-        while time.perf_counter() < end:
-            app.processEvents()
-            time.sleep(0.001)
 
-    pump(1.5)
+def _pump(app, seconds):
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        app.processEvents()
+        time.sleep(0.0005)
+
+
+def changes(folder, head_name, baseline, seconds=10.0):
+    app, w, probe = _open(folder, head_name, baseline)
+    _pump(app, 2.0)
+    w.seek(30.0)
+    _pump(app, 0.5)
     w.latencies["avatar"].clear()
     shown0 = w.avatar_view.shown
-    ticks.clear()
+    probe["gap"] = 0.0
     rng = np.random.default_rng(1)
     slider = w.panel.sliders["mouth_open"].slider
-    w.seek(30.0)
     start = time.perf_counter()
     n = 0
-    while time.perf_counter() - start < 10.0:
+    while time.perf_counter() - start < seconds:
         due = start + n / 60.0
         while time.perf_counter() < due:
             app.processEvents()
             time.sleep(0.0005)
         slider.setValue(int(rng.integers(0, 1000)))
         n += 1
-    pump(0.3)
+    _pump(app, 0.1)
     elapsed = time.perf_counter() - start
     lat = np.asarray(w.latencies["avatar"]) * 1000
-    gaps = np.diff(ticks) * 1000 if len(ticks) > 1 else np.array([0.0])
-    fps = (w.avatar_view.shown - shown0) / elapsed
-    print(f"control changes at 60 Hz for 10 s ({n} changes): change -> avatar on screen "
-          f"p50 {np.percentile(lat, 50):.1f} ms, p95 {np.percentile(lat, 95):.1f} ms; "
-          f"{fps:.0f} avatar images/s; longest UI tick gap {gaps.max():.0f} ms")
-    print(f"  goal <= 33 ms (p95): {'met' if np.percentile(lat, 95) <= 33 else 'MISSED'}; "
-          f"no freeze > 50 ms: {'met' if gaps.max() <= 50 else 'MISSED'}")
+    out = {"n": n, "p50": float(np.percentile(lat, 50)), "p95": float(np.percentile(lat, 95)),
+           "fps": (w.avatar_view.shown - shown0) / elapsed, "gap": probe["gap"] * 1000}
+    w.shutdown()
+    return out
 
+
+def session(folder, head_name, baseline, minutes=10.0):
+    """A keying session by script: play with fader bursts, pause, step,
+    seek, undo; the longest the UI thread was away, and where."""
+    app, w, probe = _open(folder, head_name, baseline)
+    _pump(app, 2.0)
+    rng = np.random.default_rng(7)
+    sliders = [s.slider for s in w.panel.sliders.values()]
+    worst = {}
+    end = time.perf_counter() + minutes * 60
+
+    def phase(name, fn):
+        probe["gap"] = 0.0
+        fn()
+        worst[name] = max(worst.get(name, 0.0), probe["gap"] * 1000)
+
+    def play_and_key():
+        w.act("play_pause")
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 8:
+            if int(time.perf_counter() - t0) % 3 == 0:        # a 1 s burst every 3 s
+                rng.choice(sliders).setValue(int(rng.integers(0, 1000)))
+            _pump(app, 1 / 30)
+        w.act("play_pause")
+
+    def step():
+        for _ in range(12):
+            w.act("frame_back" if rng.random() < 0.5 else "frame_forward")
+            _pump(app, 1 / 8)
+
+    def paused_faders():
+        s = rng.choice(sliders)
+        for _ in range(60):
+            s.setValue(int(rng.integers(0, 1000)))
+            _pump(app, 1 / 60)
+
+    def seek():
+        for _ in range(4):
+            w.seek(float(rng.uniform(0, w.video.frame_count / w.video.fps - 1)))
+            _pump(app, 0.4)
+
+    def undo():
+        for _ in range(3):
+            w.act("undo")
+            _pump(app, 0.15)
+
+    while time.perf_counter() < end:
+        for name, fn in (("play+faders", play_and_key), ("step", step),
+                         ("faders paused", paused_faders), ("seek", seek), ("undo", undo)):
+            phase(name, fn)
+    out = {"minutes": minutes, "worst": worst, "gap": max(worst.values()),
+           "keys": sum(len(t) for t in w.store.annotation.tracks.values())}
+    w.shutdown()
+    return out
+
+
+def seeks(folder, head_name, baseline):
+    app, w, _ = _open(folder, head_name, baseline)
+    _pump(app, 1.5)
     frames = random.Random(3).sample(range(w.video.frame_count), 40)
 
     def seek_to(f):
@@ -90,24 +176,93 @@ def main():
             app.processEvents()
             time.sleep(0.0005)
         ms = w.latencies["frame"][-1] * 1000 if w.latencies["frame"] else 5000
-        pump(0.03)
+        _pump(app, 0.03)
         return ms
 
-    # each frame: a cold seek to it, a seek elsewhere, then back to it (warm)
     cold, warm = [], []
     for a, b in zip(frames, frames[1:] + frames[:1]):
         cold.append(seek_to(a))
         seek_to(b)
         warm.append(seek_to(a))
-    cold, warm = np.asarray(cold), np.asarray(warm)
-    print(f"random seeks ({len(frames)}): seek -> frame on screen, cold p50 "
-          f"{np.percentile(cold, 50):.1f} / p95 {np.percentile(cold, 95):.1f} ms; warm p50 "
-          f"{np.percentile(warm, 50):.1f} / p95 {np.percentile(warm, 95):.1f} ms "
-          f"(cold/warm p95 {np.percentile(cold, 95) / np.percentile(warm, 95):.1f}x)")
-    print(f"  goal <= 16 ms warm (p95): {'met' if np.percentile(warm, 95) <= 16 else 'MISSED'}")
     w.shutdown()
-    shutil.rmtree(tmp, ignore_errors=True)
+    return {"cold50": float(np.percentile(cold, 50)), "cold95": float(np.percentile(cold, 95)),
+            "warm50": float(np.percentile(warm, 50)), "warm95": float(np.percentile(warm, 95))}
+
+
+# -- the parent: every combination, in child processes -------------------------
+def run(kind, head, baseline, env, folder, *extra):
+    cmd = [sys.executable, __file__, "--child", kind, head, "1" if baseline else "0",
+           str(folder), *map(str, extra)]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)
+    lines = [x for x in out.stdout.splitlines() if x.startswith("{")]
+    if out.returncode != 0 or not lines:
+        raise RuntimeError(f"{' '.join(cmd[2:6])}: {out.stderr[-800:]}")
+    return json.loads(lines[-1])
+
+
+def verdict(ok):
+    return "met" if ok else "MISSED"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--minutes", type=float, default=10.0, help="the scripted session's length")
+    args = ap.parse_args()
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
+    tmp = Path(tempfile.mkdtemp(prefix="exertion-latency-"))
+    shutil.copytree(ROOT / "sample_sessions" / "cardio", tmp / "cardio",
+                    ignore=shutil.ignore_patterns("annotations"))
+    base_env = dict(os.environ, QT_QPA_PLATFORM="offscreen", XDG_CONFIG_HOME=str(tmp / "cfg"))
+    displays = [("offscreen", base_env)]
+    xvfb = shutil.which("Xvfb")
+    proc = None
+    if xvfb:
+        proc = subprocess.Popen([xvfb, ":78", "-screen", "0", "1366x768x24"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(1)
+        displays.append(("Xvfb (xcb)", dict(base_env, QT_QPA_PLATFORM="xcb", DISPLAY=":78")))
+    else:
+        print("(Xvfb not installed: offscreen only)")
+    heads = ["default"] + (["ict"] if ICT.exists() else [])
+    try:
+        print("\n1. slider changes at 60 Hz for 10 s: change -> avatar on screen p50 / p95, "
+              "avatar images/s, longest UI gap")
+        for dname, env in displays:
+            for head in heads:
+                now = run("changes", head, False, env, tmp / "cardio")
+                was = run("changes", head, True, env, tmp / "cardio")
+                print(f"  {dname:11s} {head:8s} now {now['p50']:5.1f} / {now['p95']:5.1f} ms, "
+                      f"{now['fps']:3.0f}/s, gap {now['gap']:3.0f} ms | before "
+                      f"{was['p50']:5.1f} / {was['p95']:5.1f} ms, {was['fps']:3.0f}/s, gap "
+                      f"{was['gap']:3.0f} ms | p95 {was['p95'] / now['p95']:.2f}x better; "
+                      f"goal p95 <= 33 ms {verdict(now['p95'] <= 33)}, 16.7 ms "
+                      f"{verdict(now['p95'] <= 16.7)}")
+        head = heads[-1]
+        print(f"\n2. a scripted keying session of {args.minutes:g} min ({head} head): "
+              "the longest UI-thread gap per activity")
+        for dname, env in displays:
+            s = run("session", head, False, env, tmp / "cardio", args.minutes)
+            parts = ", ".join(f"{k} {v:.0f}" for k, v in s["worst"].items())
+            print(f"  {dname:11s} longest {s['gap']:.0f} ms ({parts} ms); {s['keys']} keys "
+                  f"written; goal <= 50 ms {verdict(s['gap'] <= 50)}")
+        s = run("seeks", "default", False, base_env, tmp / "cardio")
+        print(f"\n3. random seeks (40), offscreen: cold p50 {s['cold50']:.1f} / p95 "
+              f"{s['cold95']:.1f} ms; warm p50 {s['warm50']:.1f} / p95 {s['warm95']:.1f} ms "
+              f"(cold/warm p95 {s['cold95'] / s['warm95']:.1f}x); goal <= 16 ms warm "
+              f"{verdict(s['warm95'] <= 16)}")
+        print(f"\nload average after: {os.getloadavg()[0]:.2f}")
+    finally:
+        if proc is not None:
+            proc.terminate()
+            proc.wait(timeout=5)
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        kind, head, baseline, folder, *extra = sys.argv[2:]
+        fn = {"changes": changes, "session": session, "seeks": seeks}[kind]
+        result = fn(folder, head, baseline == "1", *map(float, extra))
+        print(json.dumps(result))
+    else:
+        main()

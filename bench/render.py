@@ -1,8 +1,10 @@
 """Avatar rendering speed: ms per frame at 512x512, pose changing every frame.
 
 Goal (issue 3): default head <= 33 ms a frame here; the ICT head reported.
-Baseline in the same run: pyrender's stock configuration (its PBR shader and
-4x multisampling) on the same head and poses.
+Baselines in the same run: morph targets deformed in numpy with the vertex
+buffer uploaded per pose (the renderer before issue 18), and pyrender's
+stock configuration (its PBR shader and 4x multisampling). The light mesh
+(drawn while faders move, issue 18) is measured beside the full one.
 
     python bench/render.py
 """
@@ -24,9 +26,11 @@ def frames(n=60):
         yield dict(zip(("mouth_stretch", "mouth_open", "eye_squint", "brows"), rng.uniform(0, 1, 4)))
 
 
-def measure(head, **kw):
+def measure(head, detail="full", **kw):
     with HeadRenderer(head, 512, 512, **kw) as r:
-        r.render({})
+        r.set_detail(detail)
+        for values in list(frames(5)):          # shaders compiled, caches warm
+            r.render(values)
         times = []
         for values in frames():
             t = time.perf_counter()
@@ -46,13 +50,17 @@ def main():
     print("ms per frame at 512x512, a new pose every frame (median / p95)")
     for name, head in heads:
         ours = measure(head)
+        light = measure(head, "light")
+        numpy_ = measure(head, gpu_morph=False)
         stock = measure(head, samples=4, stock_shader=True)
         goal = ""
         if name == "default head":
             goal = "   goal <= 33 ms: " + ("met" if ours[0] <= 33 else "MISSED")
-        print(f"  {name:13s} {head.vertex_count:6d} vertices: {ours[0]:5.1f} / {ours[1]:5.1f} ms"
-              f"   pyrender stock {stock[0]:5.1f} / {stock[1]:5.1f} ms"
-              f"   speed-up {stock[0] / ours[0]:.2f}x{goal}")
+        print(f"  {name:13s} {head.vertex_count:6d} vertices: GPU morph {ours[0]:5.1f} / "
+              f"{ours[1]:5.1f} ms, light mesh {light[0]:5.1f} / {light[1]:5.1f} ms | numpy "
+              f"morph {numpy_[0]:5.1f} / {numpy_[1]:5.1f} ms ({numpy_[0] / ours[0]:.2f}x, light "
+              f"{numpy_[0] / light[0]:.2f}x) | pyrender stock {stock[0]:5.1f} / {stock[1]:5.1f}"
+              f" ms ({stock[0] / ours[0]:.2f}x){goal}")
 
 
 if __name__ == "__main__":

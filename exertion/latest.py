@@ -7,6 +7,9 @@ from __future__ import annotations
 import threading
 
 
+IDLE = object()   # take() timed out with nothing asked
+
+
 class Latest:
     def __init__(self):
         self._cond = threading.Condition()
@@ -19,11 +22,14 @@ class Latest:
             self._item = item
             self._cond.notify()
 
-    def take(self):
-        """Wait for a request; None once stopped."""
+    def take(self, timeout: float | None = None):
+        """Wait for a request; None once stopped, IDLE after ``timeout`` s
+        with nothing asked."""
         with self._cond:
             while self._item is None and not self._stopped:
-                self._cond.wait()
+                if not self._cond.wait(timeout) and timeout is not None:
+                    if self._item is None and not self._stopped:
+                        return IDLE
             if self._stopped:
                 return None
             item, self._item = self._item, None

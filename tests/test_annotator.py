@@ -374,3 +374,37 @@ def test_the_annotator_opens_in_a_real_x_window_that_fits_a_laptop_screen(tmp_pa
             x.wait(2)
         except subprocess.TimeoutExpired:
             x.kill()
+
+
+def test_the_avatar_is_drawn_light_while_poses_come_quickly_and_full_once_still(qtbot):
+    """Fader moves in quick succession are drawn from the lighter mesh; once
+    the pose holds still it is drawn again at full detail, unasked."""
+    import time
+
+    from exertion.annotator.workers import SETTLE_S, AvatarWorker
+    from exertion.viewer.procedural import build_head
+
+    class Recording(AvatarWorker):
+        log = []
+
+        def _show(self, img, asked):
+            self.log.append((self.renderer.detail, asked))
+            super()._show(img, asked)
+
+    w = Recording(build_head(), 96)
+    w.start()
+    try:
+        w.request(({"mouth_open": 0.0}, time.perf_counter()))
+        qtbot.waitUntil(lambda: len(w.log) == 1, timeout=10000)    # set up, first image
+        time.sleep(SETTLE_S * 2)
+        for v in np.linspace(0.1, 0.9, 6):
+            w.request(({"mouth_open": float(v)}, time.perf_counter()))
+            time.sleep(SETTLE_S / 3)
+        qtbot.waitUntil(lambda: bool(w.log) and w.log[-1][1] != w.log[-1][1], timeout=5000)
+    finally:
+        w.stop()
+    details = [d for d, _ in w.log[1:]]
+    assert details[0] == "full"                  # a first change after stillness
+    assert "light" in details[1:-1]              # the burst
+    assert details[-1] == "full"                 # the settled pose, redrawn (asked NaN)
+    assert sum(a != a for _, a in w.log) == 1

@@ -96,6 +96,94 @@ def test_pose_updates_do_not_rebuild_the_scene(renderer):
     assert len(renderer.scene.nodes) == nodes
 
 
+POSES = [{"mouth_open": 0.9, "mouth_stretch": 0.3}, {"eye_squint": 1.0, "brows": 0.6},
+         {"mouth_open": 0.4, "mouth_stretch": 1.0, "eye_squint": 0.2, "brows": 1.0}]
+
+
+def test_gpu_morphing_draws_what_numpy_deforming_draws(head):
+    """The vertex shader blends the same deltas the numpy path adds: the
+    images agree (a few edge pixels may round differently)."""
+    with HeadRenderer(head, 192, 192, light_triangles=None) as gpu, \
+            HeadRenderer(head, 192, 192, gpu_morph=False, light_triangles=None) as cpu:
+        gpu.render({})
+        assert gpu.gpu_morph and gpu._morphs           # really on the GPU side here
+        rest = gpu.render({}).copy()
+        for pose in POSES:
+            a, b = gpu.render(pose).astype(int), cpu.render(pose).astype(int)
+            assert np.abs(a - rest).max() > 40                # the pose shows
+            assert (np.abs(a - b) > 8).mean() < 0.002, pose
+        # the vertex buffer still holds the rest pose: nothing was uploaded
+        assert not gpu._deformed
+
+
+def _many_target_head(n_targets):
+    """A head with more targets than the shader blends at once (a bump each)."""
+    from exertion.viewer.head import Head, Part
+
+    base = build_head()
+    skin = _skin(base)
+    rng = np.random.default_rng(3)
+    targets = {f"t{i}": (rng.normal(0, 0.0004, skin.vertices.shape)).astype(np.float32)
+               for i in range(n_targets)}
+    targets["jawOpen"] = skin.targets["jawOpen"]
+    part = Part("skin", skin.vertices, skin.faces, skin.colours, targets=targets)
+    mapping = {"mouth_open": [("jawOpen", 1.0)] + [(f"t{i}", 1.0) for i in range(n_targets)]}
+    return Head([part], mapping, name="many")
+
+
+def test_a_pose_with_more_targets_than_the_shader_holds_is_deformed_in_numpy():
+    from exertion.viewer.morph import MAX_ACTIVE
+
+    head = _many_target_head(MAX_ACTIVE + 6)
+    with HeadRenderer(head, 128, 128, light_triangles=None) as gpu, \
+            HeadRenderer(head, 128, 128, gpu_morph=False, light_triangles=None) as cpu:
+        rest = gpu.render({}).copy()
+        a = gpu.render({"mouth_open": 1.0}).astype(int)
+        assert gpu._deformed                              # this pose went through numpy
+        assert (np.abs(a - cpu.render({"mouth_open": 1.0}).astype(int)) > 8).mean() < 0.002
+        # and back to the shader: the buffer returns to the rest pose
+        assert np.array_equal(gpu.render({}), rest) and not gpu._deformed
+
+
+def test_the_light_mesh_keeps_original_vertices_and_follows_the_pose(head):
+    from exertion.viewer.lod import light_faces
+
+    skin = _skin(head)
+    faces = light_faces(skin.faces, skin.vertices, len(skin.faces) // 3)
+    assert faces is not None and len(faces) <= len(skin.faces) // 3 * 1.05
+    assert faces.max() < len(skin.vertices)       # indices into the same vertices
+    assert light_faces(skin.faces, skin.vertices, len(skin.faces)) is None
+    with HeadRenderer(head, 192, 192, light_triangles=len(skin.faces) // 3) as r:
+        full_rest = r.render({}).copy()
+        full_open = r.render({"mouth_open": 1.0}).copy()
+        r.set_detail("light")
+        assert r._meshes["light"] != r._meshes["full"]
+        light_open = r.render().astype(int)
+        # the same pose, drawn lighter: close to the full mesh, far from rest
+        near = np.abs(light_open - full_open.astype(int)).mean()
+        far = np.abs(light_open - full_rest.astype(int)).mean()
+        assert near < far / 3, (near, far)
+        r.set_detail("full")
+        assert np.array_equal(r.render(), full_open)
+        with pytest.raises(ValueError):
+            r.set_detail("medium")
+
+
+def test_an_unchanged_pose_is_not_drawn_again(renderer):
+    renderer.render({"brows": 0.3})
+    calls = []
+    inner = renderer.renderer.render
+    renderer.renderer.render = lambda *a, **k: calls.append(1) or inner(*a, **k)
+    try:
+        renderer.render({"brows": 0.3})
+        renderer.render()
+        assert calls == []
+        renderer.render({"brows": 0.4})
+        assert calls == [1]
+    finally:
+        del renderer.renderer.render
+
+
 def test_a_participant_identity_looks_different(head):
     other = build_head(Identity(skin=(0.5, 0.36, 0.28), jaw_width=1.1, face_length=0.95))
     with HeadRenderer(head, 128, 128) as a, HeadRenderer(other, 128, 128) as b:

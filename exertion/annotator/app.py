@@ -68,8 +68,9 @@ def configure_process() -> None:
 
 def build_window(session_dir, annotator: str, poses_name: str | None = None,
                  avatar_size: int = 384, autosave_s: float = 10.0, devices=None,
-                 model: str | None = None, proposals: str | None = None):
-    """Open everything a keying session needs; returns (window, messages)."""
+                 model: str | None = None, proposals: str | None = None, head=None):
+    """Open everything a keying session needs; returns (window, messages).
+    ``head``: a Head to show (the built-in head by default)."""
     configure_process()
     from PySide6.QtWidgets import QApplication
 
@@ -102,7 +103,7 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
         video.close()
         raise
     messages += store.recovery.messages()
-    window = AnnotatorWindow(session, store, video, build_head(), bindings, keys_path=keys_path,
+    window = AnnotatorWindow(session, store, video, head or build_head(), bindings, keys_path=keys_path,
                              hr_log=hr, avatar_size=avatar_size, poses=poses, devices=devices)
     if model:
         messages.append(_attach_model(window, model))

@@ -514,7 +514,8 @@ class AnnotatorWindow(QMainWindow):
 
     def _avatar_ready(self, img, asked):
         self.avatar_view.show_image(img)
-        self.latencies["avatar"].append(now() - asked)
+        if asked == asked:                      # NaN: the settled pose at full detail
+            self.latencies["avatar"].append(now() - asked)
 
     def _help_html(self) -> str:
         rows = "".join(f"<tr><td><b>{html.escape(k)}</b></td><td>{html.escape(d)}</td></tr>"

@@ -5,6 +5,10 @@ context belongs to the thread that made it) and serves the latest request
 only: while it is busy, newer requests replace older ones, so a burst of
 fader moves or seeks never queues up. Results come back as Qt signals,
 queued to the UI thread, with the time the request was made.
+
+The avatar is drawn from its lighter mesh while poses come in quick
+succession (faders moving, playback) and at full detail once the pose has
+held still for ``SETTLE_S``.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import time
 from PySide6.QtCore import QObject, Signal
 
 from exertion.annotator.images import fit, to_qimage
-from exertion.latest import Latest
+from exertion.latest import IDLE, Latest
 from exertion.viewer.render import HeadRenderer
 
 
@@ -23,6 +27,7 @@ class _LatestWorker(QObject):
     """Runs ``self.work(request)`` on a thread for the newest request."""
 
     failed = Signal(str)
+    idle_after: float | None = None     # call ``idle()`` after this long with nothing asked
 
     def __init__(self, name: str):
         super().__init__()
@@ -46,9 +51,9 @@ class _LatestWorker(QObject):
             self.failed.emit(f"{type(e).__name__}: {e}")
             return
         try:
-            while (req := self._box.take()) is not None:
+            while (req := self._box.take(self.idle_after)) is not None:
                 try:
-                    self.work(req)
+                    self.idle() if req is IDLE else self.work(req)
                 except Exception as e:
                     self.failed.emit(f"{type(e).__name__}: {e}")
         finally:
@@ -62,6 +67,9 @@ class _LatestWorker(QObject):
 
     def work(self, req):
         raise NotImplementedError
+
+    def idle(self):
+        pass
 
 
 class FrameWorker(_LatestWorker):
@@ -83,10 +91,13 @@ class FrameWorker(_LatestWorker):
         self.source.hint(index, direction)
 
 
+SETTLE_S = 0.15      # a pose held this long is drawn at full detail
+
+
 class AvatarWorker(_LatestWorker):
     """Renders the avatar for the requested channel values."""
 
-    ready = Signal(object, float)  # RGB image, request time
+    ready = Signal(object, float)  # RGB image, request time (NaN: a settled pose redrawn)
 
     def __init__(self, head, size: int = 512, size_of=None):
         super().__init__("avatar-worker")
@@ -94,6 +105,7 @@ class AvatarWorker(_LatestWorker):
         self.size = size
         self.size_of = size_of
         self.renderer = None
+        self._last_asked = float("-inf")
 
     def setup(self):
         self.renderer = HeadRenderer(self.head, self.size, self.size, samples=0)
@@ -104,7 +116,19 @@ class AvatarWorker(_LatestWorker):
 
     def work(self, req):
         values, asked = req
-        img = self.renderer.render(values)
+        quick = now() - self._last_asked < SETTLE_S
+        self._last_asked = now()
+        self.renderer.set_detail("light" if quick else "full")
+        self.idle_after = SETTLE_S if quick else None
+        self._show(self.renderer.render(values), asked)
+
+    def idle(self):
+        """The pose held still: draw it again at full detail."""
+        self.idle_after = None
+        self.renderer.set_detail("full")
+        self._show(self.renderer.render(), float("nan"))   # not an answer to a change
+
+    def _show(self, img, asked):
         if self.size_of is not None:
             img = to_qimage(fit(img, self.size_of()))
         self.ready.emit(img, asked)

@@ -1,9 +1,10 @@
 """Offscreen rendering of a Head with pyrender (EGL on Mesa here).
 
-The scene is built once. A new pose only rewrites the vertex buffers of
-the parts that have morph targets (positions and normals deformed in numpy,
-the whole interleaved buffer replaced with glBufferData in pyrender's own
-buffer), so nothing is rebuilt per frame. The camera frames the face
+The scene is built once. Morph targets are blended on the GPU side
+(``morph.py``: deltas uploaded once, only weights set per pose); with
+pyrender's stock shader, or ``gpu_morph=False``, a pose rewrites the vertex
+buffers of the morphing parts instead (deformed in numpy). An unchanged
+pose and view is not drawn again. The camera frames the face
 automatically from the head's bounds; a key, a fill and a rim light at
 grazing angles bring out creases.
 """
@@ -19,6 +20,8 @@ import numpy as np
 
 from exertion.errors import ExertionError
 from exertion.viewer.head import Head, merge_parts
+from exertion.viewer.lod import INTERACTIVE_TRIANGLES, budgets, light_faces
+from exertion.viewer.morph import MorphBuffer, Uniforms
 
 BACKGROUND = (0.17, 0.18, 0.20)
 SHADERS = Path(__file__).with_name("shaders")
@@ -109,6 +112,12 @@ class HeadRenderer:
         Turn the view around the head.
     stock_shader : bool
         pyrender's PBR shader instead of exertion's cheaper one.
+    gpu_morph : bool
+        Blend morph targets in the vertex shader (exertion's shader only);
+        False deforms in numpy and uploads the vertices (for comparison).
+    light_triangles : int or None
+        The triangle budget of the simplified mesh drawn at ``set_detail
+        ("light")``; None: no simplified mesh.
 
     Raises
     ------
@@ -128,7 +137,8 @@ class HeadRenderer:
 
     def __init__(self, head: Head, width: int = 512, height: int = 512,
                  background=BACKGROUND, yfov: float = 0.42, samples: int = 0,
-                 turn_deg: float = 0.0, stock_shader: bool = False):
+                 turn_deg: float = 0.0, stock_shader: bool = False, gpu_morph: bool = True,
+                 light_triangles: int | None = INTERACTIVE_TRIANGLES):
         """``samples``: multisample anti-aliasing (pyrender always uses 4; on a
         software renderer that doubles the frame time, so interactive views use
         0 and still images 4). ``stock_shader``: pyrender's PBR shader instead
@@ -149,16 +159,26 @@ class HeadRenderer:
         groups = [merge_parts([p for p in head.parts if p.double_sided == ds], name)
                   for ds, name in ((False, "one-sided"), (True, "two-sided"))
                   if any(p.double_sided == ds for p in head.parts)]
-        for part in groups:
+        # A lighter index buffer per group to draw while the pose changes
+        # (lod.py); it shares the group's vertices and morph deltas.
+        light = ([None] * len(groups) if light_triangles is None else
+                 [light_faces(g.faces, g.vertices, b) for g, b in
+                  zip(groups, budgets([len(g.faces) for g in groups], light_triangles))])
+        self._meshes = {"full": [], "light": []}
+        self._shares = {}                      # id(light primitive) -> id(its full one)
+        for part, light_f in zip(groups, light):
             normals = part.deform_normals({})
-            colours = part.colours
+            colours = np.asarray(part.colours, np.float32)
             material = pyrender.MetallicRoughnessMaterial(
                 baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0,
                 roughnessFactor=1.0, doubleSided=part.double_sided)
-            prim = pyrender.Primitive(positions=part.vertices, normals=normals,
-                                      indices=part.faces, color_0=colours, material=material)
-            self.scene.add(pyrender.Mesh([prim], name=part.name))
-            self._prims.append((part, prim, np.asarray(colours, np.float32)))
+            full = self._add_mesh(part, part.faces, "full", normals, colours, material)
+            if light_f is None:                # light enough already: drawn as it is
+                self._meshes["light"].append(self._meshes["full"][-1])
+            else:
+                lighter = self._add_mesh(part, light_f, "light", normals, colours, material)
+                self._shares[id(lighter)] = id(full)
+        self.detail = "full"
         self.stock_shader = stock_shader
         self._frame(yfov, turn_deg)
         self.renderer = None
@@ -178,6 +198,61 @@ class HeadRenderer:
         self._configured = False
         self._pending = None                    # weights waiting to be uploaded
         self._last = self._last_depth = None    # the last image and depth map
+        self.gpu_morph = gpu_morph and not stock_shader
+        self._morphs: dict[int, MorphBuffer] = {}   # id(primitive) -> its deltas on the GPU
+        self._deformed: set[int] = set()            # primitives whose buffer holds a pose
+        self._dirty = True                          # something changed since the last image
+
+    def _add_mesh(self, part, faces, detail, normals, colours, material):
+        prim = self._pyrender.Primitive(positions=part.vertices, normals=normals, indices=faces,
+                                        color_0=colours, material=material)
+        mesh = self._pyrender.Mesh([prim], name=f"{part.name} ({detail})")
+        mesh.is_visible = detail == "full"
+        self.scene.add(mesh)
+        self._meshes[detail].append(mesh)
+        self._prims.append((part, prim, colours))
+        return prim
+
+    def _start_gpu_morph(self) -> None:
+        """Deltas to the GPU, and a hook that sets each draw's morph
+        uniforms (pyrender binds the program, then draws the primitive)."""
+        try:
+            for part, prim, _ in self._prims:
+                if part.targets:
+                    shared = self._shares.get(id(prim))
+                    self._morphs[id(prim)] = (self._morphs[shared] if shared is not None
+                                              else MorphBuffer(part))
+        except MemoryError:         # more deltas than a texture buffer holds here
+            self._release_morphs()
+            self.gpu_morph = False
+            return
+        uniforms = Uniforms()
+        inner = self.renderer._renderer._bind_and_draw_primitive
+        morphs = self._morphs
+
+        def draw(primitive, pose, program, flags):
+            uniforms.bind(program._program_id, morphs.get(id(primitive)))
+            inner(primitive=primitive, pose=pose, program=program, flags=flags)
+        self.renderer._renderer._bind_and_draw_primitive = draw
+
+    def _release_morphs(self) -> None:
+        for m in {id(m): m for m in self._morphs.values()}.values():
+            m.delete()
+        self._morphs.clear()
+
+    def set_detail(self, detail: str) -> None:
+        """"light" while the pose is changing (the simplified mesh where the
+        head has one), "full" once it holds still."""
+        if detail not in self._meshes:
+            raise ValueError(f"detail is 'full' or 'light', not {detail!r}")
+        if detail == self.detail:
+            return
+        for mesh in self._meshes[self.detail]:
+            mesh.is_visible = False
+        for mesh in self._meshes[detail]:
+            mesh.is_visible = True
+        self.detail = detail
+        self._dirty = True
 
     def _frame(self, yfov: float, turn_deg: float = 0.0) -> None:
         pyrender = self._pyrender
@@ -220,6 +295,7 @@ class HeadRenderer:
         self.scene.set_pose(self._camera_node, m)
         for light, base in self._lights:
             light.intensity = base * light_gain
+        self._dirty = True
 
     # -- posing -----------------------------------------------------------
     def set_channels(self, values: dict[str, float]) -> None:
@@ -231,10 +307,9 @@ class HeadRenderer:
             return
         self._pending = weights
         self._weights_key = key
+        self._dirty = True
 
     def _upload(self) -> None:
-        from OpenGL.GL import GL_ARRAY_BUFFER, GL_DYNAMIC_DRAW, glBindBuffer, glBufferData
-
         weights = self._pending
         if weights is None:
             return
@@ -242,16 +317,32 @@ class HeadRenderer:
         for part, prim, colours in self._prims:
             if not part.targets:
                 continue
-            v = part.deform(weights).astype(np.float32)
-            n = part.deform_normals(weights).astype(np.float32)
-            if not prim._in_context():
-                prim.positions = v
-                prim.normals = n
+            morph = self._morphs.get(id(prim))
+            if morph is not None and morph.pose(weights):
+                if id(prim) in self._deformed:       # back to the rest pose in the buffer
+                    self._write_vertices(part, prim, colours, {})
+                    self._deformed.discard(id(prim))
                 continue
-            data = np.ascontiguousarray(np.hstack([v, n, colours]), dtype=np.float32)
-            glBindBuffer(GL_ARRAY_BUFFER, prim._buffers[0])
-            glBufferData(GL_ARRAY_BUFFER, data.nbytes, data, GL_DYNAMIC_DRAW)
-            glBindBuffer(GL_ARRAY_BUFFER, 0)
+            if morph is not None:                    # too many targets for the shader
+                morph.pose({})
+                self._deformed.add(id(prim))
+            self._write_vertices(part, prim, colours, weights)
+
+    @staticmethod
+    def _write_vertices(part, prim, colours, weights) -> None:
+        """The pose deformed in numpy, into the primitive's vertex buffer."""
+        from OpenGL.GL import GL_ARRAY_BUFFER, GL_DYNAMIC_DRAW, glBindBuffer, glBufferData
+
+        v = part.deform(weights).astype(np.float32)
+        n = part.deform_normals(weights).astype(np.float32)
+        if not prim._in_context():
+            prim.positions = v
+            prim.normals = n
+            return
+        data = np.ascontiguousarray(np.hstack([v, n, colours]), dtype=np.float32)
+        glBindBuffer(GL_ARRAY_BUFFER, prim._buffers[0])
+        glBufferData(GL_ARRAY_BUFFER, data.nbytes, data, GL_DYNAMIC_DRAW)
+        glBindBuffer(GL_ARRAY_BUFFER, 0)
 
     def render_with_depth(self, channels=None, targets=None):
         """(RGB image, depth map); depth is 0 where nothing was drawn."""
@@ -266,20 +357,29 @@ class HeadRenderer:
             self.set_channels(channels)
         if targets is not None:
             self.set_targets(targets)
+        if not self._dirty and self._last is not None:
+            return self._last
         self.renderer._platform.make_current()
-        self._upload()
         if not self._configured:
+            if self.gpu_morph:
+                self._start_gpu_morph()
+            self._upload()
             with _samples(self.samples):
                 color, depth = self.renderer.render(self.scene)
             self._configured = True
         else:
+            self._upload()
             color, depth = self.renderer.render(self.scene)
         self._last, self._last_depth = color, depth
+        self._dirty = False
         return color
 
     def close(self) -> None:
         r = self.renderer
         if r is not None:
+            if threading.get_ident() == self._thread:
+                r._platform.make_current()
+                self._release_morphs()
             r.delete()
             self.renderer = None
 

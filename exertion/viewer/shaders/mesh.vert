@@ -1,7 +1,10 @@
 #version 330 core
 // exertion's vertex shader for pyrender: as pyrender's own, but the normal
 // matrix is mat3(M * inst_m) (heads are only moved rigidly), which spares a
-// 4x4 inverse per vertex on software renderers.
+// 4x4 inverse per vertex on software renderers; and morph targets are
+// blended here (exertion/viewer/morph.py): deltas in a texture buffer,
+// per target n position deltas then n normal deltas, only the active
+// targets' slots and weights set per pose.
 layout(location = 0) in vec3 position;
 #ifdef NORMAL_LOC
 layout(location = NORMAL_LOC) in vec3 normal;
@@ -15,18 +18,36 @@ uniform mat4 M;
 uniform mat4 V;
 uniform mat4 P;
 
+#define MAX_MORPHS 64
+uniform samplerBuffer morph_deltas;
+uniform int morph_vertices;
+uniform int morph_count;
+uniform int morph_slot[MAX_MORPHS];
+uniform float morph_weight[MAX_MORPHS];
+
 out vec3 frag_position;
 out vec3 frag_normal;
 out vec4 color_multiplier;
 
 void main()
 {
+    vec3 p = position;
+#ifdef NORMAL_LOC
+    vec3 nrm = normal;
+#endif
+    for (int i = 0; i < morph_count; i++) {
+        int base = morph_slot[i] * 2 * morph_vertices + gl_VertexID;
+        p += morph_weight[i] * texelFetch(morph_deltas, base).xyz;
+#ifdef NORMAL_LOC
+        nrm += morph_weight[i] * texelFetch(morph_deltas, base + morph_vertices).xyz;
+#endif
+    }
     mat4 MI = M * inst_m;
-    vec4 world = MI * vec4(position, 1.0);
+    vec4 world = MI * vec4(p, 1.0);
     gl_Position = P * V * world;
     frag_position = world.xyz;
 #ifdef NORMAL_LOC
-    frag_normal = mat3(MI) * normal;
+    frag_normal = mat3(MI) * nrm;
 #else
     frag_normal = vec3(0.0, 0.0, 1.0);
 #endif
