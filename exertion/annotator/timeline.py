@@ -361,12 +361,15 @@ class Timeline(pg.PlotWidget):
             self.keys[cid].setData(shown_t, shown_v)
 
     def set_playhead(self, t: float):
-        if t != self.playhead.value():       # an unchanged line costs a repaint all the same
+        """Move the line when it moves on screen: each move repaints every
+        item under it, and playing at 60 Hz moves it a third of a pixel."""
+        vb = self.getPlotItem().getViewBox()
+        x0, x1 = vb.viewRange()[0]
+        px_per_s = max(vb.width(), 1.0) / max(x1 - x0, 1e-9)
+        if abs(t - self.playhead.value()) * px_per_s >= 0.5:
             self.playhead.blockSignals(True)
             self.playhead.setValue(t)
             self.playhead.blockSignals(False)
-        vb = self.getPlotItem().getViewBox()
-        x0, x1 = vb.viewRange()[0]
         if not (x0 <= t <= x1):  # keep the playhead in view
             w = x1 - x0
             vb.setXRange(t - 0.2 * w, t + 0.8 * w, padding=0)

@@ -20,6 +20,7 @@ from PySide6.QtCore import QObject, Signal
 
 from exertion.annotator.images import fit, to_qimage
 from exertion.latest import IDLE, Latest
+from exertion.priority import background_thread
 from exertion.viewer.render import HeadRenderer
 
 
@@ -45,6 +46,7 @@ class _LatestWorker(QObject):
         self._thread.join(timeout=5)
 
     def _run(self):
+        background_thread()         # before the GL context and decoder start their threads
         try:
             self.setup()
         except Exception as e:  # reported, never a silent dead thread

@@ -23,6 +23,7 @@ from exertion.io.video_index import (FrameIndex, VideoError, VideoInfo, _open, _
                                      build_index, mpeg_ps_cut, probe)
 from exertion.io.video_proxy import make_proxy
 from exertion.latest import Latest
+from exertion.priority import background_thread
 
 __all__ = ["VideoSource", "VideoError", "VideoInfo", "FrameIndex", "build_index", "probe",
            "make_proxy", "mpeg_ps_cut"]
@@ -356,6 +357,7 @@ class _Prefetcher:
         self._thread.join(timeout=5)
 
     def _run(self):
+        background_thread()          # reading ahead never slows the window
         src = self.source
         dec = _Decoder(src.decode_path, src._decode_index, src.rotation)
         try:
