@@ -47,11 +47,26 @@ def naive_frame(cap, i):
     return img if ok else None
 
 
+DROPS = {}
+
+
+def report_reverse(reverse):
+    print("playing backwards (a 60 Hz display; a frame not decoded by its tick is dropped):")
+    for speed, (shown, dropped, waits) in reverse.items():
+        p50, p95 = stats(waits)
+        print(f"  -{speed}x: {shown} frames shown, {dropped} dropped "
+              f"({100 * dropped / max(shown, 1):.0f} %), time to the frame p50 {p50:.1f} / "
+              f"p95 {p95:.1f} ms, longest {max(waits) * 1000:.0f} ms; goal no drops: "
+              f"{'met' if dropped == 0 else 'MISSED'}" +
+              (f" (frames {', '.join(map(str, DROPS[speed][:6]))})" if DROPS.get(speed) else ""))
+
+
 def main():
     import cv2
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=int, default=120)
+    ap.add_argument("--reverse-only", action="store_true", help="only the backwards playback")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="exertion-seek-"))
     n = args.seconds * 30
@@ -122,6 +137,47 @@ def main():
             out.append(time.perf_counter() - t)
         return out
 
+    def reverse_play(source, speed, seconds=6.0, start=None):
+        """Playing backwards at ``speed``: a 60 Hz display asks for the frame
+        at each tick, as the annotator's frame worker does (and hints the
+        prefetcher backwards). A frame not decoded by its tick is dropped:
+        counted, and the time it took."""
+        i0 = start if start is not None else n - 1
+        source.frame(i0)
+        source.hint(i0, -1)
+        time.sleep(0.3)
+        t0 = time.perf_counter()
+        shown, dropped, waits, last = 0, 0, [], None
+        drops = DROPS.setdefault(speed, [])
+        tick = 0
+        while True:
+            tick += 1
+            due = t0 + tick / 60
+            time.sleep(max(due - time.perf_counter(), 0))
+            i = int(i0 - (time.perf_counter() - t0) * 30 * speed)
+            if i < 0 or time.perf_counter() - t0 > seconds:
+                break
+            if i == last:
+                continue
+            ready = source.cached(i)
+            t = time.perf_counter()
+            source.frame(i)
+            waits.append(time.perf_counter() - t)
+            source.hint(i, -1)
+            shown += 1
+            dropped += not ready
+            if not ready:
+                drops.append(i)
+            last = i
+        return shown, dropped, waits
+
+    reverse = {}
+    for speed in (1, 2, 4):
+        with VideoSource(video) as rsrc:
+            reverse[speed] = reverse_play(rsrc, speed, start=n - 1 - 60 * speed)
+    if args.reverse_only:
+        report_reverse(reverse)
+        return
     src = VideoSource(video)
     ours_seek, wrong = run_seeks(src)
     start = n // 2 + 17
@@ -149,6 +205,7 @@ def main():
     print(fmt("VideoSource, back 1", back1, nb1))
     print(fmt("naive OpenCV, back 10", nb10))
     print(fmt("VideoSource, back 10", back10, nb10))
+    report_reverse(reverse)
     p95_step = max(stats(back1)[1], stats(back10)[1])
     ratio = stats(naive_seek)[0] / stats(proxy_seek)[0]
     print(f"goal p95 <= 16 ms for stepping: {'met' if p95_step <= 16 else 'MISSED'} "

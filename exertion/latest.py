@@ -35,6 +35,11 @@ class Latest:
             item, self._item = self._item, None
             return item
 
+    def peek(self):
+        """The waiting request, left waiting (None if there is none)."""
+        with self._cond:
+            return self._item
+
     @property
     def newer_waiting(self) -> bool:
         """A newer request (or stop) arrived: the current work is stale."""

@@ -408,3 +408,20 @@ def test_the_avatar_is_drawn_light_while_poses_come_quickly_and_full_once_still(
     assert "light" in details[1:-1]              # the burst
     assert details[-1] == "full"                 # the settled pose, redrawn (asked NaN)
     assert sum(a != a for _, a in w.log) == 1
+
+
+def test_stepping_back_while_paused_prefetches_backwards(qtbot, window):
+    """The prefetcher decodes the way the playhead travels, stepping too
+    (stepping back used to hint forwards when paused)."""
+    asked = []
+    inner = window.frames.request
+    window.frames.request = lambda req: (asked.append(req[:2]), inner(req))
+    window.seek(5.0)
+    qtbot.wait(30)
+    for _ in range(3):
+        window.act("frame_back")
+        window._refresh()
+    assert [d for _, d in asked[-3:]] == [-1, -1, -1]
+    window.act("frame_forward")
+    window._refresh()
+    assert asked[-1][1] == 1

@@ -66,6 +66,46 @@ def test_prefetch_follows_the_playing_direction(indexed):
         assert read_index(s.frame(12)) == 12
 
 
+def _wait(cond, seconds=5.0):
+    deadline = time.time() + seconds
+    while not cond() and time.time() < deadline:
+        time.sleep(0.01)
+    return cond()
+
+
+def test_backwards_the_prefetcher_decodes_the_group_before_the_playhead(indexed):
+    """Played backwards, the group before the playhead's (keyframe to
+    keyframe, frames 120-159 here) is decoded whole while the playhead is
+    still in its own, and positions moving within the job do not restart it."""
+    with VideoSource(indexed, prefetch_frames=10) as s:
+        s.frame(175)
+        s.hint(175, -1)
+        assert _wait(lambda: all(s.cached(i) for i in range(160, 175)))   # the rest of its own
+        for i in range(174, 168, -1):            # playing on backwards, a hint per frame
+            s.frame(i)
+            s.hint(i, -1)
+            time.sleep(0.01)
+        assert _wait(lambda: all(s.cached(i) for i in range(120, 160)))   # the group before
+        assert [read_index(s.frame(i)) for i in (159, 140, 120)] == [159, 140, 120]
+
+
+def test_backwards_with_a_small_cache_the_frames_passed_make_room(indexed):
+    """A cache that holds 60 frames: the frames played past (more than
+    prefetch_frames after the playhead) are dropped first, not the frames
+    about to be shown."""
+    per_frame = 320 * 240 * 3
+    with VideoSource(indexed, prefetch_frames=5, cache_mb=1) as s:
+        s._cache.budget = 75 * per_frame                  # frames_fitting() == 60
+        assert s.frames_fitting() == 60
+        for i in range(199, 150, -1):
+            s.frame(i)
+            s.hint(i, -1)
+            time.sleep(0.005)
+        assert _wait(lambda: all(s.cached(i) for i in range(120, 151)))
+        assert not any(s.cached(i) for i in range(160, 200))   # played past: dropped
+        assert s._cache.used <= s._cache.budget
+
+
 def test_all_intra_proxy(indexed, tmp_path):
     calls = []
     proxy = make_proxy(indexed, tmp_path / "proxy.mp4", height=240,

@@ -113,6 +113,7 @@ class AnnotatorWindow(QMainWindow):
         self.k_held = False
         self._shown_frame = None
         self._asked_frame = None
+        self._travel = 1                # which way the playhead last moved (prefetch)
         self._avatar_values = None
         self._tracks_dirty = True
         self._last_tracks_draw = 0.0
@@ -472,8 +473,14 @@ class AnnotatorWindow(QMainWindow):
         tr, k = self.transport, self.keying
         frame = tr.frame
         if frame != self._asked_frame or force:
+            # the way the playhead travels, playing or stepping: the
+            # prefetcher decodes ahead that way
+            if tr.playing:
+                self._travel = -1 if tr.speed < 0 else 1
+            elif self._asked_frame is not None and frame != self._asked_frame:
+                self._travel = -1 if frame < self._asked_frame else 1
             self._asked_frame = frame
-            self.frames.request((frame, -1 if tr.playing and tr.speed < 0 else 1, now()))
+            self.frames.request((frame, self._travel, now()))
         values = k.values()
         if values != self._avatar_values or force:
             self._avatar_values = values

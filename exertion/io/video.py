@@ -52,6 +52,15 @@ class _LRU:
         with self.lock:
             return i in self.items
 
+    def drop_above(self, i: int) -> None:
+        """Forget the frames after i: played backwards past them, they are
+        the least likely to be wanted again (most recently shown, though,
+        so least-recently-used order would keep them and drop the frames
+        about to be shown)."""
+        with self.lock:
+            for j in [j for j in self.items if j > i]:
+                self.used -= self.items.pop(j).nbytes
+
     def put(self, i, img):
         with self.lock:
             if i in self.items:
@@ -320,6 +329,14 @@ class VideoSource:
     def cached(self, i: int) -> bool:
         return i in self._cache
 
+    def frame_bytes(self) -> int:
+        return self.info.width * self.info.height * 3
+
+    def frames_fitting(self) -> int:
+        """How many decoded frames the cache holds (most of it: the rest is
+        room for what a seek brings)."""
+        return max(int(0.8 * self._cache.budget / max(self.frame_bytes(), 1)), 1)
+
     def hint(self, i: int, direction: int = 1) -> None:
         """Tell the prefetcher where the playhead is and which way it moves."""
         if self._prefetcher is not None:
@@ -339,8 +356,17 @@ class VideoSource:
 
 
 class _Prefetcher:
-    """Decodes ahead of the playhead (or the group before it, backwards) on
-    its own thread and decoder, into the shared cache."""
+    """Decodes ahead of the playhead in the direction of travel, on its own
+    thread and decoder, into the shared cache.
+
+    Forwards it decodes the next frames, carrying on from where it is.
+    Backwards it decodes whole groups (keyframe to keyframe), as an editor
+    does: the rest of the playhead's group, then the group before it, as
+    much of it as the cache holds beside what is still to be shown. A
+    backwards group is not given up for each new position, only when the
+    playhead turns, jumps away, or passes it; starting it again from its
+    keyframe would never finish at speed.
+    """
 
     def __init__(self, source: VideoSource, frames: int):
         self.source = source
@@ -356,6 +382,34 @@ class _Prefetcher:
         self._box.stop()
         self._thread.join(timeout=5)
 
+    def _ahead(self, i: int):
+        """(target, keep_from) of the frames after i not yet decoded."""
+        src = self.source
+        missing = [j for j in range(i + 1, min(i + 1 + self.frames, len(src.index)))
+                   if not src.cached(j)]
+        return (max(missing), min(missing)) if missing else None
+
+    def _behind(self, i: int):
+        """(target, keep_from) of the frames before i not yet decoded: the
+        rest of i's group, else the end of the group before it."""
+        src = self.source
+        index = src._decode_index
+        fits = src.frames_fitting()
+        start = index.group_start(i)
+        lo = max(start, i - fits)
+        missing = [j for j in range(lo, i) if not src.cached(j)]
+        if missing:
+            return max(missing), min(missing)
+        room = fits - (i - start)           # what is still to be shown stays cached
+        if start == 0 or room <= 0:
+            return None
+        if src._cache.used + room * src.frame_bytes() > src._cache.budget:
+            src._cache.drop_above(i + self.frames)   # a little way back forwards stays
+        end = start - 1
+        lo = max(index.group_start(end), end - room + 1)
+        missing = [j for j in range(lo, end + 1) if not src.cached(j)]
+        return (max(missing), min(missing)) if missing else None
+
     def _run(self):
         background_thread()          # reading ahead never slows the window
         src = self.source
@@ -363,18 +417,22 @@ class _Prefetcher:
         try:
             while (want := self._box.take()) is not None:
                 i, direction = want
-                n = len(src.index)
-                if direction > 0:
-                    targets = range(i + 1, min(i + 1 + self.frames, n))
-                else:
-                    targets = range(max(i - self.frames, 0), i)
-                missing = [j for j in targets if not src.cached(j)]
-                if not missing:
+                job = self._ahead(i) if direction > 0 else self._behind(i)
+                if job is None:
                     continue
+                target, keep_from = job
+                if direction > 0:
+                    def give_up():
+                        return self._box.newer_waiting
+                else:
+                    def give_up(lo=keep_from, at=i):
+                        nxt = self._box.peek()
+                        if self._box.newer_waiting and nxt is None:
+                            return True                 # stopped
+                        return nxt is not None and (nxt[1] > 0 or nxt[0] < lo or
+                                                    nxt[0] > at + self.frames)
                 try:
-                    dec.decode_range(max(missing), src._cache,
-                                     stop=lambda: self._box.newer_waiting,
-                                     keep_from=min(missing))
+                    dec.decode_range(target, src._cache, stop=give_up, keep_from=keep_from)
                 except VideoError:
                     continue
         finally:

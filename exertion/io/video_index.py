@@ -93,6 +93,11 @@ class FrameIndex:
         k = int(np.searchsorted(self.key_pts, self.pts[i], side="right")) - 1
         return int(self.key_pts[max(k, 0)])
 
+    def group_start(self, i: int) -> int:
+        """Index of the first frame shown from the keyframe at or before
+        frame i (the start of i's group)."""
+        return int(np.searchsorted(self.pts, self.keyframe_before(i), side="left"))
+
 
 def build_index(path: Path, container=None) -> tuple[FrameIndex, dict]:
     """Demux every packet of the video stream once (no decoding)."""
