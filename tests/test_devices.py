@@ -360,43 +360,50 @@ def test_midi_learn_without_a_surface_says_so(qtbot, tmp_path, monkeypatch):
 
 
 def test_the_router_drives_the_fader_path_without_qt():
-    """Device events through the Qt-free router into keys: soft takeover,
-    transport buttons, arrival times."""
-    from types import SimpleNamespace
-
+    """Device events through the Qt-free router and controller into keys:
+    soft takeover, transport buttons, arrival times, the delete button."""
     from exertion.annotation import Annotation
     from exertion.channels import DEFAULT_CHANNELS
+    from exertion.controller import Controller
     from exertion.devices import events as ev
     from exertion.devices.router import DeviceRouter
     from exertion.editor import Editor
     from exertion.keying import Keying
+    from exertion.session_undo import SessionUndo
     from exertion.transport import Transport
 
     ed = Editor(Annotation("a", frame_rate=30.0))
     tr = Transport(fps=30.0, duration=60.0)
     ids = [c.id for c in DEFAULT_CHANNELS]
     k = Keying(ed, tr, ids)
-    acted, said = [], []
-    target = SimpleNamespace(
-        channel_ids=ids, transport=tr, keying=k, store=SimpleNamespace(editor=ed),
-        session=SimpleNamespace(channels=DEFAULT_CHANNELS),
-        change=lambda ch, v, t, refresh=True: k.change(ch, v, t),
-        act=acted.append, say=lambda text, ms=0: said.append(text),
-        device_status=said.append)
-    r = DeviceRouter(target)
+    c = Controller(tr, k, ed, SessionUndo(ed, lambda *_: None), DEFAULT_CHANNELS)
+    said, changed = [], []
+    c.on_say = lambda text, ms=0: said.append(text)
+    c.on_change = lambda t, refresh: changed.append(t)
+    r = DeviceRouter(c)
     tr.seek(2.0)
     r.handle(ev.ChannelValue(1, 0.0, "test", 10.0))     # at the value there: picked up
     r.handle(ev.ChannelValue(1, 0.5, "test", 10.01))
     assert ed.annotation.track("mouth_open").values.tolist() == [0.5]
+    assert changed[-1] == 10.01                           # the view hears of it, with its arrival
     ed.set_key("brows", 2.0, 0.2)                         # another input set brows
     r.handle(ev.ChannelValue(3, 0.9, "test", 11.0))      # far from it: not yet
     assert ed.annotation.track("brows").values.tolist() == [0.2] and r.positions["brows"] == 0.9
     r.handle(ev.Transport("play", "test", 12.0))
-    r.handle(ev.Transport("cycle", "test", 12.1))
-    assert acted == ["play_pause", "loop_in"]
+    assert tr.playing
+    r.handle(ev.Transport("cycle", "test", 12.1))        # loop from here
+    assert tr.loop is not None
+    r.handle(ev.Transport("play", "test", 12.2))
+    tr.set_loop(None)
     tr.play(1.0)
     tr.tick(100.0)
     tr.tick(100.5)                                        # handled at 2.5 s of media time
     k.release_all()
     r.handle(ev.ChannelValue(1, 0.6, "test", 100.2))     # arrived at 2.2 s
     assert ed.annotation.track("mouth_open").has_key(66 / 30)
+    k.release_all()
+    c.seek(66 / 30)
+    r.handle(ev.Button("delete_here", 1, "test", 101.0))   # the S button of mouth open
+    assert not ed.annotation.track("mouth_open").has_key(66 / 30)
+    c.run("undo")
+    assert said[-1].startswith("undone")

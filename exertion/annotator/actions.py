@@ -1,53 +1,16 @@
-"""What each named action does (keys, buttons and the MIDI surface's
-transport all name one): one small method per action, looked up by name.
-
-An action changes the core model (transport, keying, editor) or a view's
-visibility; the window redraws afterwards.
+"""The actions only a window has (dialogs, zoom, views shown or hidden),
+added to the Qt-free ``exertion.controller.Controller`` that does the rest.
 """
 
 from __future__ import annotations
 
-from exertion.annotator.workers import now
 
-KEY_STEP = 0.05          # Up/Down and Q/A ... change a channel by this
-FINE_STEP = 0.01         # with Shift
-
-
-class Actions:
+class ViewActions:
     def __init__(self, window):
         self.w = window
-        self.loop_in = 0.0
-        self.loop_out: float | None = None
-        self.table = {
-            "play_pause": lambda: self.tr.toggle(),
-            "shuttle_back": lambda: self.tr.step_frames(-1) if self.w.k_held
-            else self.tr.press_j(),
-            "shuttle_forward": lambda: self.tr.step_frames(1) if self.w.k_held
-            else self.tr.press_l(),
-            "pause": lambda: self.tr.press_k(),
-            "frame_back": lambda: self.tr.step_frames(-1),
-            "frame_forward": lambda: self.tr.step_frames(1),
-            "second_back": lambda: self.tr.step_seconds(-1),
-            "second_forward": lambda: self.tr.step_seconds(1),
-            "jump_back": lambda: self.tr.step_frames(-self.w.jump_box.value()),
-            "jump_forward": lambda: self.tr.step_frames(self.w.jump_box.value()),
-            "home": self.home, "end": self.end,
-            "prev_key": lambda: self.jump_key(-1, False),
-            "next_key": lambda: self.jump_key(+1, False),
-            "prev_key_any": lambda: self.jump_key(-1, True),
-            "next_key_any": lambda: self.jump_key(+1, True),
-            "loop_in": self.set_loop_in, "loop_out": self.set_loop_out,
-            "loop_clear": lambda: self.tr.set_loop(None),
-            "next_channel": lambda: self.k.next_channel(),
-            "active_up": lambda: self.step_active(KEY_STEP),
-            "active_down": lambda: self.step_active(-KEY_STEP),
-            "active_up_fine": lambda: self.step_active(FINE_STEP),
-            "active_down_fine": lambda: self.step_active(-FINE_STEP),
+        c = window.controller
+        for name, fn in {
             "delete_key": self.delete_key,
-            "delete_key_all": lambda: self.w.store.editor.delete_keys(self.tr.time,
-                                                                      self.tr.time),
-            "undo": lambda: self.undo(False),
-            "redo": lambda: self.undo(True),
             "save": self.save,
             "quit": lambda: self.w.close(),
             "open_session": self.open_session,
@@ -59,102 +22,26 @@ class Actions:
             "midi_learn": lambda: self.say(self.w.device_input.start_learn(), 0),
             "cancel": self.cancel,
             "about": self.about,
-            "pass_mode": self.toggle_pass_mode,
             "toggle_ghost": self.toggle_ghost,
             "toggle_proposals": self.toggle_proposals,
-            "accept_proposal": lambda: self.accept([self.k.active_channel]),
-            "accept_proposals_all": lambda: self.accept(list(self.w.channel_ids)),
+            "accept_proposal": lambda: self.accept([c.keying.active_channel]),
+            "accept_proposals_all": lambda: self.accept(list(c.channel_ids)),
             "help": lambda: self.w.help.setVisible(not self.w.help.isVisible()),
-        }
+        }.items():
+            c.add(name, fn)
 
     @property
     def tr(self):
         return self.w.transport
 
-    @property
-    def k(self):
-        return self.w.keying
-
-    def run(self, action: str) -> bool:
-        """Do a named action; False if the name means nothing here."""
-        fn = self.table.get(action)
-        if fn is not None:
-            fn()
-            return True
-        if action.startswith("channel_") and action[8:].isdigit():
-            i = int(action[8:]) - 1
-            if i < len(self.w.channel_ids):
-                self.k.select(i)
-            return True
-        if action.startswith("ch") and len(action) > 2 and action[2].isdigit():
-            i = int(action[2]) - 1           # ch1_up, ch3_down ...
-            if i < len(self.w.channel_ids):
-                ch = self.w.channel_ids[i]
-                self.w.change(ch, self.k.value(ch) + (KEY_STEP if action.endswith("up")
-                                                      else -KEY_STEP), now())
-            return True
-        return False
-
-    # -- the actions with more than one step ---------------------------------------
-    def home(self):
-        self.tr.pause()
-        self.tr.home()
-
-    def end(self):
-        self.tr.pause()
-        self.tr.end()
-
-    def set_loop_in(self):
-        self.loop_in = self.tr.time
-        self.tr.set_loop(self.loop_in, self.loop_out if self.loop_out is not None
-                         else self.tr.last_time)
-
-    def set_loop_out(self):
-        self.loop_out = self.tr.time
-        self.tr.set_loop(self.loop_in, self.loop_out)
-
-    def step_active(self, step: float):
-        ch = self.k.active_channel
-        self.w.change(ch, self.k.value(ch) + step, now())
-
-    def delete_key(self):
-        ed, tl = self.w.store.editor, self.w.timeline
-        if tl.selection:
-            for c, t in sorted(tl.selection):
-                ed.delete_key_at(c, t, gesture="delete-selection")
-            ed.end_gesture("delete-selection")
-            tl.clear_selection()
-        else:
-            ed.delete_key_at(self.k.active_channel, self.tr.time)
-
-    def jump_key(self, direction: int, any_channel: bool):
-        """To the previous or next key of the active channel (or of any); in
-        blind mode, to the previous or next pose."""
-        t = self.tr.time
-        chans = self.w.channel_ids if any_channel else [self.k.active_channel]
-        tracks = self.w.store.annotation.tracks
-        cands = [tracks[c].neighbour_key(t, direction) for c in chans]
-        cands = [c for c in cands if c is not None]
-        if self.w.poses:
-            cands = [p for p in self.w.poses if (p - t) * direction > 1e-6] or cands
-        if cands:
-            self.tr.pause()
-            self.tr.seek(min(cands) if direction > 0 else max(cands))
-
-    def toggle_pass_mode(self):
-        self.k.pass_mode = not self.k.pass_mode
-
     def say(self, text: str, ms: int = 4000):
         self.w.say(text, ms)
 
-    def undo(self, redo: bool):
-        """Undo (or redo) the newest step, keys or sync, and say which."""
-        self.k.release_all()
-        label = self.w.history.redo() if redo else self.w.history.undo()
-        if label is None:
-            self.say(f"nothing to {'redo' if redo else 'undo'}")
-            return
-        self.say(f"{'redone' if redo else 'undone'}: {label}")
+    def delete_key(self):
+        """The keys selected on the timeline, else the key at the playhead."""
+        tl = self.w.timeline
+        self.w.controller.delete_key(set(tl.selection))
+        tl.clear_selection()
 
     def save(self):
         self.w.store.save()

@@ -18,7 +18,7 @@ class DeviceInput(QObject):
         super().__init__(window)
         self.w = window
         self.devices = devices
-        self.router = DeviceRouter(window, devices, keep=self._keep_profile)
+        self.router = DeviceRouter(window.controller, devices, keep=self._keep_profile)
         if devices is None:
             return
         window.status_devices.setText(devices.status_text())

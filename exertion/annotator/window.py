@@ -16,7 +16,7 @@ from PySide6.QtWidgets import (QDoubleSpinBox, QFrame, QHBoxLayout, QLabel, QMai
                                QPushButton, QSpinBox, QSplitter, QTextBrowser, QVBoxLayout,
                                QWidget)
 
-from exertion.annotator.actions import Actions
+from exertion.annotator.actions import ViewActions
 from exertion.annotator.bindings import help_rows, normalise
 from exertion.annotator.controls import ChannelPanel
 from exertion.annotator.device_input import DeviceInput
@@ -25,6 +25,7 @@ from exertion.annotator.menus import build_menus
 from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline, legend_html
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
+from exertion.controller import Controller
 from exertion.errors import InputError
 from exertion.keying import Keying
 from exertion.session_undo import SessionUndo
@@ -110,7 +111,6 @@ class AnnotatorWindow(QMainWindow):
         self.keying = Keying(store.editor, self.transport, self.channel_ids,
                              reaction_delay_s=reaction_delay_ms / 1000.0, only_at=poses)
         self.poses = poses
-        self.k_held = False
         self._shown_frame = None
         self._asked_frame = None
         self._travel = 1                # which way the playhead last moved (prefetch)
@@ -245,7 +245,14 @@ class AnnotatorWindow(QMainWindow):
         self.avatar.start()
         store.editor.subscribe(self._edited)
 
-        self.actions = Actions(self)
+        self.controller = Controller(self.transport, self.keying, store.editor, self.history,
+                                     session.channels, poses, clock=now)
+        self.controller.jump_frames = jump_frames
+        self.jump_box.valueChanged.connect(lambda n: setattr(self.controller, "jump_frames", n))
+        self.controller.on_say = self.say
+        self.controller.on_status = self.device_status
+        self.controller.on_change = self._changed
+        self.view_actions = ViewActions(self)
         self.menu_actions = build_menus(self)
         self.device_input = DeviceInput(self, devices)
         self._keys_filter = _Keys(self)
@@ -391,7 +398,7 @@ class AnnotatorWindow(QMainWindow):
     # -- input -----------------------------------------------------------------------
     def handle_key(self, ev, pressed: bool) -> bool:
         if ev.key() == Qt.Key.Key_K and not ev.modifiers():
-            self.k_held = pressed
+            self.controller.k_held = pressed
         if not pressed:
             return False
         focus = self.focusWidget()
@@ -408,8 +415,9 @@ class AnnotatorWindow(QMainWindow):
         return True
 
     def act(self, action: str):
-        """Do a named action (exertion/annotator/actions.py), then redraw."""
-        self.actions.run(action)
+        """Do a named action (exertion/controller.py, and the window's own in
+        exertion/annotator/actions.py), then redraw."""
+        self.controller.run(action)
         self._refresh()
         self._retime()
 
@@ -421,19 +429,17 @@ class AnnotatorWindow(QMainWindow):
         self.change(channel, value, now())
 
     def change(self, channel: str, value: float, t: float, refresh: bool = True) -> bool:
-        """A control (slider, key, fader) set a channel's value at time ``t``
-        (when it arrived): a key through the keying, or the reason it cannot be."""
-        ok = self.keying.change(channel, value, t)
-        if not ok:
-            why = (f"pass mode: only {self.keying.active_channel} takes input now"
-                   if self.keying.pass_mode else "blind mode: keys only at the poses")
-            self.statusBar().showMessage(why, 2000)
-        elif self._pending_value_time is None:
+        """A control set a channel's value at ``t``, its arrival (the
+        controller keys it or says why not)."""
+        return self.controller.change(channel, value, t, refresh)
+
+    def _changed(self, t: float | None, refresh: bool):
+        """After a change: the avatar's latency counts from its arrival."""
+        if t is not None and self._pending_value_time is None:
             self._pending_value_time = t
         if refresh:
             self._refresh()
         self._retime()
-        return ok
 
     def _move_keys(self, channel, times, dt, dv):
         try:
@@ -442,9 +448,7 @@ class AnnotatorWindow(QMainWindow):
             self.statusBar().showMessage(str(e), 3000)
 
     def seek(self, t: float):
-        self.transport.pause()
-        self.keying.release_all()  # a seek ends every gesture
-        self.transport.seek(t)
+        self.controller.seek(t)
         self._refresh()
 
     # -- model -> views ---------------------------------------------------------------

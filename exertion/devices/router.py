@@ -7,9 +7,9 @@ buttons become named actions, the 3D mouse's twist a shuttle speed, its
 jog frames; MIDI learn takes the raw controls while it runs. The surface's
 LEDs follow the play state and, in pass mode, the active channel.
 
-The target is the window or anything with its few members: ``channel_ids``,
-``transport``, ``keying``, ``store.editor``, ``session.channels``,
-``change(channel, value, t, refresh=...)``, ``act(name)``,
+The target is an ``exertion.controller.Controller``, or anything with its
+few members: ``channel_ids``, ``channel_labels``, ``transport``, ``keying``,
+``editor``, ``change(channel, value, t, refresh=...)``, ``act(name)``,
 ``say(text, ms)`` and ``device_status(text)``.
 """
 
@@ -100,7 +100,7 @@ class DeviceRouter:
             elif e.name == "key_here":
                 w.change(ch, k.value(ch), _arrival(e))
             elif e.name == "delete_here":
-                w.store.editor.delete_key_at(ch, tr.time)
+                w.editor.delete_key_at(ch, tr.time)
             elif e.name == "play_pause":
                 tr.toggle()
 
@@ -129,8 +129,8 @@ class DeviceRouter:
         midi = self.devices.midi if self.devices is not None else None
         if midi is None or midi.profile is None:
             return "MIDI learn needs a MIDI surface connected (Devices > Status says what is found)"
-        labels = [c.label for c in self.t.session.channels]
-        self.learn = MidiLearn(list(self.t.channel_ids), labels, midi.profile)
+        self.learn = MidiLearn(list(self.t.channel_ids), list(self.t.channel_labels),
+                               midi.profile)
         midi.learning = True
         return self.learn.prompt
 
