@@ -56,6 +56,7 @@ class Controller:
         self.k_held = False                 # K held: J and L step single frames
         self.loop_in = 0.0
         self.loop_out: float | None = None
+        self._at: float | None = None
         # hooks the window sets
         self.on_say: Callable[[str, int], None] = _quiet
         self.on_status: Callable[[str], None] = _quiet
@@ -96,8 +97,19 @@ class Controller:
         """An action only a view has (a dialog, a zoom, a view shown)."""
         self.table[name] = fn
 
-    def run(self, action: str) -> bool:
-        """Do a named action; False if the name means nothing here."""
+    def run(self, action: str, at: float | None = None) -> bool:
+        """Do a named action; False if the name means nothing here. ``at``:
+        when its key press arrived (a change it makes is keyed then)."""
+        self._at = at
+        try:
+            return self._run(action)
+        finally:
+            self._at = None
+
+    def _now(self) -> float:
+        return self._at if self._at is not None else self.clock()
+
+    def _run(self, action: str) -> bool:
         fn = self.table.get(action)
         if fn is not None:
             fn()
@@ -112,7 +124,7 @@ class Controller:
             if i < len(self.channel_ids):
                 ch = self.channel_ids[i]
                 step = KEY_STEP if action.endswith("up") else -KEY_STEP
-                self.change(ch, self.keying.value(ch) + step, self.clock())
+                self.change(ch, self.keying.value(ch) + step, self._now())
             return True
         return False
 
@@ -160,7 +172,7 @@ class Controller:
 
     def step_active(self, step: float):
         ch = self.keying.active_channel
-        self.change(ch, self.keying.value(ch) + step, self.clock())
+        self.change(ch, self.keying.value(ch) + step, self._now())
 
     def delete_key(self, selection=None):
         """The selected keys (one undo step), else the active channel's key

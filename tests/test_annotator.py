@@ -425,3 +425,43 @@ def test_stepping_back_while_paused_prefetches_backwards(qtbot, window):
     window.act("frame_forward")
     window._refresh()
     assert asked[-1][1] == 1
+
+
+def test_a_key_press_is_keyed_where_it_arrived_not_where_it_was_handled(qtbot, window):
+    """Playing, a key press that waited 150 ms for the UI thread (its window
+    system stamp says when it came) keys the media time of its arrival."""
+    import time
+
+    from PySide6.QtCore import QEvent
+    from PySide6.QtGui import QKeyEvent
+
+    def press(stamp_ms):
+        ev = QKeyEvent(QEvent.Type.KeyPress, Qt.Key.Key_Up, Qt.KeyboardModifier.NoModifier)
+        ev.setTimestamp(stamp_ms)
+        return ev
+
+    window.seek(10.0)
+    window.act("play_pause")
+    window.transport.tick(time.perf_counter())   # playing from now
+    window.handle_key(press(5000), True)         # the anchor: handled as it came
+    window.keying.release_all()
+    time.sleep(0.25)                             # came 0.1 s later, handled 0.15 s after that
+    window.transport.tick(time.perf_counter())
+    media_when_handled = window.transport.time
+    window.handle_key(press(5100), True)
+    window.act("play_pause")
+    track = window.store.annotation.tracks["mouth_stretch"]
+    later = [t for t in track.times.tolist() if t > 10.05]
+    assert media_when_handled > 10.2 and later, track.times
+    assert later[0] == pytest.approx(media_when_handled - 0.15, abs=0.04)
+
+
+def test_the_stamp_clock_recovers_arrivals_from_device_stamps():
+    from exertion.devices.clock import StampClock
+
+    c = StampClock()
+    assert c.arrival(0, 5.0) == 5.0                       # no stamp: when seen
+    assert c.arrival(1000, 10.0) == 10.0                  # the anchor
+    assert c.arrival(1100, 10.25) == pytest.approx(10.1)  # seen 150 ms late
+    assert c.arrival(1200, 10.2) == pytest.approx(10.2)   # never later than seen
+    assert c.arrival(900, 11.0) == 11.0                   # stamps went back: start again

@@ -26,6 +26,7 @@ from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline, legend_html
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
 from exertion.controller import Controller
+from exertion.devices.clock import StampClock
 from exertion.errors import InputError
 from exertion.keying import Keying
 from exertion.session_undo import SessionUndo
@@ -114,6 +115,7 @@ class AnnotatorWindow(QMainWindow):
         self._shown_frame = None
         self._asked_frame = None
         self._travel = 1                # which way the playhead last moved (prefetch)
+        self._key_clock = StampClock()  # key presses keyed when they arrived
         self._avatar_values = None
         self._tracks_dirty = True
         self._last_tracks_draw = 0.0
@@ -411,13 +413,14 @@ class AnnotatorWindow(QMainWindow):
             action = self.bindings[ev.text()]
         if action is None:
             return False
-        self.act(action)
+        self.act(action, self._key_clock.arrival(ev.timestamp(), now()))
         return True
 
-    def act(self, action: str):
+    def act(self, action: str, at: float | None = None):
         """Do a named action (exertion/controller.py, and the window's own in
-        exertion/annotator/actions.py), then redraw."""
-        self.controller.run(action)
+        exertion/annotator/actions.py), then redraw. ``at``: when the key
+        press that asked for it arrived."""
+        self.controller.run(action, at)
         self._refresh()
         self._retime()
 

@@ -36,3 +36,21 @@ class ArrivalClock:
         self._last_seen = seen
         self._offsets.append(seen - self._sum)
         return min(seen, self._sum + min(self._offsets))
+
+
+class StampClock:
+    """Arrival of events stamped by a device clock in milliseconds (the
+    window system's key events): an ArrivalClock over the stamps'
+    differences. An event without a stamp (0, as synthetic ones have)
+    arrived when it is seen."""
+
+    def __init__(self, window: int = WINDOW):
+        self._clock = ArrivalClock(window)
+        self._last: int | None = None
+
+    def arrival(self, stamp_ms: int, seen: float) -> float:
+        if not stamp_ms or stamp_ms <= 0:
+            return seen
+        last, self._last = self._last, stamp_ms
+        delta = (stamp_ms - last) / 1000.0 if last is not None and stamp_ms >= last else -1.0
+        return self._clock.arrival(delta, seen)
