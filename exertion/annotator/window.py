@@ -421,6 +421,8 @@ class AnnotatorWindow(QMainWindow):
         exertion/annotator/actions.py), then redraw. ``at``: when the key
         press that asked for it arrived."""
         self.controller.run(action, at)
+        if self._closed:                # quit (or open another session): nothing to draw
+            return
         self._refresh()
         self._retime()
 
