@@ -17,6 +17,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from xvfb import displays  # noqa: E402
 
 
 def child(folder: str, mode: str, seconds: float) -> None:
@@ -57,27 +59,17 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="exertion-idle-"))
     shutil.copytree(ROOT / "sample_sessions" / "cardio", tmp / "s",
                     ignore=shutil.ignore_patterns("annotations"))
-    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", XDG_CONFIG_HOME=str(tmp / "cfg"))
-    displays = [("offscreen", env, None)]
-    xvfb = shutil.which("Xvfb")
-    proc = None
-    if xvfb:
-        proc = subprocess.Popen([xvfb, ":77", "-screen", "0", "1366x768x24"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(1)
-        displays.append(("Xvfb (xcb)", dict(env, QT_QPA_PLATFORM="xcb", DISPLAY=":77"), proc))
+    env = dict(os.environ, XDG_CONFIG_HOME=str(tmp / "cfg"))
     worst = 0.0
     try:
-        for name, e, _ in displays:
-            now = measure(tmp / "s", "now", e)
-            base = measure(tmp / "s", "baseline", e)
-            worst = max(worst, now)
-            print(f"{name:12s} paused and idle: {now:4.1f} % of one core; ticking every 15 ms: "
-                  f"{base:4.1f} % ({base / max(now, 0.01):.1f}x)")
+        with displays(env) as shown_on:
+            for name, e in shown_on:
+                now = measure(tmp / "s", "now", e)
+                base = measure(tmp / "s", "baseline", e)
+                worst = max(worst, now)
+                print(f"{name:12s} paused and idle: {now:4.1f} % of one core; ticking every 15 "
+                      f"ms: {base:4.1f} % ({base / max(now, 0.01):.1f}x)")
     finally:
-        if proc is not None:
-            proc.terminate()
-            proc.wait(timeout=5)
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"goal <= 2 %: {'met' if worst <= 2 else 'MISSED'} (worst {worst:.1f} %)")
     print(f"load average after: {os.getloadavg()[0]:.2f}")

@@ -6,8 +6,9 @@ Baselines in the same run: the edit as it was (arrays concatenated and
 sorted on every insert), and the timeline drawing every key marker and a
 curve through every key (as it did).
 
-Goals (issue 18): reopen <= 3 s, one edit <= 1 ms, a redraw <= 16 ms at any
-zoom; saves run on the autosave thread (their time is shown, not felt).
+Goals (issue 18): reopen and the annotator's window open <= 3 s, one edit
+<= 1 ms, a redraw <= 16 ms at any zoom; saves run on the autosave thread
+(their time is shown, not felt).
 
     python bench/long_session.py
 """
@@ -122,6 +123,23 @@ def main():
         print(f"timeline redraw over {span:>6.0f} s: {np.median(ms):6.1f} ms; every marker and "
               f"key drawn: {np.median(base):7.1f} ms ({np.median(base) / np.median(ms):.0f}x)")
     print(f"goal <= 16 ms at any zoom: {'met' if worst <= 16 else 'MISSED'} (worst {worst:.1f} ms)")
+
+    # the annotator's window on it: from the command to the keys on screen
+    from exertion.annotator.app import build_window
+
+    tl.close()
+    os.environ["XDG_CONFIG_HOME"] = str(tmp / "cfg")
+    t0 = time.perf_counter()
+    w, _ = build_window(tmp / "s", "long")
+    w.show()
+    app.processEvents()
+    w.timeline.viewport().repaint()
+    opened = time.perf_counter() - t0
+    keys = sum(len(tr) for tr in w.store.annotation.tracks.values())
+    w.shutdown()
+    print(f"the annotator's window on it ({keys} keys): open and drawn in {opened:.2f} s "
+          f"(goal <= 3 s: {'met' if opened <= 3 else 'MISSED'}; the keys run past the sample's "
+          "video, whose length the timeline shows)")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     shutil.rmtree(tmp, ignore_errors=True)
 

@@ -425,6 +425,9 @@ def test_stepping_back_while_paused_prefetches_backwards(qtbot, window):
     window.act("frame_forward")
     window._refresh()
     assert asked[-1][1] == 1
+    window.act("frame_back")
+    window.seek(1.0)                    # far back: a seek, not travel (no groups decoded behind)
+    assert asked[-2][1] == -1 and asked[-1][1] == 1
 
 
 def test_a_key_press_is_keyed_where_it_arrived_not_where_it_was_handled(qtbot, window):

@@ -38,6 +38,7 @@ TICK_MS = 15                     # the UI tick: transport, keying, autosave, red
 IDLE_TICK_MS = 200               # ... while paused with nothing moving
 TRACKS_REDRAW_PLAYING_S = 0.25   # the timeline's curves redraw at most this often playing
 TRACKS_REDRAW_PAUSED_S = 0.08    # ... and paused
+STEP_FRAMES = 30                 # moves back up to this far are steps (prefetched backwards)
 LATENCY_SAMPLES = 10_000         # change -> picture times kept for the benchmarks
 WINDOW_SIZE = (1280, 900)        # the first size, where the screen has room
 
@@ -483,11 +484,13 @@ class AnnotatorWindow(QMainWindow):
         frame = tr.frame
         if frame != self._asked_frame or force:
             # the way the playhead travels, playing or stepping: the
-            # prefetcher decodes ahead that way
+            # prefetcher decodes ahead that way. A jump further back than a
+            # step is a seek, not travel: decoding whole groups behind it
+            # would only slow the next seek.
             if tr.playing:
                 self._travel = -1 if tr.speed < 0 else 1
             elif self._asked_frame is not None and frame != self._asked_frame:
-                self._travel = -1 if frame < self._asked_frame else 1
+                self._travel = -1 if -STEP_FRAMES <= frame - self._asked_frame < 0 else 1
             self._asked_frame = frame
             self.frames.request((frame, self._travel, now()))
         values = k.values()
