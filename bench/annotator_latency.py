@@ -34,6 +34,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from xvfb import displays  # noqa: E402
 ICT = ROOT.parent / "shared" / "data" / "head" / "ict-face-arkit.glb"
 
 
@@ -190,7 +192,11 @@ def seeks(folder, head_name, baseline):
 
 
 # -- the parent: every combination, in child processes -------------------------
-def run(kind, head, baseline, env, folder, *extra):
+def run(kind, head, baseline, env, tmp, *extra):
+    """One measurement in a child process, on a fresh copy of the sample."""
+    folder = Path(tempfile.mkdtemp(dir=tmp)) / "cardio"
+    shutil.copytree(ROOT / "sample_sessions" / "cardio", folder,
+                    ignore=shutil.ignore_patterns("annotations"))
     cmd = [sys.executable, __file__, "--child", kind, head, "1" if baseline else "0",
            str(folder), *map(str, extra)]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)
@@ -210,52 +216,40 @@ def main():
     args = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
     tmp = Path(tempfile.mkdtemp(prefix="exertion-latency-"))
-    shutil.copytree(ROOT / "sample_sessions" / "cardio", tmp / "cardio",
-                    ignore=shutil.ignore_patterns("annotations"))
     base_env = dict(os.environ, QT_QPA_PLATFORM="offscreen", XDG_CONFIG_HOME=str(tmp / "cfg"))
-    displays = [("offscreen", base_env)]
-    xvfb = shutil.which("Xvfb")
-    proc = None
-    if xvfb:
-        proc = subprocess.Popen([xvfb, ":78", "-screen", "0", "1366x768x24"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(1)
-        displays.append(("Xvfb (xcb)", dict(base_env, QT_QPA_PLATFORM="xcb", DISPLAY=":78")))
-    else:
-        print("(Xvfb not installed: offscreen only)")
     heads = ["default"] + (["ict"] if ICT.exists() else [])
-    try:
-        print("\n1. slider changes at 60 Hz for 10 s: change -> avatar on screen p50 / p95, "
-              "avatar images/s, longest UI gap")
-        for dname, env in displays:
-            for head in heads:
-                now = run("changes", head, False, env, tmp / "cardio")
-                was = run("changes", head, True, env, tmp / "cardio")
-                print(f"  {dname:11s} {head:8s} now {now['p50']:5.1f} / {now['p95']:5.1f} ms, "
-                      f"{now['fps']:3.0f}/s, gap {now['gap']:3.0f} ms | before "
-                      f"{was['p50']:5.1f} / {was['p95']:5.1f} ms, {was['fps']:3.0f}/s, gap "
-                      f"{was['gap']:3.0f} ms | p95 {was['p95'] / now['p95']:.2f}x better; "
-                      f"goal p95 <= 33 ms {verdict(now['p95'] <= 33)}, 16.7 ms "
-                      f"{verdict(now['p95'] <= 16.7)}")
-        head = heads[-1]
-        print(f"\n2. a scripted keying session of {args.minutes:g} min ({head} head): "
-              "the longest UI-thread gap per activity")
-        for dname, env in displays:
-            s = run("session", head, False, env, tmp / "cardio", args.minutes)
-            parts = ", ".join(f"{k} {v:.0f}" for k, v in s["worst"].items())
-            print(f"  {dname:11s} longest {s['gap']:.0f} ms ({parts} ms); {s['keys']} keys "
-                  f"written; goal <= 50 ms {verdict(s['gap'] <= 50)}")
-        s = run("seeks", "default", False, base_env, tmp / "cardio")
-        print(f"\n3. random seeks (40), offscreen: cold p50 {s['cold50']:.1f} / p95 "
-              f"{s['cold95']:.1f} ms; warm p50 {s['warm50']:.1f} / p95 {s['warm95']:.1f} ms "
-              f"(cold/warm p95 {s['cold95'] / s['warm95']:.1f}x); goal <= 16 ms warm "
-              f"{verdict(s['warm95'] <= 16)}")
-        print(f"\nload average after: {os.getloadavg()[0]:.2f}")
-    finally:
-        if proc is not None:
-            proc.terminate()
-            proc.wait(timeout=5)
-        shutil.rmtree(tmp, ignore_errors=True)
+    with displays(base_env, ":78") as shown_on:
+        measure_all(args, tmp, base_env, shown_on, heads)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def measure_all(args, tmp, base_env, displays, heads):
+    print("\n1. slider changes at 60 Hz for 10 s: change -> avatar on screen p50 / p95, "
+          "avatar images/s, longest UI gap")
+    for dname, env in displays:
+        for head in heads:
+            now = run("changes", head, False, env, tmp)
+            was = run("changes", head, True, env, tmp)
+            print(f"  {dname:11s} {head:8s} now {now['p50']:5.1f} / {now['p95']:5.1f} ms, "
+                  f"{now['fps']:3.0f}/s, gap {now['gap']:3.0f} ms | before "
+                  f"{was['p50']:5.1f} / {was['p95']:5.1f} ms, {was['fps']:3.0f}/s, gap "
+                  f"{was['gap']:3.0f} ms | p95 {was['p95'] / now['p95']:.2f}x better; "
+                  f"goal p95 <= 33 ms {verdict(now['p95'] <= 33)}, 16.7 ms "
+                  f"{verdict(now['p95'] <= 16.7)}")
+    head = heads[-1]
+    print(f"\n2. a scripted keying session of {args.minutes:g} min ({head} head): "
+          "the longest UI-thread gap per activity")
+    for dname, env in displays:
+        s = run("session", head, False, env, tmp, args.minutes)
+        parts = ", ".join(f"{k} {v:.0f}" for k, v in s["worst"].items())
+        print(f"  {dname:11s} longest {s['gap']:.0f} ms ({parts} ms); {s['keys']} keys "
+              f"written; goal <= 50 ms {verdict(s['gap'] <= 50)}")
+    s = run("seeks", "default", False, base_env, tmp)
+    print(f"\n3. random seeks (40), offscreen: cold p50 {s['cold50']:.1f} / p95 "
+          f"{s['cold95']:.1f} ms; warm p50 {s['warm50']:.1f} / p95 {s['warm95']:.1f} ms "
+          f"(cold/warm p95 {s['cold95'] / s['warm95']:.1f}x); goal <= 16 ms warm "
+          f"{verdict(s['warm95'] <= 16)}")
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
