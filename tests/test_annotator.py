@@ -468,3 +468,37 @@ def test_the_stamp_clock_recovers_arrivals_from_device_stamps():
     assert c.arrival(1100, 10.25) == pytest.approx(10.1)  # seen 150 ms late
     assert c.arrival(1200, 10.2) == pytest.approx(10.2)   # never later than seen
     assert c.arrival(900, 11.0) == 11.0                   # stamps went back: start again
+
+
+def test_annotate_shows_the_head_it_is_given_and_refuses_a_bad_one_in_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from conftest import shared
+
+    ict = shared("head/ict-face-arkit.glb")
+    folder = tmp_path / "s"
+    shutil.copytree(SAMPLES / "cardio", folder, ignore=shutil.ignore_patterns("annotations"))
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
+    env["XDG_CONFIG_HOME"] = str(tmp_path / "config")
+    bad = tmp_path / "head.glb"
+    bad.write_bytes(b"glTF\x02\x00\x00\x00 not really")
+    r = subprocess.run([sys.executable, "-m", "exertion", "annotate", str(folder),
+                        "--annotator", "dana", "--head", str(bad)],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 2 and "Traceback" not in r.stderr         # bad input: exit 2
+    assert len(r.stderr.strip().splitlines()) == 1 and "head.glb" in r.stderr
+    assert not (folder / "annotations" / "dana.json").exists()     # nothing opened
+
+    shots = {}
+    for name, head in (("built-in", None), ("ict", ict)):
+        shot = tmp_path / f"{name}.png"
+        cmd = [sys.executable, "-m", "exertion", "annotate", str(folder), "--annotator", "dana",
+               "--quit-after", "3", "--screenshot", str(shot)]
+        r = subprocess.run(cmd + (["--head", str(head)] if head else []),
+                           capture_output=True, text=True, env=env, timeout=300)
+        assert r.returncode == 0, r.stderr
+        shots[name] = shot.read_bytes()
+    assert shots["built-in"] != shots["ict"]              # another face in the window

@@ -29,6 +29,7 @@ from exertion.io.session_file import load_session
 from exertion.io.store import AnnotationStore
 from exertion.io.sync import sync_session
 from exertion.io.video import VideoSource
+from exertion.viewer.load import open_head
 from exertion.viewer.procedural import build_head
 
 
@@ -154,7 +155,10 @@ def _attach_proposals(window, session, name: str | None) -> str | None:
 
 def run(session_dir, annotator: str | None = None, poses_name: str | None = None,
         screenshot: str | None = None, quit_after: float | None = None,
-        model: str | None = None, proposals: str | None = None) -> int:
+        model: str | None = None, proposals: str | None = None,
+        head_path: str | None = None) -> int:
+    """Open the keying window on a session; ``head_path``: the avatar (a
+    glTF/GLB head), else the built-in head."""
     offscreen = headless()
     if not offscreen:
         check_display()
@@ -182,8 +186,9 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     devices = Devices()
     devices.start()
     try:
+        head = open_head(head_path) if head_path else None     # a bad file: one line
         window, messages = build_window(session_dir, annotator, poses_name, devices=devices,
-                                        model=model, proposals=proposals)
+                                        model=model, proposals=proposals, head=head)
     except BaseException:
         devices.stop()
         raise
@@ -207,7 +212,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
             devs = Devices()
             devs.start()
             try:
-                new, msgs = build_window(target, annotator, devices=devs)
+                new, msgs = build_window(target, annotator, devices=devs, head=head)
             except InputError as e:
                 devs.stop()
                 err = f"cannot open {folder}: {e}"

@@ -27,7 +27,10 @@ def _app():
               help="Show this model's prediction as dashed ghost curves (G toggles them).")
 @click.option("--proposals", metavar="LAYER|none",
               help="The proposal layer to show (exertion assist; default: the newest).")
-def annotate(session, annotator, poses_name, screenshot, quit_after, model, proposals):
+@click.option("--head", "head_path", type=click.Path(dir_okay=False),
+              help="The avatar: a glTF/GLB head with morph targets (default: the built-in one).")
+def annotate(session, annotator, poses_name, screenshot, quit_after, model, proposals,
+             head_path):
     """Key a session: the participant video beside the avatar.
 
     Every change of a channel at the current time becomes a key; work is
@@ -36,7 +39,7 @@ def annotate(session, annotator, poses_name, screenshot, quit_after, model, prop
     (e.g. ~/.config/exertion/keys.toml): [keys] undo = "Ctrl+Z".
     """
     sys.exit(_app().run(session, annotator, poses_name, screenshot, quit_after, model,
-                        proposals))
+                        proposals, head_path))
 
 
 @click.command()
