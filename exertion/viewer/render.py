@@ -314,27 +314,35 @@ class HeadRenderer:
         if weights is None:
             return
         self._pending = None
+        deformed = {}           # id(part) -> its pose in numpy: a group's two meshes share it
         for part, prim, colours in self._prims:
             if not part.targets:
                 continue
             morph = self._morphs.get(id(prim))
             if morph is not None and morph.pose(weights):
                 if id(prim) in self._deformed:       # back to the rest pose in the buffer
-                    self._write_vertices(part, prim, colours, {})
+                    self._write_vertices(prim, colours, self._deform(part, {}, deformed))
                     self._deformed.discard(id(prim))
                 continue
             if morph is not None:                    # too many targets for the shader
                 morph.pose({})
                 self._deformed.add(id(prim))
-            self._write_vertices(part, prim, colours, weights)
+            self._write_vertices(prim, colours, self._deform(part, weights, deformed))
 
     @staticmethod
-    def _write_vertices(part, prim, colours, weights) -> None:
-        """The pose deformed in numpy, into the primitive's vertex buffer."""
+    def _deform(part, weights, done: dict):
+        key = (id(part), not weights)          # the pose, or the rest pose
+        if key not in done:
+            done[key] = (part.deform(weights).astype(np.float32),
+                         part.deform_normals(weights).astype(np.float32))
+        return done[key]
+
+    @staticmethod
+    def _write_vertices(prim, colours, pose) -> None:
+        """A pose deformed in numpy, into the primitive's vertex buffer."""
         from OpenGL.GL import GL_ARRAY_BUFFER, GL_DYNAMIC_DRAW, glBindBuffer, glBufferData
 
-        v = part.deform(weights).astype(np.float32)
-        n = part.deform_normals(weights).astype(np.float32)
+        v, n = pose
         if not prim._in_context():
             prim.positions = v
             prim.normals = n
