@@ -27,9 +27,8 @@ class Latest:
         with nothing asked."""
         with self._cond:
             while self._item is None and not self._stopped:
-                if not self._cond.wait(timeout) and timeout is not None:
-                    if self._item is None and not self._stopped:
-                        return IDLE
+                if not self._cond.wait(timeout) and self._item is None and not self._stopped:
+                    return IDLE
             if self._stopped:
                 return None
             item, self._item = self._item, None
@@ -39,6 +38,10 @@ class Latest:
         """The waiting request, left waiting (None if there is none)."""
         with self._cond:
             return self._item
+
+    @property
+    def stopped(self) -> bool:
+        return self._stopped
 
     @property
     def newer_waiting(self) -> bool:

@@ -382,12 +382,14 @@ class _Prefetcher:
         self._box.stop()
         self._thread.join(timeout=5)
 
+    def _job(self, frames: range):
+        """(target, keep_from) for the frames of ``frames`` not yet decoded."""
+        missing = [j for j in frames if not self.source.cached(j)]
+        return (max(missing), min(missing)) if missing else None
+
     def _ahead(self, i: int):
         """(target, keep_from) of the frames after i not yet decoded."""
-        src = self.source
-        missing = [j for j in range(i + 1, min(i + 1 + self.frames, len(src.index)))
-                   if not src.cached(j)]
-        return (max(missing), min(missing)) if missing else None
+        return self._job(range(i + 1, min(i + 1 + self.frames, len(self.source.index))))
 
     def _behind(self, i: int):
         """(target, keep_from) of the frames before i not yet decoded: the
@@ -396,19 +398,16 @@ class _Prefetcher:
         index = src._decode_index
         fits = src.frames_fitting()
         start = index.group_start(i)
-        lo = max(start, i - fits)
-        missing = [j for j in range(lo, i) if not src.cached(j)]
-        if missing:
-            return max(missing), min(missing)
+        job = self._job(range(max(start, i - fits), i))
+        if job is not None:
+            return job
         room = fits - (i - start)           # what is still to be shown stays cached
         if start == 0 or room <= 0:
             return None
         if src._cache.used + room * src.frame_bytes() > src._cache.budget:
             src._cache.drop_above(i + self.frames)   # a little way back forwards stays
         end = start - 1
-        lo = max(index.group_start(end), end - room + 1)
-        missing = [j for j in range(lo, end + 1) if not src.cached(j)]
-        return (max(missing), min(missing)) if missing else None
+        return self._job(range(max(index.group_start(end), end - room + 1), end + 1))
 
     def _run(self):
         background_thread()          # reading ahead never slows the window
@@ -427,10 +426,8 @@ class _Prefetcher:
                 else:
                     def give_up(lo=keep_from, at=i):
                         nxt = self._box.peek()
-                        if self._box.newer_waiting and nxt is None:
-                            return True                 # stopped
-                        return nxt is not None and (nxt[1] > 0 or nxt[0] < lo or
-                                                    nxt[0] > at + self.frames)
+                        return self._box.stopped or nxt is not None and (
+                            nxt[1] > 0 or nxt[0] < lo or nxt[0] > at + self.frames)
                 try:
                     dec.decode_range(target, src._cache, stop=give_up, keep_from=keep_from)
                 except VideoError:
