@@ -33,7 +33,6 @@ from exertion.viewer.load import open_head
 from exertion.viewer.procedural import build_head
 
 
-
 def default_annotator() -> str:
     name = settings.remembered_annotator()
     if name:
@@ -104,8 +103,9 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
         video.close()
         raise
     messages += store.recovery.messages()
-    window = AnnotatorWindow(session, store, video, head or build_head(), bindings, keys_path=keys_path,
-                             hr_log=hr, avatar_size=avatar_size, poses=poses, devices=devices)
+    window = AnnotatorWindow(session, store, video, head or build_head(), bindings,
+                             keys_path=keys_path, hr_log=hr, avatar_size=avatar_size,
+                             poses=poses, devices=devices)
     if model:
         messages.append(_attach_model(window, model))
     if poses is None and proposals != "none":
