@@ -105,6 +105,8 @@ class Session:
     motion: Path | None = None         # full-body BVH
     motion_work: Path | None = None    # per-second work CSV (exertion motion -o, an ergometer)
     motion_offset_s: float = 0.0       # the motion clock's 0 on the video clock
+    avatar_head: Path | None = None    # the head the annotator shows (glTF/GLB/VRM)
+    avatar_mapping: Path | None = None  # its channel mapping file (TOML), if not the built-in
     format_version: int = 1
     title: str = ""
     generated: bool = False            # made by a program (samples), not recorded from a person

@@ -502,3 +502,53 @@ def test_annotate_shows_the_head_it_is_given_and_refuses_a_bad_one_in_one_line(t
         assert r.returncode == 0, r.stderr
         shots[name] = shot.read_bytes()
     assert shots["built-in"] != shots["ict"]              # another face in the window
+
+
+def test_file_avatar_swaps_the_head_remembers_it_and_says_what_it_lacks(qtbot, window,
+                                                                        session_dir):
+    from gltf_maker import textured_quad
+
+    from exertion.annotator.app import build_window
+
+    face = textured_quad(session_dir / "quad.glb")          # only jawOpen: mouth_open
+    window.view_actions.choose_avatar(str(face))
+    assert window.head.name == "quad"
+    note = window.avatar_note.text()
+    assert window.avatar_note.isVisibleTo(window) and "Mouth stretch" in note and \
+        "Brows" in note and "Mouth open" not in note
+    qtbot.waitUntil(lambda: window.avatar.head is window.head, timeout=20000)
+    shown = window.avatar_view.shown
+    window.panel.sliders["mouth_open"].slider.setValue(800)  # the new head is drawn
+    qtbot.waitUntil(lambda: window.avatar_view.shown > shown, timeout=20000)
+    assert 'head = "quad.glb"' in (session_dir / "session.toml").read_text()
+    window.shutdown()
+    again, messages = build_window(session_dir, "alice", avatar_size=128)
+    try:
+        assert again.head.name == "quad" and messages == []   # remembered for the session
+    finally:
+        again.shutdown()
+
+
+def test_a_bad_avatar_file_changes_nothing_and_says_why(qtbot, window, session_dir):
+    bad = session_dir / "broken.glb"
+    bad.write_bytes(b"glTF\x02\x00\x00\x00 not really")
+    before = window.head
+    window.view_actions.choose_avatar(str(bad))
+    assert window.head is before and "avatar not changed" in window.banner.text()
+    assert "broken.glb" in window.banner.text()
+    assert "[avatar]" not in (session_dir / "session.toml").read_text()
+    assert not window.avatar_note.isVisibleTo(window)         # the built-in head has all four
+
+
+def test_a_session_avatar_that_is_gone_opens_the_built_in_head_and_says_so(session_dir):
+    from exertion.annotator.app import build_window
+
+    with open(session_dir / "session.toml", "a") as f:
+        f.write('\n[avatar]\nhead = "elsewhere/gone.glb"\n')
+    w, messages = build_window(session_dir, "alice", avatar_size=128)
+    try:
+        assert w.head.name != "gone" and any("avatar not shown" in m and "gone.glb" in m
+                                             for m in messages)
+        assert "avatar not shown" in w.banner.text()
+    finally:
+        w.shutdown()

@@ -113,3 +113,18 @@ def test_write_and_update_keep_the_file_valid(tmp_path):
     again = load_session(folder)
     assert again.exercises == s.exercises and again.participant == s.participant
     assert again.sync == s.sync
+
+
+def test_the_avatar_table_is_read_written_and_checked(tmp_path):
+    folder = make_session(tmp_path / "s", VALID + '\n[avatar]\nhead = "faces/alex.glb"\n'
+                          'mapping = "/abs/map.toml"\n')
+    s = load_session(folder)                 # a missing avatar does not stop a session
+    assert s.avatar_head == folder / "faces" / "alex.glb"
+    assert str(s.avatar_mapping) == "/abs/map.toml"
+    write_session(s)
+    again = load_session(folder)
+    assert (again.avatar_head, again.avatar_mapping) == (s.avatar_head, s.avatar_mapping)
+    assert 'head = "faces/alex.glb"' in (folder / "session.toml").read_text()
+    bad = make_session(tmp_path / "b", VALID + '\n[avatar]\nhed = "x.glb"\n')
+    with pytest.raises(SessionError, match="avatar.hed"):
+        load_session(bad)

@@ -235,13 +235,17 @@ def _tiny_glb(path, names):
     return path
 
 
-def test_missing_mapped_target_is_named(tmp_path):
+def test_a_channel_the_head_lacks_is_reported_not_fatal(tmp_path):
     from exertion.viewer.gltf import load_gltf
 
     f = _tiny_glb(tmp_path / "h.glb", ["jawOpen", "eyeSquint_L", "eyeSquint_R", "browDown_L",
                                        "browDown_R"])
-    with pytest.raises(HeadError, match="needs morph target mouthStretch_L"):
-        load_gltf(f)
+    h = load_gltf(f)
+    assert h.unmapped == ["mouth_stretch"]
+    assert h.mapping["mouth_open"] == [("jawOpen", 1.0)]
+    report = h.mapping_report()
+    assert "mouth_stretch: NOTHING FOUND" in report
+    assert "mouth_open: ARKit" in report and "jawOpen x 1" in report
     mapping = tmp_path / "map.toml"
     mapping.write_text("[channels]\nmouth_open = { jawOpen = 1.0 }\n"
                        "mouth_stretch = { jawOpen = 0.3 }\n")

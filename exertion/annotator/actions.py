@@ -4,6 +4,8 @@ added to the Qt-free ``exertion.controller.Controller`` that does the rest.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 class ViewActions:
     def __init__(self, window):
@@ -14,6 +16,7 @@ class ViewActions:
             "save": self.save,
             "quit": lambda: self.w.close(),
             "open_session": self.open_session,
+            "choose_avatar": self.choose_avatar,
             "export_table": self.export_table,
             "zoom_in": lambda: self.zoom(0.5),
             "zoom_out": lambda: self.zoom(2.0),
@@ -54,6 +57,40 @@ class ViewActions:
                                                   str(self.w.session.folder.parent))
         if folder:
             self.w.open_session.emit(folder)
+
+    def choose_avatar(self, path: str | None = None):
+        """File > Avatar...: another head for this session, remembered in
+        its session.toml; a file that cannot be read changes nothing."""
+        from PySide6.QtCore import Qt
+        from PySide6.QtWidgets import QApplication, QFileDialog
+
+        from exertion.annotator.avatar import remember_avatar
+        from exertion.errors import InputError
+        from exertion.viewer.load import open_head
+
+        if path is None:
+            start = self.w.session.avatar_head or self.w.session.folder
+            path, _ = QFileDialog.getOpenFileName(
+                self.w, "Choose the avatar", str(Path(start).parent if Path(start).is_file()
+                                                  else start),
+                "Avatars (*.glb *.gltf *.vrm);;All files (*)")
+            if not path:
+                return
+        QApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
+        try:
+            head = open_head(path)
+        except InputError as e:
+            self.w.show_banner(f"avatar not changed: {e}")
+            return
+        finally:
+            QApplication.restoreOverrideCursor()
+        self.w.set_head(head)
+        problem = remember_avatar(self.w.session, path)
+        if problem:
+            self.w.show_banner(problem)
+        else:
+            self.say(f"avatar: {head.name} ({head.vertex_count} vertices), remembered for "
+                     "this session")
 
     def export_table(self):
         """This annotator's keys of this session as a training table (unsaved

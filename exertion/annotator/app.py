@@ -17,6 +17,7 @@ from pathlib import Path
 import platformdirs
 
 from exertion.annotator import settings
+from exertion.annotator.avatar import remember_avatar, session_head
 from exertion.annotator.bindings import load_bindings
 from exertion.annotator.platform import check_display
 from exertion.annotator.window import AnnotatorWindow
@@ -30,7 +31,6 @@ from exertion.io.store import AnnotationStore
 from exertion.io.sync import sync_session
 from exertion.io.video import VideoSource
 from exertion.viewer.load import open_head
-from exertion.viewer.procedural import build_head
 
 
 def default_annotator() -> str:
@@ -68,9 +68,11 @@ def configure_process() -> None:
 
 def build_window(session_dir, annotator: str, poses_name: str | None = None,
                  avatar_size: int = 384, autosave_s: float = 10.0, devices=None,
-                 model: str | None = None, proposals: str | None = None, head=None):
+                 model: str | None = None, proposals: str | None = None, head=None,
+                 fallback_head=None):
     """Open everything a keying session needs; returns (window, messages).
-    ``head``: a Head to show (the built-in head by default)."""
+    ``head``: a Head to show; else the session's ``[avatar]``, else
+    ``fallback_head``, else the built-in head."""
     configure_process()
     from PySide6.QtWidgets import QApplication
 
@@ -86,6 +88,10 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
         raise InputError(f"{session_dir}: session.toml has no [media] video to key against")
     video = VideoSource(session.video)
     messages = []
+    if head is None:
+        head, note = session_head(session, fallback_head)
+        if note:
+            messages.append(note)
     hr = None
     if session.hr_log is not None:
         try:
@@ -103,7 +109,7 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
         video.close()
         raise
     messages += store.recovery.messages()
-    window = AnnotatorWindow(session, store, video, head or build_head(), bindings,
+    window = AnnotatorWindow(session, store, video, head, bindings,
                              keys_path=keys_path, hr_log=hr, avatar_size=avatar_size,
                              poses=poses, devices=devices)
     if model:
@@ -192,6 +198,9 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     except BaseException:
         devices.stop()
         raise
+    if head_path:
+        messages.append(remember_avatar(window.session, head_path) or
+                        f"avatar {Path(head_path).name}: remembered for this session")
     settings.remember_annotator(annotator)
     settings.remember_session(session_dir)
     current = {"window": window}
@@ -212,7 +221,9 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
             devs = Devices()
             devs.start()
             try:
-                new, msgs = build_window(target, annotator, devices=devs, head=head)
+                # the other session's own avatar, else the one shown now
+                new, msgs = build_window(target, annotator, devices=devs,
+                                         fallback_head=old.head)
             except InputError as e:
                 devs.stop()
                 err = f"cannot open {folder}: {e}"

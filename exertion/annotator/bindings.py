@@ -56,6 +56,7 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
     "quit": (("Ctrl+Q",), "quit (everything is saved)"),
     "open_session": (("Ctrl+O",), "open another session"),
     "export_table": (("Ctrl+E",), "export this keying as a training table"),
+    "choose_avatar": ((), "choose the avatar (a glTF, GLB or VRM head) for this session"),
     "zoom_in": (("Ctrl+=",), "zoom the timeline in (around the playhead)"),
     "zoom_out": (("Ctrl+-",), "zoom the timeline out"),
     "zoom_all": (("Ctrl+0",), "the whole video on the timeline"),

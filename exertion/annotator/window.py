@@ -128,9 +128,19 @@ class AnnotatorWindow(QMainWindow):
 
         self.video_view = ImageView("loading video…")
         self.avatar_view = ImageView("rendering avatar…")
+        # under the avatar: what the head cannot show (a channel it has nothing for)
+        self.avatar_note = QLabel()
+        self.avatar_note.setWordWrap(True)
+        self.avatar_note.setStyleSheet("QLabel { color: #f5c26b; padding: 2px 6px; }")
+        avatar_box = QWidget()
+        ab = QVBoxLayout(avatar_box)
+        ab.setContentsMargins(0, 0, 0, 0)
+        ab.setSpacing(0)
+        ab.addWidget(self.avatar_view, 1)
+        ab.addWidget(self.avatar_note)
         top = QSplitter(Qt.Orientation.Horizontal)
         top.addWidget(self.video_view)
-        top.addWidget(self.avatar_view)
+        top.addWidget(avatar_box)
         top.setSizes([1, 1])
         self.timeline = Timeline(session.channels, self.transport.duration, video.fps)
         self.timeline.set_exercises(session.exercises)
@@ -241,6 +251,8 @@ class AnnotatorWindow(QMainWindow):
         self.frames = FrameWorker(video, self.video_view.target_size)
         self.frames.ready.connect(self._frame_ready)
         self.frames.failed.connect(lambda m: self.show_banner(f"video: {m}"))
+        self.head = head
+        self._note_avatar()
         self.avatar = AvatarWorker(head, avatar_size, self.avatar_view.target_size)
         self.avatar.ready.connect(self._avatar_ready)
         self.avatar.failed.connect(lambda m: self.show_banner(f"avatar: {m}"))
@@ -530,6 +542,23 @@ class AnnotatorWindow(QMainWindow):
         self.video_view.show_image(img)
         self._shown_frame = index
         self.latencies["frame"].append(now() - asked)
+
+    def set_head(self, head) -> None:
+        """Show another avatar (File > Avatar...): drawn from the next pose on."""
+        self.head = head
+        self.avatar.set_head(head)
+        self._note_avatar()
+        self._avatar_values = None          # ask for the current pose again
+        self._refresh()
+
+    def _note_avatar(self) -> None:
+        from exertion.annotator.avatar import unmapped_note
+
+        note = unmapped_note(self.head, self.session.channels)
+        self.avatar_note.setText(note or "")
+        self.avatar_note.setVisible(note is not None)
+        self.avatar_note.setToolTip(self.head.mapping_report())
+        self.avatar_view.setToolTip(f"{self.head.name}: {self.head.source}")
 
     def _avatar_ready(self, img, asked):
         self.avatar_view.show_image(img)

@@ -108,9 +108,26 @@ class AvatarWorker(_LatestWorker):
         self.size_of = size_of
         self.renderer = None
         self._last_asked = float("-inf")
+        self._next_head = None
+        self._head_lock = threading.Lock()
 
     def setup(self):
         self.renderer = HeadRenderer(self.head, self.size, self.size, samples=0)
+
+    def set_head(self, head) -> None:
+        """Draw ``head`` from the next request on (its renderer is made on
+        this worker's thread, which owns the GL context)."""
+        with self._head_lock:
+            self._next_head = head
+
+    def _swap_head(self) -> None:
+        with self._head_lock:
+            head, self._next_head = self._next_head, None
+        if head is None:
+            return
+        renderer = HeadRenderer(head, self.size, self.size, samples=0)
+        self.renderer.close()
+        self.renderer, self.head = renderer, head
 
     def teardown(self):
         if self.renderer is not None:
@@ -118,6 +135,7 @@ class AvatarWorker(_LatestWorker):
 
     def work(self, req):
         values, asked = req
+        self._swap_head()
         quick = now() - self._last_asked < SETTLE_S
         self._last_asked = now()
         self.renderer.set_detail("light" if quick else "full")

@@ -21,16 +21,23 @@ from exertion.viewer.load import open_head, parse_settings
 @click.option("--size", default=512, show_default=True, type=click.IntRange(64, 4096))
 @click.option("--turn", default=0.0, type=Number(-360, 360, "degrees"),
               help="Turn the view around the head, degrees.")
-def head(file, settings, mapping, output, size, turn):
-    """Render a head (the default, or a glTF/GLB FILE) with channel values.
+@click.option("--mapping-report", is_flag=True,
+              help="Print which morph targets each channel drives (and which channels "
+                   "found nothing), and render nothing.")
+def head(file, settings, mapping, output, size, turn, mapping_report):
+    """Render a head (the default, or a glTF/GLB/VRM FILE) with channel values.
 
     Artists use it to check a head's mapping, e.g.
     exertion head face.glb --set mouth_open=0.8 --set brows=1 -o preview.png
+    exertion head avatar.vrm --mapping-report
     """
     from exertion.viewer.render import HeadRenderer  # OpenGL: only when rendering
 
-    check_output(output, inputs=[file, mapping], suffixes=(".png",))
     values = parse_settings(settings)
+    if mapping_report:
+        click.echo(open_head(file, mapping).mapping_report())
+        return
+    check_output(output, inputs=[file, mapping], suffixes=(".png",))
     h = open_head(file, mapping)
     unknown = sorted(set(values) - set(h.mapping))
     if unknown:

@@ -13,6 +13,8 @@ Layout (format_version 1; docs/session-format.md has the whole story)::
     [[exercises]]   start_s, end_s, name, kind, load_kg, where, reps
     [[channels]]    id, label, colour   (default: the four of system.md)
     [motion]        bvh = "motion.bvh" and/or work = "work.csv", offset_s  (optional)
+    [avatar]        head = "face.glb", mapping = "face-map.toml"  (optional: the
+                    annotator's avatar, relative to the folder or absolute)
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ FORMAT_VERSION = 1
 HR_FORMATS = ("auto", "sdf", "table", "fit", "tcx", "hrm", "sml", "movescount")
 
 _TOP = ("format_version", "title", "generated", "participant", "media", "heart_rate", "sync",
-        "exercises", "channels", "motion")
+        "exercises", "channels", "motion", "avatar")
 _PARTICIPANT = ("id", "sex", "age", "height_cm", "weight_kg", "training_level",
                 "resting_metabolism_kcal")
 _EXERCISE = ("start_s", "end_s", "name", "kind", "load_kg", "where", "reps")
@@ -122,6 +124,21 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
         motion_offset = c.number(mo, "offset_s", "motion.offset_s", -86400, 86400,
                                  required=False, default=0.0)
 
+    # the avatar may live outside the folder and may be missing on another
+    # machine: the annotator then shows the built-in head and says why
+    avatar_head = avatar_mapping = None
+    av = c.table(data, "avatar", "avatar", required=False)
+    if av is not None:
+        c.unknown(av, ("head", "mapping"), "avatar")
+        for key in ("head", "mapping"):
+            rel = c.string(av, key, f"avatar.{key}", required=False)
+            if rel:
+                path = folder / Path(rel).expanduser()
+                if key == "head":
+                    avatar_head = path
+                else:
+                    avatar_mapping = path
+
     sync = Sync()
     s = c.table(data, "sync", "sync", required=False)
     if s is not None:
@@ -142,6 +159,7 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
                    hr_format=hr_format, exercises=exercises, sync=sync, channels=channels,
                    generated=generated,
                    motion=motion, motion_work=motion_work, motion_offset_s=motion_offset or 0.0,
+                   avatar_head=avatar_head, avatar_mapping=avatar_mapping,
                    format_version=version, title=title)
 
 
@@ -257,6 +275,11 @@ def session_document(session: Session) -> tomlkit.TOMLDocument:
         if session.motion_offset_s:
             mo["offset_s"] = session.motion_offset_s
         doc.add("motion", mo)
+    if session.avatar_head:
+        av = {"head": rel(session.avatar_head)}
+        if session.avatar_mapping:
+            av["mapping"] = rel(session.avatar_mapping)
+        doc.add("avatar", av)
     if session.exercises:
         aot = tomlkit.aot()
         for e in session.exercises:

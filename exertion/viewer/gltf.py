@@ -1,126 +1,126 @@
-"""glTF 2.0 / GLB heads with morph targets (read with pygltflib).
+"""glTF 2.0 / GLB / VRM heads with morph targets (read with pygltflib).
 
 Every triangle primitive of every mesh in the default scene becomes a Part,
-placed by its node's world transform (skins are ignored: the bind pose is
-used). Target names come from the mesh's ``extras.targetNames``, else the
-primitive's ``extras.targetNames``, else the names of the targets'
-POSITION accessors, else ``target_N``. Parts that carry a target of the
-same name move together (a jaw opening moves skin and teeth).
+placed by its node's world transform; a skinned mesh is placed by its
+joints in the file's rest pose (linear blend skinning, done once), so a
+full-body avatar's head sits where its body puts it. Target names come
+from the mesh's ``extras.targetNames``, else the primitive's, else the
+names of the targets' POSITION accessors, else ``target_N``. Parts that
+carry a target of the same name move together (a jaw opening moves skin
+and teeth). VRM expressions (``vrm.py``) become targets named ``VRM:aa``.
+
+Bytes and accessors: ``gltf_data.py``; materials and images:
+``gltf_material.py``. A required extension not listed in SUPPORTED is
+refused in one line naming it.
 """
 
 from __future__ import annotations
 
-import base64
+from dataclasses import dataclass, field
 from pathlib import Path
-from urllib.parse import unquote
 
 import numpy as np
 
+from exertion.viewer.gltf_data import GltfData
+from exertion.viewer.gltf_material import Look, Materials
 from exertion.viewer.head import Head, HeadError, Part, load_mapping
 
-_DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
-           5126: np.float32}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
-MAX_ELEMENTS = 20_000_000      # an accessor's elements: checked before allocating
+SUPPORTED = {"KHR_mesh_quantization", "EXT_meshopt_compression", "KHR_meshopt_compression",
+             "KHR_draco_mesh_compression", "EXT_texture_webp", "KHR_texture_transform",
+             "KHR_materials_emissive_strength", "KHR_materials_unlit"}
+MAX_VERTICES = 5_000_000         # all parts together
+MAX_TARGET_VALUES = 40_000_000   # vertices x targets over all parts (float32 x 3 each)
+_LOADED_ERRORS = (KeyError, IndexError, ValueError, TypeError, AttributeError, OverflowError,
+                  OSError, RecursionError, ZeroDivisionError)
 
 
-class _Reader:
-    def __init__(self, gltf, path: Path):
-        self.g = gltf
-        self.path = path
-        self._blob = None
+@dataclass
+class PartSpec:
+    """A primitive read from the file, before it becomes a Part (VRM adds
+    expression targets first)."""
+    name: str
+    mesh: int
+    node: int
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None
+    uv: np.ndarray | None
+    colours: np.ndarray | None
+    look: Look
+    targets: dict[str, np.ndarray] = field(default_factory=dict)
+    target_order: list[str] = field(default_factory=list)     # names by target index
 
-    def blob(self, buffer_index: int) -> bytes:
-        buf = self.g.buffers[buffer_index]
-        if buf.uri is None:
-            if self._blob is None:
-                self._blob = self.g.binary_blob()
-            if self._blob is None:
-                raise HeadError(f"{self.path}: buffer {buffer_index} has no data")
-            return self._blob
-        if buf.uri.startswith("data:"):
-            try:
-                return base64.b64decode(buf.uri.split(",", 1)[1])
-            except (IndexError, ValueError):
-                raise HeadError(f"{self.path}: buffer {buffer_index}: a data URI that does not "
-                                "decode") from None
-        return (self.path.parent / self.local(buf.uri)).read_bytes()
-
-    def local(self, uri: str) -> Path:
-        """A file next to the model: no absolute paths, no '..' out of its
-        folder, no URLs (a model from a stranger must not read other files)."""
-        folder = self.path.parent.resolve()
-        plain = unquote(uri)
-        target = (folder / plain).resolve()
-        if "://" in uri or uri.startswith(("file:", "http:", "https:")) or \
-                Path(plain).is_absolute() or folder not in target.parents:
-            raise HeadError(f"{self.path}: refers to {uri[:80]!r} outside its own folder: "
-                            "refused")
-        if not target.is_file():
-            raise HeadError(f"{self.path}: buffer file {uri[:80]} not found")
-        return target
-
-    def accessor(self, index: int) -> np.ndarray:
-        try:
-            acc = self.g.accessors[index]
-        except (IndexError, TypeError):
-            raise HeadError(f"{self.path}: accessor {index} does not exist") from None
-        width = _WIDTH[acc.type]
-        dtype = np.dtype(_DTYPES[acc.componentType])
-        if not isinstance(acc.count, int) or not 0 < acc.count <= MAX_ELEMENTS:
-            raise HeadError(f"{self.path}: accessor {index} has {acc.count!r} elements (1 to "
-                            f"{MAX_ELEMENTS} read)")
-        if acc.bufferView is not None:
-            view = self.g.bufferViews[acc.bufferView]
-            item = dtype.itemsize * width
-            need = (view.byteOffset or 0) + (acc.byteOffset or 0) + \
-                (view.byteStride or item) * (acc.count - 1) + item
-            if need > (view.byteOffset or 0) + (view.byteLength or 0) and need > \
-                    len(self.blob(view.buffer)):
-                raise HeadError(f"{self.path}: accessor {index} reaches past the end of its "
-                                f"buffer ({need} bytes): truncated file?")
-        out = np.zeros((acc.count, width), dtype=np.float64 if dtype.kind == "f" else dtype)
-        if acc.bufferView is not None:
-            view = self.g.bufferViews[acc.bufferView]
-            data = self.blob(view.buffer)
-            start = (view.byteOffset or 0) + (acc.byteOffset or 0)
-            item = dtype.itemsize * width
-            stride = view.byteStride or item
-            need = start + stride * (acc.count - 1) + item
-            if need > len(data):
-                raise HeadError(f"{self.path}: accessor {index} reaches past the end of its "
-                                f"buffer ({need} > {len(data)} bytes): truncated file?")
-            raw = np.frombuffer(data, dtype=np.uint8, count=stride * (acc.count - 1) + item,
-                                offset=start)
-            if stride == item:
-                out = raw.view(dtype).reshape(acc.count, width).astype(out.dtype)
-            else:
-                rows = np.lib.stride_tricks.as_strided(raw, (acc.count, item), (stride, 1))
-                out = np.ascontiguousarray(rows).view(dtype).reshape(acc.count, width).astype(
-                    out.dtype)
-        if acc.sparse is not None:
-            sp = acc.sparse
-            idx_view = self.g.bufferViews[sp.indices.bufferView]
-            idx = np.frombuffer(self.blob(idx_view.buffer), dtype=_DTYPES[sp.indices.componentType],
-                                count=sp.count,
-                                offset=(idx_view.byteOffset or 0) + (sp.indices.byteOffset or 0))
-            val_view = self.g.bufferViews[sp.values.bufferView]
-            vals = np.frombuffer(self.blob(val_view.buffer), dtype=dtype, count=sp.count * width,
-                                 offset=(val_view.byteOffset or 0) + (sp.values.byteOffset or 0))
-            out[idx.astype(np.int64)] = vals.reshape(sp.count, width)
-        if acc.normalized and dtype.kind in "iu":
-            out = out.astype(np.float64) / np.iinfo(dtype).max
-        return out
+    def part(self) -> Part:
+        lk = self.look
+        texture = lk.texture if self.uv is not None else None
+        return Part(self.name, self.vertices, self.faces, self.colours,
+                    base_colour=lk.base_colour, roughness=lk.roughness,
+                    double_sided=lk.double_sided, targets=self.targets,
+                    uv=self.uv if texture is not None else None, texture=texture,
+                    alpha_mode=lk.alpha_mode, alpha_cutoff=lk.alpha_cutoff,
+                    emissive=lk.emissive, normals=self.normals)
 
 
-def _node_matrix(node) -> np.ndarray:
+def _read(path: Path):
+    import warnings
+
+    from pygltflib import GLTF2
+
+    with open(path, "rb") as f:
+        magic = f.read(4)
+    g = GLTF2()
+    with warnings.catch_warnings():         # its notes on odd chunks; errors are ours
+        warnings.simplefilter("ignore")
+        # .vrm files are GLB; pygltflib picks binary or JSON by suffix, so say which
+        return g.load_binary(str(path)) if magic == b"glTF" else g.load_json(str(path))
+
+
+def load_gltf(path: str | Path, mapping_file: str | Path | None = None) -> Head:
+    path = Path(path)
+    if not path.is_file():
+        raise HeadError(f"{path}: no such file")
+    try:
+        gltf = _read(path)
+    except Exception as e:  # pygltflib raises many kinds on bad input
+        detail = str(e).splitlines()[0][:120] if str(e) else "no detail"
+        raise HeadError(f"{path}: not a readable glTF/GLB file ({type(e).__name__}: "
+                        f"{detail})") from None
+    if gltf is None or not gltf.meshes:
+        raise HeadError(f"{path}: the file holds no meshes")
+    missing = [e for e in (gltf.extensionsRequired or []) if e not in SUPPORTED]
+    if missing:
+        raise HeadError(f"{path}: requires the glTF extension {missing[0]}, which exertion "
+                        f"does not read (it reads {', '.join(sorted(SUPPORTED))})")
+    data = GltfData(gltf, path)
+    try:
+        specs = _scene_parts(data, Materials(data))
+        from exertion.viewer.vrm import add_expressions
+
+        add_expressions(gltf, specs)
+        parts = [s.part() for s in specs]
+    except HeadError:
+        raise
+    except _LOADED_ERRORS as e:
+        detail = str(e).splitlines()[0][:120] if str(e) else "no detail"
+        raise HeadError(f"{path}: malformed glTF ({type(e).__name__}: {detail})") from None
+    if not parts:
+        raise HeadError(f"{path}: no triangle meshes in the scene")
+    head = Head(parts, mapping={}, name=path.stem, source=str(path))
+    head.mapping = load_mapping(mapping_file, head) if mapping_file is not None else \
+        head.default_mapping()
+    return head
+
+
+def node_matrix(node) -> np.ndarray:
     if node.matrix:
+        if len(node.matrix) != 16:
+            raise ValueError("a node matrix without 16 numbers")
         return np.asarray(node.matrix, dtype=float).reshape(4, 4).T
     m = np.eye(4)
     if node.scale:
-        m = np.diag([*node.scale, 1.0]) @ m
+        m = np.diag([*node.scale[:3], 1.0]) @ m
     if node.rotation:
-        x, y, z, w = node.rotation
+        x, y, z, w = node.rotation[:4]
         r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                       [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                       [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
@@ -129,108 +129,240 @@ def _node_matrix(node) -> np.ndarray:
         m = rm @ m
     if node.translation:
         t = np.eye(4)
-        t[:3, 3] = node.translation
+        t[:3, 3] = node.translation[:3]
         m = t @ m
     return m
 
 
-def load_gltf(path: str | Path, mapping_file: str | Path | None = None) -> Head:
-    from pygltflib import GLTF2
+def world_matrices(gltf) -> dict[int, np.ndarray]:
+    """Every node's world transform in the rest pose (cycles refused)."""
+    nodes = gltf.nodes or []
+    parent: dict[int, int] = {}
+    for i, n in enumerate(nodes):
+        for c in n.children or []:
+            if not isinstance(c, int) or not 0 <= c < len(nodes) or c in parent or c == i:
+                raise ValueError(f"node {i} has a child {c!r} that is not a tree's")
+            parent[c] = i
+    world: dict[int, np.ndarray] = {}
 
-    path = Path(path)
-    if not path.is_file():
-        raise HeadError(f"{path}: no such file")
-    try:
-        gltf = GLTF2().load(str(path))
-    except Exception as e:  # pygltflib raises many kinds on bad input
-        raise HeadError(f"{path}: not a readable glTF/GLB file ({type(e).__name__}: {e})") \
-            from None
-    if gltf is None or not gltf.meshes:
-        raise HeadError(f"{path}: the file holds no meshes")
-    reader = _Reader(gltf, path)
-    parts: list[Part] = []
-    scene = gltf.scenes[gltf.scene or 0] if gltf.scenes else None
-    roots = scene.nodes if scene else list(range(len(gltf.nodes)))
+    def of(i, depth=0):
+        if i not in world:
+            if depth > len(nodes):
+                raise ValueError("the node tree has a cycle")
+            up = of(parent[i], depth + 1) if i in parent else np.eye(4)
+            world[i] = up @ node_matrix(nodes[i])
+        return world[i]
 
-    def visit(index, parent):
-        node = gltf.nodes[index]
-        world = parent @ _node_matrix(node)
-        if node.mesh is not None:
-            parts.extend(_mesh_parts(reader, gltf.meshes[node.mesh], world,
-                                     node.name or f"node{index}"))
-        for child in node.children or []:
-            visit(child, world)
+    for i in range(len(nodes)):
+        of(i)
+    return world
 
-    try:
-        for r in roots:
-            visit(r, np.eye(4))
-    except (KeyError, IndexError, ValueError, TypeError, AttributeError, OverflowError,
-            OSError, RecursionError) as e:
-        raise HeadError(f"{path}: malformed glTF ({type(e).__name__}: "
-                        f"{str(e).splitlines()[0][:120] if str(e) else 'no detail'})") from None
-    if not parts:
-        raise HeadError(f"{path}: no triangle meshes in the scene")
-    head = Head.__new__(Head)
-    Head.__init__(head, parts, mapping={}, name=path.stem, source=str(path))
-    if mapping_file is not None:
-        head.mapping = load_mapping(mapping_file, head)
+
+def _scene_nodes(gltf) -> list[int]:
+    """Nodes of the default scene (all nodes when the file has no scene)."""
+    nodes = gltf.nodes or []
+    if not gltf.scenes:
+        return list(range(len(nodes)))
+    scene = gltf.scenes[gltf.scene if isinstance(gltf.scene, int) else 0]
+    out, todo = [], list(scene.nodes or [])
+    seen = set()
+    while todo:
+        i = todo.pop()
+        if i in seen:
+            continue
+        seen.add(i)
+        out.append(i)
+        todo.extend(nodes[i].children or [])
+    return sorted(out)
+
+
+def _scene_parts(data: GltfData, materials: Materials) -> list[PartSpec]:
+    g = data.g
+    world = world_matrices(g)
+    specs: list[PartSpec] = []
+    budget = {"vertices": MAX_VERTICES, "targets": MAX_TARGET_VALUES}
+    for i in _scene_nodes(g):
+        node = g.nodes[i]
+        if node.mesh is None:
+            continue
+        skin = None
+        if node.skin is not None:
+            skin = _joint_matrices(data, node.skin, world)
+        specs.extend(_mesh_parts(data, materials, node.mesh, i, world[i], skin, budget,
+                                 node.name or f"node{i}"))
+    return specs
+
+
+def _joint_matrices(data: GltfData, skin_index: int, world) -> np.ndarray:
+    """Per joint: its world transform times its inverse bind matrix."""
+    skin = data.g.skins[skin_index]
+    joints = skin.joints or []
+    if not joints:
+        raise data.fail(f"skin {skin_index} has no joints")
+    if skin.inverseBindMatrices is not None:
+        ibm = data.accessor(skin.inverseBindMatrices, limit=len(joints))
+        if len(ibm) != len(joints) or ibm.shape[1] != 16:
+            raise data.fail(f"skin {skin_index}: {len(ibm)} inverse bind matrices for "
+                            f"{len(joints)} joints")
+        ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
     else:
-        head.mapping = head.default_mapping()
-    return head
+        ibm = np.tile(np.eye(4), (len(joints), 1, 1))
+    return np.stack([world[j] for j in joints]) @ ibm
 
 
-def _mesh_parts(reader: _Reader, mesh, world: np.ndarray, node_name: str) -> list[Part]:
-    g = reader.g
+def _skin(data, prim, n, joint_m) -> np.ndarray:
+    """(n, 4, 4) per-vertex skinning matrices of the rest pose."""
+    a = prim.attributes
+    if a.JOINTS_0 is None or a.WEIGHTS_0 is None:
+        raise data.fail("a skinned primitive without JOINTS_0 / WEIGHTS_0")
+    j = data.accessor(a.JOINTS_0, limit=n).astype(np.int64)
+    w = data.accessor(a.WEIGHTS_0, limit=n).astype(np.float64)
+    if len(j) != n or len(w) != n or j.shape[1] != 4 or w.shape[1] != 4:
+        raise data.fail("JOINTS_0 / WEIGHTS_0 do not match the vertices")
+    if j.min() < 0 or j.max() >= len(joint_m):
+        raise data.fail(f"a joint index ({int(j.max())}) past the skin's {len(joint_m)} joints")
+    total = w.sum(axis=1, keepdims=True)
+    w = np.where(total > 1e-9, w / np.maximum(total, 1e-9), np.array([[1.0, 0, 0, 0]]))
+    return np.einsum("vk,vkij->vij", w, joint_m[j])
+
+
+def _mesh_parts(data, materials, mesh_index, node_index, world, joint_m, budget,
+                node_name) -> list[PartSpec]:
+    g = data.g
+    mesh = g.meshes[mesh_index]
     names = (mesh.extras or {}).get("targetNames") if isinstance(mesh.extras, dict) else None
     out = []
-    for pi, prim in enumerate(mesh.primitives):
+    for pi, prim in enumerate(mesh.primitives or []):
         if prim.mode not in (None, 4):
-            continue  # points/lines: not a surface
-        if prim.attributes.POSITION is None:
-            continue
-        v = reader.accessor(prim.attributes.POSITION)
-        vw = v @ world[:3, :3].T + world[:3, 3]
-        if prim.indices is not None:
-            faces = reader.accessor(prim.indices).reshape(-1, 3).astype(np.uint32)
+            continue  # points/lines/strips: not read as a surface
+        draco = (prim.extensions or {}).get("KHR_draco_mesh_compression")
+        if draco:
+            attrs, faces = _draco(data, draco)
         else:
-            faces = np.arange(len(v), dtype=np.uint32).reshape(-1, 3)
-        if len(faces) and faces.max() >= len(v):
-            raise HeadError(f"{reader.path}: mesh {mesh.name or node_name}: a triangle index "
-                            f"({int(faces.max())}) is past the {len(v)} vertices")
-        if np.linalg.det(world[:3, :3]) < 0:
-            faces = faces[:, ::-1].copy()
+            if prim.attributes.POSITION is None:
+                continue
+            attrs = {"POSITION": data.accessor(prim.attributes.POSITION,
+                                               limit=budget["vertices"])}
+        v = attrs["POSITION"]
+        n = len(v)
+        if v.shape[1] != 3:
+            raise data.fail(f"mesh {mesh_index}: POSITION is not 3D")
+        budget["vertices"] -= n
+
+        def attribute(name, width, pick=None):
+            if name in attrs:
+                return attrs[name]
+            index = pick if pick is not None else getattr(prim.attributes, name, None)
+            if index is None:
+                return None
+            a = data.accessor(index, limit=n)
+            if len(a) != n or a.shape[1] < width:
+                raise data.fail(f"mesh {mesh_index}: {name} does not match its {n} vertices")
+            return a[:, :width] if name != "COLOR_0" else a
+
+        if not draco:
+            if prim.indices is not None:
+                idx = data.accessor(prim.indices, limit=3 * MAX_VERTICES * 4)
+                faces = idx.reshape(-1)[: len(idx) // 3 * 3].reshape(-1, 3)
+            else:
+                faces = np.arange(n - n % 3, dtype=np.uint32).reshape(-1, 3)
+        faces = np.asarray(faces).astype(np.int64)
+        if len(faces) and (faces.max() >= n or faces.min() < 0):
+            raise data.fail(f"mesh {mesh.name or node_name}: a triangle index "
+                            f"({int(faces.max())}) is past its {n} vertices")
+        look = materials.look(prim.material)
+        texcoord = getattr(prim.attributes, f"TEXCOORD_{look.tex_coord}", None) \
+            if look.tex_coord in (0, 1) else None
+        uv = attribute(f"TEXCOORD_{look.tex_coord}", 2, texcoord) \
+            if look.texture is not None else None
+        if uv is not None and look.uv_transform is not None:
+            uv = np.column_stack([uv, np.ones(n)]) @ look.uv_transform.T
+            uv = uv[:, :2]
+        normals = attribute("NORMAL", 3)
+        colours = None
+        c = attribute("COLOR_0", 3)
+        if c is not None:
+            colours = np.ones((n, 4), np.float32)
+            colours[:, :min(4, c.shape[1])] = c[:, :4]
+            colours *= np.asarray(look.base_colour, np.float32)
+
         pnames = names
         if not pnames and isinstance(prim.extras, dict):
             pnames = prim.extras.get("targetNames")
-        targets = {}
+        deltas, order = {}, []
         for ti, t in enumerate(prim.targets or []):
             pos = t.get("POSITION") if isinstance(t, dict) else getattr(t, "POSITION", None)
-            if pos is None:
-                continue
-            if pnames and ti < len(pnames):
+            if pnames and ti < len(pnames) and isinstance(pnames[ti], str):
                 name = pnames[ti]
             else:
-                name = g.accessors[pos].name or f"target_{ti}"
-            d = reader.accessor(pos)
-            targets[name] = (d @ world[:3, :3].T).astype(np.float32)
-        colour = (0.8, 0.62, 0.52, 1.0)
-        rough = 0.7
-        double = False
-        if prim.material is not None:
-            mat = g.materials[prim.material]
-            pbr = mat.pbrMetallicRoughness
-            if pbr is not None and pbr.baseColorFactor:
-                colour = tuple(pbr.baseColorFactor)
-            if pbr is not None and pbr.roughnessFactor is not None:
-                rough = pbr.roughnessFactor
-            double = bool(mat.doubleSided)
-        colours = None
-        if prim.attributes.COLOR_0 is not None:
-            c = reader.accessor(prim.attributes.COLOR_0)
-            colours = np.ones((len(v), 4), np.float32)
-            colours[:, :c.shape[1]] = c
-            colours *= np.asarray(colour, np.float32)
-        out.append(Part(f"{node_name}/{mesh.name or 'mesh'}/{pi}", vw, faces, colours,
-                        base_colour=colour, roughness=rough, double_sided=double,
-                        targets=targets))
+                acc_name = g.accessors[pos].name if isinstance(pos, int) and \
+                    0 <= pos < len(g.accessors) else None
+                name = acc_name or f"target_{ti}"
+            order.append(name)
+            if pos is None or name in deltas:
+                continue
+            budget["targets"] -= n
+            if budget["targets"] < 0:
+                raise data.fail(f"more than {MAX_TARGET_VALUES} morph-target vertices in all: "
+                                "too large to read")
+            d = data.accessor(pos, limit=n)
+            if d.shape != (n, 3):
+                raise data.fail(f"mesh {mesh_index}: target {name!r} does not match its {n} "
+                                "vertices")
+            deltas[name] = d
+
+        # place it: by its joints (skinned) or its node
+        if joint_m is not None:
+            m = _skin(data, prim, n, joint_m)
+            lin = m[:, :3, :3]
+            vw = np.einsum("vij,vj->vi", lin, v) + m[:, :3, 3]
+            deltas = {k: np.einsum("vij,vj->vi", lin, d) for k, d in deltas.items()}
+            if normals is not None:
+                normals = np.einsum("vij,vj->vi", lin, normals)
+            flip = np.linalg.det(lin.mean(axis=0)) < 0
+        else:
+            lin = world[:3, :3]
+            vw = v @ lin.T + world[:3, 3]
+            deltas = {k: d @ lin.T for k, d in deltas.items()}
+            if normals is not None:
+                normals = normals @ np.linalg.inv(lin).T if abs(np.linalg.det(lin)) > 1e-12 \
+                    else None
+            flip = np.linalg.det(lin) < 0
+        if flip:
+            faces = faces[:, ::-1]
+        if normals is not None:
+            length = np.linalg.norm(normals, axis=1, keepdims=True)
+            normals = None if np.any(length < 1e-9) else normals / length
+        out.append(PartSpec(f"{node_name}/{mesh.name or 'mesh'}/{pi}", mesh_index,
+                            node_index, vw, np.ascontiguousarray(faces, np.uint32), normals, uv,
+                            colours, look, {k: d.astype(np.float32) for k, d in deltas.items()},
+                            order))
     return out
+
+
+def _draco(data: GltfData, ext: dict) -> tuple[dict, np.ndarray]:
+    """A KHR_draco_mesh_compression primitive: its attributes and faces."""
+    import DracoPy
+
+    try:
+        raw = data.view(int(ext["bufferView"]))
+        ids = {str(k): int(v) for k, v in dict(ext["attributes"]).items()}
+    except (KeyError, TypeError, ValueError):
+        raise data.fail("a Draco primitive without bufferView / attributes") from None
+    try:
+        mesh = DracoPy.decode(raw)
+    except Exception as e:   # DracoPy raises its own kinds on bad data
+        raise data.fail(f"Draco data does not decode ({type(e).__name__})") from None
+    faces = getattr(mesh, "faces", None)
+    if faces is None or len(faces) == 0:
+        raise data.fail("Draco data without triangles")
+    attrs = {}
+    for name, uid in ids.items():
+        a = mesh.get_attribute_by_unique_id(uid)
+        if a is None:
+            raise data.fail(f"Draco data lacks attribute {name} (id {uid})")
+        arr = np.asarray(a["data"], dtype=np.float64)
+        attrs[name] = arr.reshape(len(arr), -1)
+    if "POSITION" not in attrs:
+        raise data.fail("a Draco primitive without POSITION")
+    return attrs, np.asarray(faces).reshape(-1, 3)

@@ -30,11 +30,28 @@ class Part:
     roughness: float = 0.7
     double_sided: bool = False
     targets: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (n, 3) deltas
+    uv: np.ndarray | None = None        # (n, 2) texture coordinates, glTF's (v downwards)
+    texture: object | None = None       # a gltf_material.TextureImage, multiplied in
+    alpha_mode: str = "OPAQUE"          # glTF's OPAQUE, MASK (cut at alpha_cutoff) or BLEND
+    alpha_cutoff: float = 0.5
+    emissive: tuple = (0.0, 0.0, 0.0)
+    normals: np.ndarray | None = None   # (n, 3) rest normals from the file (smooth seams)
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float32)
         self.faces = np.ascontiguousarray(self.faces, dtype=np.uint32)
         n = len(self.vertices)
+        if self.uv is not None:
+            self.uv = np.ascontiguousarray(self.uv, dtype=np.float32)
+            if self.uv.shape != (n, 2):
+                raise ValueError(f"part {self.name}: uv has shape {self.uv.shape}, "
+                                 f"expected ({n}, 2)")
+        if self.normals is not None:
+            self.normals = np.ascontiguousarray(self.normals, dtype=np.float32)
+            if self.normals.shape != (n, 3):
+                self.normals = None
+        if self.texture is not None and self.uv is None:
+            raise ValueError(f"part {self.name}: a texture without texture coordinates")
         for k, d in self.targets.items():
             if d.shape != (n, 3):
                 raise ValueError(f"part {self.name}: target {k} has shape {d.shape}, "
@@ -52,7 +69,7 @@ class Part:
         blended linearly from them, as glTF blends morph-target normals."""
         if self._nstack is None:
             n0 = vertex_normals(self.vertices, self.faces)
-            self._n0 = n0
+            self._n0 = n0 if self.normals is None else self.normals
             self._nstack = (np.stack([vertex_normals(self.vertices + d, self.faces) - n0
                                       for d in self._stack]) if self._names else
                             np.zeros((0, len(self.vertices), 3), np.float32))
@@ -76,10 +93,20 @@ class Part:
         return self.vertices + np.tensordot(w[nz], self._stack[nz], axes=1)
 
 
+def look_key(p: Part) -> tuple:
+    """Parts with equal keys can be drawn as one (merge_parts): same sides,
+    texture, alpha handling and glow."""
+    alpha = round(p.base_colour[3], 3) if p.alpha_mode != "OPAQUE" else 1.0
+    return (p.double_sided, id(p.texture) if p.texture is not None else 0, p.alpha_mode,
+            round(p.alpha_cutoff, 3) if p.alpha_mode == "MASK" else 0.0, alpha,
+            tuple(round(c, 3) for c in p.emissive))
+
+
 def merge_parts(parts: list[Part], name: str = "merged") -> Part:
-    """One part holding several (fewer draws per frame). Vertex colours carry
-    each part's colour; their alpha carries its roughness."""
-    verts, faces, cols = [], [], []
+    """One part holding several of one look_key (fewer draws per frame).
+    Vertex colours carry each part's colour; their alpha carries its
+    roughness (the group's alpha is its base colour's)."""
+    verts, faces, cols, uvs, normals = [], [], [], [], []
     names = sorted({k for p in parts for k in p.targets})
     deltas = {k: [] for k in names}
     offset = 0
@@ -94,11 +121,23 @@ def merge_parts(parts: list[Part], name: str = "merged") -> Part:
         cols.append(c)
         for k in names:
             deltas[k].append(p.targets.get(k, np.zeros((n, 3), np.float32)))
+        uvs.append(p.uv if p.uv is not None else np.zeros((n, 2), np.float32))
+        normals.append(p.normals if p.normals is not None else
+                       vertex_normals(p.vertices, p.faces))
         offset += n
+    first = parts[0]
+    textured = first.texture is not None
     return Part(name, np.concatenate(verts), np.concatenate(faces).astype(np.uint32),
-                np.concatenate(cols), roughness=1.0,
-                double_sided=parts[0].double_sided if parts else False,
-                targets={k: np.concatenate(v) for k, v in deltas.items()})
+                np.concatenate(cols),
+                base_colour=(1.0, 1.0, 1.0, first.base_colour[3] if first.alpha_mode != "OPAQUE"
+                             else 1.0),
+                roughness=1.0, double_sided=first.double_sided,
+                targets={k: np.concatenate(v) for k, v in deltas.items()},
+                uv=np.concatenate(uvs) if textured else None, texture=first.texture,
+                alpha_mode=first.alpha_mode, alpha_cutoff=first.alpha_cutoff,
+                emissive=first.emissive,
+                normals=(np.concatenate(normals) if any(p.normals is not None for p in parts)
+                         else None))
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -117,16 +156,44 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 Mapping = dict[str, list[tuple[str, float]]]
 
-# The default for heads named the ARKit way (ICT writes _L/_R, ARKit Left/Right).
-ARKIT_MAPPING: dict[str, list[tuple[str, float, bool]]] = {
-    # channel: [(canonical target, weight, required)]
-    "mouth_open": [("jawOpen", 1.0, True)],
-    "mouth_stretch": [("mouthStretch_L", 1.0, True), ("mouthStretch_R", 1.0, True)],
-    "eye_squint": [("eyeSquint_L", 1.0, True), ("eyeSquint_R", 1.0, True),
-                   ("cheekSquint_L", 0.5, False), ("cheekSquint_R", 0.5, False)],
-    "brows": [("browDown_L", 1.0, True), ("browDown_R", 1.0, True)],
+# The built-in map: per channel, alternatives tried in order, each a list of
+# (target, weight, required); the first whose required targets the head has
+# wins. ARKit (both spellings: ICT writes _L/_R, ARKit Left/Right), then
+# Rocketbox (head and teeth carry differently named targets, both driven),
+# then VRM presets (vrm.py names them VRM:<preset>; 0.x and 1.0 names).
+Alternative = tuple[str, list[tuple[str, float, bool]]]
+BUILT_IN: dict[str, list[Alternative]] = {
+    "mouth_open": [
+        ("ARKit", [("jawOpen", 1.0, True)]),
+        ("Rocketbox", [("MouthOpen_h", 1.0, True), ("t_MouthOpen_h", 1.0, False)]),
+        ("VRM preset", [("VRM:aa", 1.0, True)]),
+        ("VRM preset", [("VRM:a", 1.0, True)]),
+    ],
+    "mouth_stretch": [
+        ("ARKit", [("mouthStretch_L", 1.0, True), ("mouthStretch_R", 1.0, True)]),
+        # the effort grimace: lips pulled wide over bared teeth
+        ("Rocketbox", [("RsmileOpen_h", 0.8, True), ("LsmileOpen_h", 0.8, True),
+                       ("Rdisgust_h", 0.4, False), ("Ldisgust_h", 0.4, False)]),
+        ("VRM preset", [("VRM:ih", 1.0, True)]),
+        ("VRM preset", [("VRM:i", 1.0, True)]),
+    ],
+    "eye_squint": [
+        ("ARKit", [("eyeSquint_L", 1.0, True), ("eyeSquint_R", 1.0, True),
+                   ("cheekSquint_L", 0.5, False), ("cheekSquint_R", 0.5, False)]),
+        ("Rocketbox", [("Rsquint_h", 0.6, True), ("Lsquint_h", 0.6, True),
+                       ("RlowLid_h", 1.0, False), ("LlowLid_h", 1.0, False)]),
+        ("VRM preset (approximate: half a blink)", [("VRM:blink", 0.45, True)]),
+    ],
+    "brows": [
+        ("ARKit", [("browDown_L", 1.0, True), ("browDown_R", 1.0, True)]),
+        ("Rocketbox", [("RbrowDown_h", 1.0, True), ("LbrowDown_h", 1.0, True),
+                       ("RRbrowDown_h", 0.5, False), ("LLbrowDown_h", 0.5, False)]),
+        ("VRM preset (approximate: angry)", [("VRM:angry", 0.6, True)]),
+    ],
 }
-
+CHANNELS = tuple(BUILT_IN)
+# names an exporter gives targets it has no name for: guessed at by order
+_UNNAMED = re.compile(r"^(target|key|shape|morph|blendshape)?[ _.\-]*\d+$", re.IGNORECASE)
 
 _SIDE = re.compile(r"(?:[_\-.]?(left|right)|[_\-.]([lr]))$", re.IGNORECASE)
 
@@ -151,6 +218,7 @@ class Head:
         self.name = name
         self.source = source
         self.target_names = sorted({k for p in parts for k in p.targets})
+        self.mapping_notes: dict[str, str] = {}
         self.mapping = mapping if mapping is not None else self.default_mapping()
         self.check_mapping(self.mapping)
 
@@ -165,21 +233,61 @@ class Head:
         return None
 
     def default_mapping(self) -> Mapping:
-        """The ARKit mapping; a required target the head lacks is an error."""
+        """The built-in map (BUILT_IN); a channel it finds nothing for is
+        left empty, and ``mapping_notes`` says how each channel was mapped.
+        Channels still empty take targets with no real name (``target_3``,
+        ``Key 2``), in order, noted as guessed."""
         out: Mapping = {}
-        for channel, entries in ARKIT_MAPPING.items():
+        self.mapping_notes = {}
+        for channel, alternatives in BUILT_IN.items():
             out[channel] = []
-            for target, weight, required in entries:
-                found = self.find_target(target)
-                if found is None:
-                    if required:
-                        raise HeadError(
-                            f"{self.source}: channel {channel} needs morph target {target} "
-                            f"(default ARKit mapping), which this head lacks; targets found: "
-                            f"{', '.join(self.target_names) or 'none'}. Give a mapping file.")
+            self.mapping_notes[channel] = "nothing found"
+            for how, entries in alternatives:
+                found = [(self.find_target(t), w, req) for t, w, req in entries]
+                if any(f is None for f, _, req in found if req):
                     continue
-                out[channel].append((found, weight))
+                out[channel] = [(f, w) for f, w, _ in found if f is not None]
+                self.mapping_notes[channel] = how
+                break
+        used = {t for entries in out.values() for t, _ in entries}
+        spare = [t for t in self.target_names if t not in used and _UNNAMED.match(t.strip())]
+        spare.sort(key=lambda t: int(re.findall(r"\d+", t)[-1]))
+        for channel in out:
+            if not out[channel] and spare:
+                out[channel] = [(spare.pop(0), 1.0)]
+                self.mapping_notes[channel] = "guessed by order (the targets have no names)"
         return out
+
+    @property
+    def unmapped(self) -> list[str]:
+        """Channels that drive nothing on this head."""
+        return [c for c in CHANNELS if not self.mapping.get(c)]
+
+    def mapping_report(self) -> str:
+        """Which targets each channel drives, with which weight and on which
+        parts, and which channels found nothing."""
+        lines = [f"{self.source}: {len(self.parts)} parts, {len(self.target_names)} morph "
+                 "targets"]
+        notes = getattr(self, "mapping_notes", {})
+        for channel in sorted(set(CHANNELS) | set(self.mapping), key=lambda c: (
+                c not in CHANNELS, CHANNELS.index(c) if c in CHANNELS else 0, c)):
+            entries = self.mapping.get(channel, [])
+            if not entries:
+                lines.append(f"  {channel}: NOTHING FOUND - this channel does not move the "
+                             "face (give a mapping file: exertion head --mapping FILE)")
+                continue
+            lines.append(f"  {channel}: {notes.get(channel, 'mapping file')}")
+            for target, weight in entries:
+                on = [p.name for p in self.parts if target in p.targets]
+                lines.append(f"    {target} x {weight:g}  ({len(on)} part"
+                             f"{'s' if len(on) != 1 else ''}: {', '.join(on[:4])}"
+                             f"{' ...' if len(on) > 4 else ''})")
+        used = {t for entries in self.mapping.values() for t, _ in entries}
+        rest = [t for t in self.target_names if t not in used]
+        if rest:
+            lines.append(f"  not driven: {len(rest)} targets ({', '.join(rest[:12])}"
+                         f"{' ...' if len(rest) > 12 else ''})")
+        return "\n".join(lines)
 
     def check_mapping(self, mapping: Mapping, where: str | None = None) -> None:
         for channel, entries in mapping.items():
@@ -252,4 +360,5 @@ def load_mapping(path, head: Head) -> Mapping:
             entries.append((found, float(weight)))
         mapping[channel] = entries
     head.check_mapping(mapping, str(path))
+    head.mapping_notes = {c: f"mapping file {path.name}" for c in mapping}
     return mapping

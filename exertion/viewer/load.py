@@ -10,18 +10,19 @@ from exertion.viewer.head import Head, HeadError, load_mapping
 from exertion.viewer.procedural import build_head
 
 
+HEAD_SUFFIXES = (".glb", ".gltf", ".vrm")
+
+
 def open_head(path: str | Path | None = None, mapping: str | Path | None = None) -> Head:
     if path is None:
-
         head = build_head()
         if mapping is not None:
             head.mapping = load_mapping(mapping, head)
         return head
     path = Path(path)
-    if path.suffix.lower() in (".glb", ".gltf"):
-
+    if path.suffix.lower() in HEAD_SUFFIXES:
         return load_gltf(path, mapping)
-    raise HeadError(f"{path}: heads are read from glTF 2.0 files (.glb or .gltf)")
+    raise HeadError(f"{path}: heads are read from glTF 2.0 files (.glb, .gltf or .vrm)")
 
 
 def parse_settings(items) -> dict[str, float]:

@@ -62,16 +62,21 @@ class MorphBuffer:
 
 
 class Uniforms:
-    """The morph uniforms' locations, looked up once per shader program."""
+    """exertion's per-draw uniforms (morphs, alpha cutoff), their locations
+    looked up once per shader program."""
 
-    NAMES = ("morph_deltas", "morph_vertices", "morph_count", "morph_slot", "morph_weight")
+    NAMES = ("morph_deltas", "morph_vertices", "morph_count", "morph_slot", "morph_weight",
+             "alpha_cutoff")
 
     def __init__(self):
         self._programs: dict[int, dict[str, int]] = {}
 
-    def bind(self, program_id: int, morph: MorphBuffer | None) -> None:
+    def bind(self, program_id: int, morph: MorphBuffer | None, cutoff: float = -1.0) -> None:
+        """``cutoff``: fragments with less alpha are dropped (glTF's MASK);
+        negative for none."""
         from OpenGL.GL import (GL_TEXTURE0, GL_TEXTURE_BUFFER, glActiveTexture, glBindTexture,
-                               glGetUniformLocation, glUniform1fv, glUniform1i, glUniform1iv)
+                               glGetUniformLocation, glUniform1f, glUniform1fv, glUniform1i,
+                               glUniform1iv)
 
         loc = self._programs.get(program_id)
         if loc is None:
@@ -79,6 +84,8 @@ class Uniforms:
             self._programs[program_id] = loc
         if loc["morph_count"] == -1:          # a shader without morphing (pyrender's own)
             return
+        if loc["alpha_cutoff"] != -1:
+            glUniform1f(loc["alpha_cutoff"], cutoff)
         # the sampler always points at its own unit: two sampler types on one
         # unit make every draw of the program fail, used or not
         glUniform1i(loc["morph_deltas"], UNIT)

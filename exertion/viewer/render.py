@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from exertion.errors import ExertionError
-from exertion.viewer.head import Head, merge_parts
+from exertion.viewer.head import Head, look_key, merge_parts
 from exertion.viewer.lod import INTERACTIVE_TRIANGLES, budgets, light_faces
 from exertion.viewer.morph import MorphBuffer, Uniforms
 
@@ -154,11 +154,12 @@ class HeadRenderer:
         self.scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=[0.22] * 3)
         self._prims = []
         self._weights_key = None
-        # Parts are drawn in two merged meshes (one-sided and two-sided): far
-        # fewer draw calls, and one buffer update per pose for each.
-        groups = [merge_parts([p for p in head.parts if p.double_sided == ds], name)
-                  for ds, name in ((False, "one-sided"), (True, "two-sided"))
-                  if any(p.double_sided == ds for p in head.parts)]
+        # Parts are drawn merged by look (sides, texture, alpha): far fewer
+        # draw calls, and one buffer update per pose for each.
+        looks: dict[tuple, list] = {}
+        for p in head.parts:
+            looks.setdefault(look_key(p), []).append(p)
+        groups = [merge_parts(ps, f"look {i}") for i, ps in enumerate(looks.values())]
         # A lighter index buffer per group to draw while the pose changes
         # (lod.py); it shares the group's vertices and morph deltas.
         light = ([None] * len(groups) if light_triangles is None else
@@ -166,12 +167,11 @@ class HeadRenderer:
                   zip(groups, budgets([len(g.faces) for g in groups], light_triangles))])
         self._meshes = {"full": [], "light": []}
         self._shares = {}                      # id(light primitive) -> id(its full one)
+        self._cutoff = {}                      # id(primitive) -> its alpha cutoff (MASK)
         for part, light_f in zip(groups, light):
             normals = part.deform_normals({})
             colours = np.asarray(part.colours, np.float32)
-            material = pyrender.MetallicRoughnessMaterial(
-                baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0,
-                roughnessFactor=1.0, doubleSided=part.double_sided)
+            material = self._material(part)
             full = self._add_mesh(part, part.faces, "full", normals, colours, material)
             if light_f is None:                # light enough already: drawn as it is
                 self._meshes["light"].append(self._meshes["full"][-1])
@@ -203,9 +203,31 @@ class HeadRenderer:
         self._deformed: set[int] = set()            # primitives whose buffer holds a pose
         self._dirty = True                          # something changed since the last image
 
+    def _material(self, part):
+        """A pyrender material for a merged group: white factor (the vertex
+        colours carry each part's), the group's alpha, texture and glow."""
+        pyrender = self._pyrender
+        texture = None
+        tex = part.texture
+        if tex is not None:
+            sampler = pyrender.Sampler(magFilter=tex.mag_filter, minFilter=tex.min_filter,
+                                       wrapS=tex.wrap_s, wrapT=tex.wrap_t)
+            pixels = tex.pixels
+            if not tex.has_alpha:          # RGBA rows are 4-byte aligned, as GL unpacks them
+                pixels = np.dstack([pixels, np.full(pixels.shape[:2], 255, np.uint8)])
+            texture = pyrender.Texture(source=pixels, sampler=sampler, source_channels="RGBA")
+        return pyrender.MetallicRoughnessMaterial(
+            baseColorFactor=[1.0, 1.0, 1.0, part.base_colour[3]], metallicFactor=0.0,
+            roughnessFactor=1.0, doubleSided=part.double_sided, baseColorTexture=texture,
+            alphaMode=part.alpha_mode, alphaCutoff=part.alpha_cutoff,
+            emissiveFactor=list(part.emissive))
+
     def _add_mesh(self, part, faces, detail, normals, colours, material):
+        uv = None if part.uv is None else np.column_stack([part.uv[:, 0], 1.0 - part.uv[:, 1]])
         prim = self._pyrender.Primitive(positions=part.vertices, normals=normals, indices=faces,
-                                        color_0=colours, material=material)
+                                        color_0=colours, texcoord_0=uv, material=material)
+        if part.alpha_mode == "MASK":
+            self._cutoff[id(prim)] = part.alpha_cutoff
         mesh = self._pyrender.Mesh([prim], name=f"{part.name} ({detail})")
         mesh.is_visible = detail == "full"
         self.scene.add(mesh)
@@ -213,11 +235,12 @@ class HeadRenderer:
         self._prims.append((part, prim, colours))
         return prim
 
-    def _start_gpu_morph(self) -> None:
-        """Deltas to the GPU, and a hook that sets each draw's morph
-        uniforms (pyrender binds the program, then draws the primitive)."""
+    def _start_hook(self) -> None:
+        """Deltas to the GPU (with ``gpu_morph``), and a hook that sets each
+        draw's own uniforms (pyrender binds the program, then draws the
+        primitive)."""
         try:
-            for part, prim, _ in self._prims:
+            for part, prim, _ in (self._prims if self.gpu_morph else ()):
                 if part.targets:
                     shared = self._shares.get(id(prim))
                     self._morphs[id(prim)] = (self._morphs[shared] if shared is not None
@@ -225,13 +248,13 @@ class HeadRenderer:
         except MemoryError:         # more deltas than a texture buffer holds here
             self._release_morphs()
             self.gpu_morph = False
-            return
         uniforms = Uniforms()
         inner = self.renderer._renderer._bind_and_draw_primitive
-        morphs = self._morphs
+        morphs, cutoff = self._morphs, self._cutoff
 
         def draw(primitive, pose, program, flags):
-            uniforms.bind(program._program_id, morphs.get(id(primitive)))
+            uniforms.bind(program._program_id, morphs.get(id(primitive)),
+                          cutoff.get(id(primitive), -1.0))
             inner(primitive=primitive, pose=pose, program=program, flags=flags)
         self.renderer._renderer._bind_and_draw_primitive = draw
 
@@ -347,7 +370,8 @@ class HeadRenderer:
             prim.positions = v
             prim.normals = n
             return
-        data = np.ascontiguousarray(np.hstack([v, n, colours]), dtype=np.float32)
+        columns = [v, n] + ([prim.texcoord_0] if prim.texcoord_0 is not None else []) + [colours]
+        data = np.ascontiguousarray(np.hstack(columns), dtype=np.float32)
         glBindBuffer(GL_ARRAY_BUFFER, prim._buffers[0])
         glBufferData(GL_ARRAY_BUFFER, data.nbytes, data, GL_DYNAMIC_DRAW)
         glBindBuffer(GL_ARRAY_BUFFER, 0)
@@ -369,8 +393,8 @@ class HeadRenderer:
             return self._last
         self.renderer._platform.make_current()
         if not self._configured:
-            if self.gpu_morph:
-                self._start_gpu_morph()
+            if not self.stock_shader:
+                self._start_hook()
             self._upload()
             with _samples(self.samples):
                 color, depth = self.renderer.render(self.scene)

@@ -1,5 +1,6 @@
 #version 330 core
-// exertion's fragment shader for pyrender: Lambert diffuse with a slight
+// exertion's fragment shader for pyrender: base colour (factor x vertex
+// colour x texture, alpha cut or blended), Lambert diffuse with a slight
 // wrap (skin) and a Blinn-Phong highlight whose size follows roughness, for
 // up to MAX_DIRECTIONAL_LIGHTS directional lights. Far cheaper per pixel than
 // pyrender's PBR shader on a software renderer, with the same inputs.
@@ -9,9 +10,13 @@ struct DirectionalLight {
     float intensity;
 };
 struct Material {
+    vec3 emissive_factor;
     vec4 base_color_factor;
     float metallic_factor;
     float roughness_factor;
+#ifdef HAS_BASE_COLOR_TEX
+    sampler2D base_color_texture;
+#endif
 };
 
 uniform Material material;
@@ -19,10 +24,14 @@ uniform DirectionalLight directional_lights[MAX_DIRECTIONAL_LIGHTS];
 uniform int n_directional_lights;
 uniform vec3 cam_pos;
 uniform vec3 ambient_light;
+uniform float alpha_cutoff;     // glTF MASK: less alpha is not drawn; negative: none
 
 in vec3 frag_position;
 in vec3 frag_normal;
 in vec4 color_multiplier;
+#ifdef TEXCOORD_0_LOC
+in vec2 uv_0;
+#endif
 
 out vec4 frag_color;
 
@@ -34,11 +43,19 @@ void main()
     vec3 v = normalize(cam_pos - frag_position);
     if (!gl_FrontFacing) n = -n;
     // vertex colour alpha carries the roughness of the part (see merge_parts)
-    vec4 base = vec4(material.base_color_factor.rgb * color_multiplier.rgb, 1.0);
+    vec4 base = vec4(material.base_color_factor.rgb * color_multiplier.rgb,
+                     material.base_color_factor.a);
+#ifdef HAS_BASE_COLOR_TEX
+#ifdef TEXCOORD_0_LOC
+    vec4 texel = texture(material.base_color_texture, uv_0);
+    base *= vec4(pow(texel.rgb, vec3(2.2)), texel.a);     // sRGB image, linear lighting
+#endif
+#endif
+    if (base.a < alpha_cutoff) discard;
     float rough = clamp(material.roughness_factor * color_multiplier.a, 0.05, 1.0);
     float shininess = 2.0 / (rough * rough * rough * rough) ;
     float ks = 0.06 * (1.0 - 0.7 * rough);
-    vec3 color = base.rgb * ambient_light;
+    vec3 color = base.rgb * ambient_light + material.emissive_factor;
     for (int i = 0; i < n_directional_lights; i++) {
         vec3 l = -directional_lights[i].direction;
         vec3 radiance = directional_lights[i].color * directional_lights[i].intensity;

@@ -1,4 +1,5 @@
 #version 330 core
+#extension GL_ARB_shading_language_420pack : require
 // exertion's vertex shader for pyrender: as pyrender's own, but the normal
 // matrix is mat3(M * inst_m) (heads are only moved rigidly), which spares a
 // 4x4 inverse per vertex on software renderers; and morph targets are
@@ -8,6 +9,9 @@
 layout(location = 0) in vec3 position;
 #ifdef NORMAL_LOC
 layout(location = NORMAL_LOC) in vec3 normal;
+#endif
+#ifdef TEXCOORD_0_LOC
+layout(location = TEXCOORD_0_LOC) in vec2 texcoord_0;
 #endif
 #ifdef COLOR_0_LOC
 layout(location = COLOR_0_LOC) in vec4 color_0;
@@ -19,7 +23,9 @@ uniform mat4 V;
 uniform mat4 P;
 
 #define MAX_MORPHS 64
-uniform samplerBuffer morph_deltas;
+// its own unit from the start (morph.UNIT): a texture's sampler2D takes unit 0,
+// and two sampler types on one unit fail the program's validation
+layout(binding = 15) uniform samplerBuffer morph_deltas;
 uniform int morph_vertices;
 uniform int morph_count;
 uniform int morph_slot[MAX_MORPHS];
@@ -28,6 +34,9 @@ uniform float morph_weight[MAX_MORPHS];
 out vec3 frag_position;
 out vec3 frag_normal;
 out vec4 color_multiplier;
+#ifdef TEXCOORD_0_LOC
+out vec2 uv_0;
+#endif
 
 void main()
 {
@@ -50,6 +59,9 @@ void main()
     frag_normal = mat3(MI) * nrm;
 #else
     frag_normal = vec3(0.0, 0.0, 1.0);
+#endif
+#ifdef TEXCOORD_0_LOC
+    uv_0 = texcoord_0;
 #endif
 #ifdef COLOR_0_LOC
     color_multiplier = color_0;
