@@ -427,3 +427,41 @@ def test_the_mapping_report_command(tmp_path):
     r = subprocess.run([sys.executable, "-m", "exertion", "head", str(tmp_path / "nope.vrm"),
                         "--mapping-report"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_sizes_are_checked_against_the_file_before_allocating(tmp_path):
+    import tracemalloc
+
+    m = Maker()
+    pos = m.accessor(QUAD, "VEC3")
+    idx = m.accessor(FACES.ravel().astype(np.uint16), "SCALAR")
+    m.accessors[pos].count = 4_900_000                # claims far more than its 48 bytes
+    f = _one_primitive(tmp_path / "big.glb", {"POSITION": pos}, idx, maker=m)
+    tracemalloc.start()
+    with pytest.raises(HeadError, match="reaches past the end"):
+        load_gltf(f)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 20_000_000                          # not 4.9M x 3 x 8 bytes first
+    # a compressed view claiming a size its bytes cannot decode to
+    m = Maker()
+    blob = m.view(b"\xa0" + b"\0" * 63)
+    m.views.append(g.BufferView(buffer=0, byteLength=12 * 4 * 10 ** 6, extensions={
+        "EXT_meshopt_compression": {"buffer": 0, "byteOffset": m.views[blob].byteOffset,
+                                    "byteLength": 64, "byteStride": 12, "count": 4 * 10 ** 6,
+                                    "mode": "ATTRIBUTES"}}))
+    m.accessors.append(g.Accessor(bufferView=1, componentType=5126, count=4 * 10 ** 6,
+                                  type="VEC3"))
+    gl = m.gltf(scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0)],
+                meshes=[g.Mesh(primitives=[g.Primitive(attributes=g.Attributes(POSITION=0))])])
+    gl.save_binary(str(tmp_path / "lie.glb"))
+    with pytest.raises(HeadError, match="meshopt count"):
+        load_gltf(tmp_path / "lie.glb")
+    big = np.zeros((9000, 9000, 3), np.uint8)
+    import io
+
+    from PIL import Image
+    buf = io.BytesIO()
+    Image.fromarray(big).save(buf, format="PNG")
+    with pytest.raises(HeadError, match="too large|does not decode"):
+        load_gltf(textured_quad(tmp_path / "huge.glb", image=buf.getvalue()))

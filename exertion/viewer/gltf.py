@@ -262,7 +262,7 @@ def _mesh_parts(data, materials, mesh_index, node_index, world, joint_m, budget,
 
         if not draco:
             if prim.indices is not None:
-                idx = data.accessor(prim.indices, limit=3 * MAX_VERTICES * 4)
+                idx = data.accessor(prim.indices, limit=6 * MAX_VERTICES)
                 faces = idx.reshape(-1)[: len(idx) // 3 * 3].reshape(-1, 3)
             else:
                 faces = np.arange(n - n % 3, dtype=np.uint32).reshape(-1, 3)

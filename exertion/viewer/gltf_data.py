@@ -23,7 +23,7 @@ DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: 
           5126: np.float32}
 WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 MAX_ELEMENTS = 20_000_000      # an accessor's elements: checked before allocating
-MAX_DECODED = 1 << 30          # bytes one compressed buffer view may expand to
+MAX_DECODED = 1 << 28          # bytes one compressed buffer view may expand to
 
 
 class GltfData:
@@ -116,9 +116,12 @@ class GltfData:
         except (KeyError, TypeError, ValueError):
             raise self.fail(f"buffer view {index}: EXT_meshopt_compression without count, "
                             "byteStride or byteLength") from None
-        if count <= 0 or stride <= 0 or count * stride > MAX_DECODED:
+        # meshopt shrinks data at most ~64-fold (a 2-bit header per 16 bytes): a
+        # claim of more is a lie about the size, refused before allocating it
+        if count <= 0 or stride <= 0 or count * stride > min(MAX_DECODED,
+                                                            128 * len(src) + 4096):
             raise self.fail(f"buffer view {index}: meshopt count {count} x stride {stride} "
-                            "is not a size to decode")
+                            f"is not a size {len(src)} compressed bytes decode to")
         if mode not in ("ATTRIBUTES", "TRIANGLES", "INDICES") or \
                 filt not in (None, "NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL", "COLOR"):
             raise self.fail(f"buffer view {index}: meshopt mode {mode!r} / filter {filt!r} "
@@ -151,9 +154,11 @@ class GltfData:
         if not isinstance(acc.count, int) or not 0 < acc.count <= top:
             raise self.fail(f"accessor {index} has {acc.count!r} elements (1 to {top} read)")
         floats = dtype.kind == "f" or acc.normalized
+        # the file's bytes first (checked against its size), then the array
+        dense = self._dense(index, acc, dtype, width) if acc.bufferView is not None else None
         out = np.zeros((acc.count, width), dtype=np.float64 if floats else dtype)
-        if acc.bufferView is not None:
-            out[:] = self._dense(index, acc, dtype, width)
+        if dense is not None:
+            out[:] = dense
         if acc.sparse is not None:
             self._sparse(index, acc, dtype, width, out)
         if acc.normalized and dtype.kind in "iu":

@@ -18,7 +18,7 @@ import numpy as np
 from exertion.viewer.gltf_data import GltfData
 
 MAX_SIDE = 2048              # texture pixels per side kept
-MAX_PIXELS = 16384 * 16384   # an image larger than this is refused before decoding
+MAX_PIXELS = 8192 * 8192     # an image larger than this is refused before decoding
 REPEAT, CLAMP, MIRROR = 10497, 33071, 33648
 _WRAPS = {REPEAT, CLAMP, MIRROR}
 _MAG = {9728, 9729}                              # NEAREST, LINEAR
