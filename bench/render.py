@@ -1,6 +1,8 @@
 """Avatar rendering speed: ms per frame at 512x512, pose changing every frame.
 
-Goal (issue 3): default head <= 33 ms a frame here; the ICT head reported.
+Goal (issue 3): default head <= 33 ms a frame here; the ICT head reported,
+and the textured Rocketbox avatar beside the same head without its texture
+(issue 19: what texturing costs).
 Baselines in the same run: morph targets deformed in numpy with the vertex
 buffer uploaded per pose (the renderer before issue 18), and pyrender's
 stock configuration (its PBR shader and 4x multisampling). The light mesh
@@ -17,7 +19,9 @@ import numpy as np
 from exertion.viewer.procedural import build_head
 from exertion.viewer.render import HeadRenderer
 
-ICT = Path(__file__).resolve().parents[2] / "shared" / "data" / "head" / "ict-face-arkit.glb"
+HEADS = Path(__file__).resolve().parents[2] / "shared" / "data" / "head"
+ICT = HEADS / "ict-face-arkit.glb"
+ROCKETBOX = HEADS / "rocketbox-style-asian-f1.glb"      # textured, 7 parts, 96 targets
 
 
 def frames(n=60):
@@ -47,6 +51,17 @@ def main():
         heads.append(("ICT head", load_gltf(ICT)))
     else:
         print(f"(ICT head not found at {ICT}: skipped)")
+    if ROCKETBOX.exists():
+        import copy
+
+        from exertion.viewer.gltf import load_gltf
+
+        textured = load_gltf(ROCKETBOX)
+        plain = copy.copy(textured)             # the same head without its texture: baseline
+        plain.parts = [copy.copy(p) for p in textured.parts]
+        for p in plain.parts:
+            p.texture, p.uv = None, None
+        heads += [("Rocketbox", textured), ("Rocketbox plain", plain)]
     print("ms per frame at 512x512, a new pose every frame (median / p95)")
     for name, head in heads:
         ours = measure(head)
@@ -56,7 +71,7 @@ def main():
         goal = ""
         if name == "default head":
             goal = "   goal <= 33 ms: " + ("met" if ours[0] <= 33 else "MISSED")
-        print(f"  {name:13s} {head.vertex_count:6d} vertices: GPU morph {ours[0]:5.1f} / "
+        print(f"  {name:15s} {head.vertex_count:6d} vertices: GPU morph {ours[0]:5.1f} / "
               f"{ours[1]:5.1f} ms, light mesh {light[0]:5.1f} / {light[1]:5.1f} ms | numpy "
               f"morph {numpy_[0]:5.1f} / {numpy_[1]:5.1f} ms ({numpy_[0] / ours[0]:.2f}x, light "
               f"{numpy_[0] / light[0]:.2f}x) | pyrender stock {stock[0]:5.1f} / {stock[1]:5.1f}"
