@@ -60,5 +60,5 @@ def unmapped_note(head: Head, channels) -> str | None:
                 c.label not in missing]
     if not missing:
         return None
-    return (f"This avatar has nothing for {', '.join(missing)}: keys are still recorded, the "
-            f"face just does not show them. See exertion head FILE --mapping-report.")
+    return (f"This avatar cannot show {', '.join(missing)} (keys are still recorded; "
+            "exertion head FILE --mapping-report says why).")
