@@ -1,0 +1,163 @@
+"""A head and its morph-target weight animation as one glTF 2.0 file.
+
+One mesh with a primitive per part and the animated targets (parts that
+lack one carry zero deltas: glTF gives every primitive of a mesh the same
+targets), names in ``mesh.extras.targetNames`` (what Blender's importer
+names shape keys by), one ``weights`` channel whose sampler holds every
+target's keys (LINEAR, STEP or CUBICSPLINE, as ``keyframes.combine``
+found). Written to pass the Khronos validator: POSITION accessors with
+min/max, buffer-view targets, 4-byte alignment. ``.gltf`` embeds its
+buffer as a data URI (no second file beside it).
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from exertion.io.atomic import atomic_write_bytes, atomic_write_text
+from exertion.keyframes import KeySet
+from exertion.viewer.head import Head, vertex_normals
+
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+class _Blob:
+    def __init__(self):
+        self.data = bytearray()
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
+
+    def view(self, raw: bytes, target: int | None = None) -> int:
+        while len(self.data) % 4:
+            self.data.append(0)
+        v = {"buffer": 0, "byteOffset": len(self.data), "byteLength": len(raw)}
+        if target is not None:
+            v["target"] = target
+        self.views.append(v)
+        self.data += raw
+        return len(self.views) - 1
+
+    def accessor(self, a: np.ndarray, type_: str, target: int | None = None,
+                 bounds: bool = False) -> int:
+        a = np.ascontiguousarray(a)
+        component = {np.dtype(np.float32): 5126, np.dtype(np.uint32): 5125}[a.dtype]
+        width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[type_]
+        acc = {"bufferView": self.view(a.tobytes(), target), "componentType": component,
+               "count": int(a.size // width), "type": type_}
+        if bounds:
+            flat = a.reshape(-1, width)
+            acc["min"] = [float(x) for x in flat.min(axis=0)]
+            acc["max"] = [float(x) for x in flat.max(axis=0)]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+
+def _png(pixels: np.ndarray) -> bytes:
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.fromarray(pixels).save(out, format="PNG", optimize=False, compress_level=6)
+    return out.getvalue()
+
+
+def head_document(head: Head, keys: KeySet, name: str = "exertion") -> tuple[dict, bytes]:
+    """(glTF JSON document, binary buffer) for the head animated by ``keys``
+    (one entry per morph target of the head, by name)."""
+    targets = [t for t in keys.values if t in head.target_names]
+    blob = _Blob()
+    primitives, materials, images, textures = [], [], [], []
+    image_of: dict[int, int] = {}
+    for part in head.parts:
+        n = len(part.vertices)
+        attrs = {"POSITION": blob.accessor(part.vertices.astype(np.float32), "VEC3",
+                                           ARRAY_BUFFER, bounds=True)}
+        normals = part.normals if part.normals is not None else \
+            vertex_normals(part.vertices, part.faces)
+        attrs["NORMAL"] = blob.accessor(normals.astype(np.float32), "VEC3", ARRAY_BUFFER)
+        pbr = {"metallicFactor": 0.0, "roughnessFactor": float(part.roughness),
+               "baseColorFactor": [float(c) for c in part.base_colour]}
+        if part.colours is not None:
+            attrs["COLOR_0"] = blob.accessor(part.colours[:, :3].astype(np.float32), "VEC3",
+                                             ARRAY_BUFFER)
+            pbr["baseColorFactor"] = [1.0, 1.0, 1.0, float(part.base_colour[3])]
+        if part.texture is not None and part.uv is not None:
+            attrs["TEXCOORD_0"] = blob.accessor(part.uv.astype(np.float32), "VEC2",
+                                                ARRAY_BUFFER)
+            key = id(part.texture)
+            if key not in image_of:
+                images.append({"bufferView": blob.view(_png(part.texture.pixels)),
+                               "mimeType": "image/png"})
+                textures.append({"source": len(images) - 1, "sampler": 0})
+                image_of[key] = len(textures) - 1
+            pbr["baseColorTexture"] = {"index": image_of[key]}
+        material = {"pbrMetallicRoughness": pbr, "doubleSided": bool(part.double_sided),
+                    "name": part.name[:60]}
+        if part.alpha_mode != "OPAQUE":
+            material["alphaMode"] = part.alpha_mode
+            if part.alpha_mode == "MASK":
+                material["alphaCutoff"] = float(part.alpha_cutoff)
+        if any(part.emissive):
+            material["emissiveFactor"] = [float(c) for c in part.emissive]
+        materials.append(material)
+        prim_targets = []
+        for t in targets:
+            d = part.targets.get(t)
+            d = np.zeros((n, 3), np.float32) if d is None else d.astype(np.float32)
+            prim_targets.append({"POSITION": blob.accessor(d, "VEC3", ARRAY_BUFFER,
+                                                           bounds=True)})
+        prim = {"attributes": attrs, "material": len(materials) - 1, "mode": 4,
+                "indices": blob.accessor(part.faces.astype(np.uint32).ravel(), "SCALAR",
+                                         ELEMENT_ARRAY_BUFFER)}
+        if prim_targets:
+            prim["targets"] = prim_targets
+        primitives.append(prim)
+    mesh = {"name": head.name[:60] or "head", "primitives": primitives}
+    doc = {"asset": {"version": "2.0", "generator": f"exertion ({name})"},
+           "scene": 0, "scenes": [{"nodes": [0]}],
+           "nodes": [{"mesh": 0, "name": head.name[:60] or "head"}],
+           "meshes": [mesh], "materials": materials}
+    if targets:
+        mesh["weights"] = [0.0] * len(targets)
+        mesh["extras"] = {"targetNames": targets}
+        times = blob.accessor(keys.times.astype(np.float32), "SCALAR", bounds=True)
+        v = np.stack([keys.values[t] for t in targets], axis=1)       # (keys, targets)
+        if keys.interpolation == "CUBICSPLINE":
+            a = np.stack([keys.in_tangents[t] for t in targets], axis=1)
+            b = np.stack([keys.out_tangents[t] for t in targets], axis=1)
+            v = np.stack([a, v, b], axis=1)                           # (keys, 3, targets)
+        out = blob.accessor(v.astype(np.float32).ravel(), "SCALAR")
+        doc["animations"] = [{"name": name, "samplers": [
+            {"input": times, "output": out, "interpolation": keys.interpolation}],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}]
+    if images:
+        doc["images"], doc["textures"] = images, textures
+        doc["samplers"] = [{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497,
+                            "wrapT": 10497}]
+    while len(blob.data) % 4:
+        blob.data.append(0)
+    doc["bufferViews"], doc["accessors"] = blob.views, blob.accessors
+    doc["buffers"] = [{"byteLength": len(blob.data)}]
+    return doc, bytes(blob.data)
+
+
+def write_animation(head: Head, keys: KeySet, path, name: str = "exertion") -> Path:
+    """A .glb (binary) or .gltf (JSON, buffer embedded), atomically."""
+    path = Path(path)
+    doc, data = head_document(head, keys, name)
+    if path.suffix.lower() == ".gltf":
+        doc["buffers"][0]["uri"] = ("data:application/octet-stream;base64," +
+                                    base64.b64encode(data).decode("ascii"))
+        atomic_write_text(path, json.dumps(doc, separators=(",", ":")))
+        return path
+    text = json.dumps(doc, separators=(",", ":")).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    body = (len(text).to_bytes(4, "little") + b"JSON" + text +
+            len(data).to_bytes(4, "little") + b"BIN\0" + data)
+    header = b"glTF" + (2).to_bytes(4, "little") + (12 + len(body)).to_bytes(4, "little")
+    atomic_write_bytes(path, header + body)
+    return path

@@ -1,0 +1,218 @@
+"""``exertion anim``: keyed and predicted curves as animation files
+(issue 17, part 4), checked by reading the files back, by the Khronos
+validator where it is installed, and against the curves they came from."""
+
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pygltflib as g
+import pytest
+
+from exertion.arkit import ALL
+from exertion.interpolation import sample
+from exertion.io.session_file import load_session
+from exertion.io.store import AnnotationStore
+from exertion.keyframes import combine, hermite
+from exertion.track import Track
+from conftest import ROOT, shared
+from helpers import make_session
+
+VALIDATOR = Path(os.environ.get("EXERTION_GLTF_VALIDATOR",
+                                ROOT / ".ci" / "node" / "node_modules" / "gltf-validator"))
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "exertion", *map(str, args)],
+                          capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+def test_curves_keyed_apart_combine_exactly():
+    a = Track([0, 1, 2.5, 4], [0, 0.8, 0.3, 0.9], "monotone")
+    b = Track([0.5, 3], [0.2, 0.7], "linear")
+    t = np.linspace(-1, 5, 3001)
+    truth = sample(a.times, a.values, t, "monotone") + 0.5 * sample(b.times, b.values, t)
+    ks = combine({"a": a, "b": b}, {"x": [("a", 1.0), ("b", 0.5)]})
+    assert ks.interpolation == "CUBICSPLINE" and len(ks.times) == 6
+    assert np.abs(hermite(ks, "x", t) - truth).max() < 1e-12
+    lin = combine({"b": b, "c": Track([1, 2], [0.3, 0.1])}, {"y": [("b", 1), ("c", 2)]})
+    assert lin.interpolation == "LINEAR" and lin.times.tolist() == [0.5, 1, 2, 3]
+    step = Track([0, 2], [0.1, 0.9], "step")
+    assert combine({"s": step}, {"s": [("s", 1)]}).interpolation == "STEP"
+    mixed = combine({"s": step, "b": b}, {"z": [("s", 1), ("b", 1)]}, fps=30)
+    frames = np.arange(0, 3.0001, 1 / 30)
+    want = sample(step.times, step.values, frames, "step") + sample(b.times, b.values, frames)
+    assert mixed.interpolation == "LINEAR" and "every frame" in mixed.note
+    assert np.abs(hermite(mixed, "z", frames) - want).max() < 1e-12
+
+
+@pytest.fixture(scope="module")
+def keyed(tmp_path_factory):
+    """A session keyed by one annotator: mouth_open monotone, brows linear."""
+    folder = make_session(tmp_path_factory.mktemp("anim") / "s")
+    store = AnnotationStore.open(load_session(folder), "zoe", frame_rate=30, autosave_s=1e9)
+    for t, v in ((0.0, 0.1), (0.5, 0.7), (1.2, 0.2), (2.0, 0.9)):
+        store.editor.set_key("mouth_open", t, v)
+    store.editor.set_interpolation("mouth_open", "monotone")
+    for t, v in ((0.3, 0.0), (1.5, 0.6)):
+        store.editor.set_key("brows", t, v)
+    store.save()
+    tracks = {c: Track(np.array(tr.times), np.array(tr.values), tr.interpolation)
+              for c, tr in store.annotation.tracks.items()}
+    store.close()
+    return folder, tracks
+
+
+def _animation(path):
+    """(times, interpolation, targetNames, values per key x target [x 3])."""
+    gl = g.GLTF2().load(str(path))
+    blob = gl.binary_blob()
+
+    def acc(i):
+        a = gl.accessors[i]
+        v = gl.bufferViews[a.bufferView]
+        return np.frombuffer(blob, np.float32, a.count * {"SCALAR": 1}[a.type],
+                             v.byteOffset + (a.byteOffset or 0))
+    s = gl.animations[0].samplers[0]
+    names = gl.meshes[0].extras["targetNames"]
+    return acc(s.input), s.interpolation, names, acc(s.output), gl
+
+
+def _khronos(path):
+    if not (VALIDATOR / "index.js").exists() or shutil.which("node") is None:
+        pytest.skip(f"the Khronos glTF validator is not installed at {VALIDATOR} "
+                    "(.ci/run installs it with npm)")
+    script = ("const v=require(process.argv[1]);const fs=require('fs');"
+              "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[2])),"
+              "{maxIssues:100}).then(r=>console.log(JSON.stringify(r.issues)))"
+              ".catch(e=>{console.error(String(e));process.exit(2)})")
+    r = subprocess.run(["node", "-e", script, str(VALIDATOR), str(path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+def test_a_keyed_session_becomes_a_valid_animated_head(keyed, tmp_path, suffix):
+    folder, tracks = keyed
+    out = tmp_path / f"face{suffix}"
+    r = run("anim", folder, "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert "cubicspline" in r.stdout
+    issues = _khronos(out)
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
+    if suffix == ".glb":
+        times, kind, names, values, _ = _animation(out)
+        assert kind == "CUBICSPLINE"
+        v = values.reshape(len(times), 3, len(names))[:, 1, :]
+        want_t = np.unique(np.concatenate([tracks[c].times for c in ("mouth_open", "brows")]))
+        assert np.allclose(times, want_t)
+        jaw = v[:, names.index("jawOpen")]
+        mo = tracks["mouth_open"]
+        assert np.allclose(jaw, sample(mo.times, mo.values, want_t, "monotone"), atol=1e-6)
+        brow = v[:, names.index("browDown_L")]
+        assert np.allclose(brow, np.interp(want_t, tracks["brows"].times,
+                                           tracks["brows"].values), atol=1e-6)
+
+
+def test_a_textured_avatar_animates_valid_too(keyed, tmp_path):
+    head = shared("head/rocketbox-style-asian-f1.glb")
+    out = tmp_path / "rb.glb"
+    r = run("anim", keyed[0], "-o", out, "--head", head)
+    assert r.returncode == 0, r.stderr
+    _, _, names, _, gl = _animation(out)
+    assert "h_expressions.MouthOpen_h" in names and "t_MouthOpen_h" in names
+    assert gl.images and gl.meshes[0].primitives[0].attributes.TEXCOORD_0 is not None
+    issues = _khronos(out)
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
+
+
+def test_live_link_face_csv_rows_follow_the_curves(keyed, tmp_path):
+    folder, tracks = keyed
+    out = tmp_path / "take.csv"
+    r = run("anim", folder, "-o", out, "--fps", 60)
+    assert r.returncode == 0, r.stderr
+    lines = out.read_text().splitlines()
+    assert lines[0] == "Timecode,BlendShapeCount," + ",".join(ALL)
+    rows = [line.split(",") for line in lines[1:]]
+    assert all(len(row) == 2 + 61 and row[1] == "61" for row in rows)
+    assert rows[0][0] == "00:00:00:00.000" and rows[60][0] == "00:00:01:00.000"
+    t = np.arange(len(rows)) / 60.0
+    jaw = np.array([float(row[2 + ALL.index("JawOpen")]) for row in rows])
+    mo = tracks["mouth_open"]
+    assert np.allclose(jaw, sample(mo.times, mo.values, t, "monotone"), atol=1e-5)
+    blink = {row[2 + ALL.index("EyeBlinkLeft")] for row in rows}
+    assert blink == {"0"}
+
+
+def test_maya_anim_keys_are_the_keys(keyed, tmp_path):
+    folder, tracks = keyed
+    out = tmp_path / "face.anim"
+    r = run("anim", folder, "-o", out)
+    assert r.returncode == 0, r.stderr
+    text = out.read_text()
+    assert "timeUnit ntsc;" in text
+    block = text.split("anim blendShape1.jawOpen jawOpen blendShape1")[1].split("}")[0]
+    keys = [line.split() for line in block.splitlines() if line.strip().endswith("1 1 0;")]
+    frames = [float(k[0]) for k in keys]
+    assert frames == [1 + 30 * t for t in tracks["mouth_open"].times]
+    assert [float(k[1]) for k in keys] == pytest.approx(list(tracks["mouth_open"].values))
+    assert all(k[2] == "auto" for k in keys)
+    brow = text.split("anim blendShape1.browDownLeft browDownLeft")[1].split("}")[0]
+    assert "linear linear" in brow
+
+
+def test_predicted_curves_become_files_too(tmp_path):
+    t = np.arange(90) / 30.0
+    mouth = 0.5 + 0.4 * np.sin(t)
+    rows = ["time_s,frame,mouth_open,brows,hr,rcn"] + [
+        f"{a:.6f},{i},{m:.6f},0.2,120,0.3" for i, (a, m) in enumerate(zip(t, mouth))]
+    src = tmp_path / "curves.csv"
+    src.write_text("\n".join(rows) + "\n")
+    r = run("anim", src, "-o", tmp_path / "p.glb")
+    assert r.returncode == 0, r.stderr
+    times, kind, names, values, _ = _animation(tmp_path / "p.glb")
+    assert kind == "LINEAR" and len(times) == 90 and "browDown_L" in names
+    assert np.allclose(values.reshape(90, -1)[:, names.index("jawOpen")], mouth, atol=1e-6)
+    r = run("anim", src, "-o", tmp_path / "p.csv")
+    assert r.returncode == 0 and len((tmp_path / "p.csv").read_text().splitlines()) == 91
+
+
+def test_bad_sources_and_outputs_say_why_in_one_line(keyed, tmp_path):
+    folder, _ = keyed
+    cases = [
+        (["anim", folder, "-o", tmp_path / "x.fbx"], "needs Blender"),
+        (["anim", folder, "-o", tmp_path / "x.glb", "--annotator", "nobody"], "no keys of"),
+        (["anim", folder, "-o", tmp_path / "x.mp4"], "writes"),
+        (["anim", folder, "-o", tmp_path / "x.anim", "--fps", 29], "Maya's .anim takes"),
+        (["anim", tmp_path / "nothing.csv", "-o", tmp_path / "x.glb"], "nothing.csv"),
+    ]
+    (tmp_path / "nothing.csv").write_text("a,b\n1,2\n")
+    for args, words in cases:
+        r = run(*args)
+        assert r.returncode == 2, (args, r.stdout, r.stderr)
+        assert words in r.stderr and "Traceback" not in r.stderr, r.stderr
+    two = make_session(tmp_path / "two")
+    for name in ("amy", "ben"):
+        st = AnnotationStore.open(load_session(two), name, frame_rate=30, autosave_s=1e9)
+        st.editor.set_key("brows", 1.0, 0.5)
+        st.save()
+        st.close()
+    r = run("anim", two, "-o", tmp_path / "x.glb")
+    assert r.returncode == 2 and "amy, ben" in r.stderr and "--annotator" in r.stderr
+    assert not (tmp_path / "x.glb").exists()
+
+
+def test_glb_chunks_are_aligned(keyed, tmp_path):
+    out = tmp_path / "a.glb"
+    assert run("anim", keyed[0], "-o", out).returncode == 0
+    data = out.read_bytes()
+    magic, version, length = struct.unpack("<4sII", data[:12])
+    json_len, kind = struct.unpack("<I4s", data[12:20])
+    assert (magic, version, length, kind) == (b"glTF", 2, len(data), b"JSON")
+    assert json_len % 4 == 0 and data[20 + json_len + 4:20 + json_len + 8] == b"BIN\0"
