@@ -129,3 +129,14 @@ def hermite(ks: KeySet, name: str, t) -> np.ndarray:
     out = ((2 * s ** 3 - 3 * s ** 2 + 1) * v[i] + (s ** 3 - 2 * s ** 2 + s) * h * b[i] +
            (-2 * s ** 3 + 3 * s ** 2) * v[i + 1] + (s ** 3 - s ** 2) * h * a[i + 1])
     return np.where(tc >= x[-1], v[-1], out)
+
+
+def every_frame(ks: KeySet, fps: float) -> KeySet:
+    """The same curves keyed on every frame (LINEAR): exact at frames in a
+    client that ignores cubic tangents (Blender's glTF importer gives
+    CUBICSPLINE weights automatic handles), and what FBX bakes anyway."""
+    lo, hi = ks.times[0], ks.times[-1]
+    n = int(np.floor((hi - lo) * fps + 1e-9)) + 1
+    times = np.unique(np.concatenate([lo + np.arange(n) / fps, [hi]]))
+    return KeySet(times, {k: hermite(ks, k, times) for k in ks.values}, "LINEAR",
+                  note=ks.note)

@@ -28,8 +28,9 @@ VALIDATOR = Path(os.environ.get("EXERTION_GLTF_VALIDATOR",
 
 
 def run(*args, cwd=None):
+    env = {k: v for k, v in os.environ.items() if k != "EXERTION_BLENDER"}
     return subprocess.run([sys.executable, "-m", "exertion", *map(str, args)],
-                          capture_output=True, text=True, timeout=300, cwd=cwd)
+                          capture_output=True, text=True, timeout=300, cwd=cwd, env=env)
 
 
 def test_curves_keyed_apart_combine_exactly():
@@ -185,8 +186,9 @@ def test_predicted_curves_become_files_too(tmp_path):
 
 def test_bad_sources_and_outputs_say_why_in_one_line(keyed, tmp_path):
     folder, _ = keyed
-    cases = [
-        (["anim", folder, "-o", tmp_path / "x.fbx"], "needs Blender"),
+    cases = [] if shutil.which("blender") else [
+        (["anim", folder, "-o", tmp_path / "x.fbx"], "needs Blender")]
+    cases += [
         (["anim", folder, "-o", tmp_path / "x.glb", "--annotator", "nobody"], "no keys of"),
         (["anim", folder, "-o", tmp_path / "x.mp4"], "writes"),
         (["anim", folder, "-o", tmp_path / "x.anim", "--fps", 29], "Maya's .anim takes"),

@@ -67,8 +67,12 @@ def target_weights(head) -> dict[str, list[tuple[str, float]]]:
               help="Channel mapping file (TOML) for --head.")
 @click.option("--annotator", help="Whose keys, when SOURCE is a session keyed by several.")
 @click.option("--fps", type=Number(1, 240, "frames per second"), default=None,
-              help="Frame rate of .csv rows and .anim frames (default: the source's).")
-def anim(source, output, head_path, mapping, annotator, fps):
+              help="Frame rate of .csv rows, .anim frames and --every-frame keys (default: "
+                   "the source's).")
+@click.option("--every-frame", is_flag=True,
+              help=".glb/.gltf: a linear key on every frame instead of the keys themselves "
+                   "(for clients that ignore cubic tangents, such as Blender's importer).")
+def anim(source, output, head_path, mapping, annotator, fps, every_frame):
     """Curves as an animation file: SOURCE is a session folder (an annotator's
     keyed curves) or exertion predict's curves.csv / curves.json.
 
@@ -78,6 +82,7 @@ def anim(source, output, head_path, mapping, annotator, fps):
     """
     from exertion.interpolation import sample
     from exertion.keyframes import combine
+    from exertion.keyframes import every_frame as frames_keys
 
     src = Path(source)
     out = Path(output)
@@ -129,10 +134,12 @@ def anim(source, output, head_path, mapping, annotator, fps):
                        f"{sum(len(s.times) for s in sets.values())} keys ({name})")
         else:
             keys = combine(tracks, weights, fps)
+            if suffix == ".fbx" or every_frame:    # FBX is baked per frame by Blender
+                keys = frames_keys(keys, fps)
             if suffix == ".fbx":
                 from exertion.viewer.fbx import write_fbx
 
-                write_fbx(head, keys, out, name)
+                write_fbx(head, keys, out, name, fps)
             else:
                 from exertion.viewer.gltf_write import write_animation
 
@@ -140,6 +147,9 @@ def anim(source, output, head_path, mapping, annotator, fps):
             click.echo(f"{out}: {head.name} with {len(keys.values)} animated morph targets, "
                        f"{len(keys.times)} keys ({keys.interpolation.lower()}) from {name}"
                        + (f"; {keys.note}" if keys.note else ""))
+            if keys.interpolation == "CUBICSPLINE":
+                click.echo("  cubic keys: exact in glTF players; Blender's importer gives them "
+                           "its own handles between keys (--every-frame for Blender)")
     for n in notes:
         click.echo(f"  {n}")
 

@@ -1,0 +1,112 @@
+"""A real client opens exertion's animation files (issue 17, part 5):
+Blender imports the GLB headless (and the FBX exertion writes through it)
+and its shape-key F-curves equal the curves. Runs where a Python with PyPI
+``bpy`` is found: ``$EXERTION_BLENDER``, or ``.ci/bpy`` (``.ci/run``
+installs bpy there when the machine's Python is 3.11)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exertion.interpolation import sample
+from exertion.io.session_file import load_session
+from exertion.io.store import AnnotationStore
+from conftest import ROOT
+from helpers import make_session
+
+BLENDER = os.environ.get("EXERTION_BLENDER") or str(ROOT / ".ci" / "bpy" / "bin" / "python")
+pytestmark = pytest.mark.skipif(not Path(BLENDER).exists(),
+                                reason=f"no Python with Blender's bpy at {BLENDER} (.ci/run "
+                                       "installs one where the machine has Python 3.11)")
+
+READ = """
+import json, os, sys, bpy
+path, frames = sys.argv[-2], json.loads(sys.argv[-1])
+bpy.ops.wm.read_factory_settings(use_empty=True)
+scene = bpy.context.scene
+scene.render.fps, scene.render.fps_base = 30, 1.0
+(bpy.ops.import_scene.fbx if path.endswith(".fbx") else bpy.ops.import_scene.gltf)(filepath=path)
+out = {}
+for o in bpy.data.objects:
+    sk = o.data.shape_keys if o.type == "MESH" else None
+    if not (sk and sk.animation_data and sk.animation_data.action):
+        continue
+    for fc in sk.animation_data.action.fcurves:
+        name = fc.data_path.split('"')[1]
+        first = fc.keyframe_points[0].co.x
+        out[name] = {"first": first, "at": [fc.evaluate(first + f) for f in frames],
+                     "keys": len(fc.keyframe_points)}
+print("RESULT" + json.dumps(out))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def _blender_curves(path, frames):
+    script = Path(path).with_suffix(".read.py")
+    script.write_text(READ)
+    r = subprocess.run([BLENDER, str(script), str(path),
+                        json.dumps([float(f) for f in frames])],
+                       capture_output=True, text=True, timeout=600)
+    line = next((x for x in r.stdout.splitlines() if x.startswith("RESULT")), None)
+    assert line, r.stderr[-2000:]
+    return json.loads(line[6:])
+
+
+@pytest.fixture(scope="module")
+def keyed(tmp_path_factory):
+    folder = make_session(tmp_path_factory.mktemp("blender") / "s")
+    store = AnnotationStore.open(load_session(folder), "zoe", frame_rate=30, autosave_s=1e9)
+    for t, v in ((0.0, 0.1), (0.5, 0.7), (1.2, 0.2), (2.0, 0.9)):
+        store.editor.set_key("mouth_open", t, v)
+    store.editor.set_interpolation("mouth_open", "monotone")
+    for t, v in ((0.0, 0.0), (1.5, 0.6), (2.0, 0.4)):
+        store.editor.set_key("brows", t, v)
+    store.save()
+    tracks = {c: (np.array(tr.times), np.array(tr.values), tr.interpolation)
+              for c, tr in store.annotation.tracks.items()}
+    store.close()
+    return folder, tracks
+
+
+def _anim(folder, out, *flags, **env):
+    r = subprocess.run([sys.executable, "-m", "exertion", "anim", str(folder), "-o", str(out),
+                        *flags],
+                       capture_output=True, text=True, timeout=600,
+                       env={**os.environ, **env})
+    assert r.returncode == 0, r.stderr
+
+
+def test_blender_imports_the_glb_with_the_curves_as_shape_key_fcurves(keyed, tmp_path):
+    """Equal at every key; between keys too with --every-frame (Blender's
+    importer gives cubic glTF keys its own handles)."""
+    folder, tracks = keyed
+    t_mo, v_mo, _ = tracks["mouth_open"]
+    t_br, v_br, _ = tracks["brows"]
+    keys = np.unique(np.concatenate([t_mo, t_br]))
+    for flags, frames in (([], keys * 30), (["--every-frame"], np.arange(0, 61))):
+        out = tmp_path / f"face{len(flags)}.glb"
+        _anim(folder, out, *flags)
+        got = _blender_curves(out, frames)
+        times = frames / 30.0
+        want_jaw = sample(t_mo, v_mo, times, "monotone")
+        want_brow = sample(t_br, v_br, times, "linear")
+        assert np.abs(np.array(got["jawOpen"]["at"]) - want_jaw).max() < 1e-3, flags
+        assert np.abs(np.array(got["browDown_L"]["at"]) - want_brow).max() < 1e-3, flags
+
+
+def test_the_fbx_written_through_blender_carries_the_curves(keyed, tmp_path):
+    folder, tracks = keyed
+    out = tmp_path / "face.fbx"
+    _anim(folder, out, EXERTION_BLENDER=BLENDER)
+    frames = np.arange(0, 61)
+    got = _blender_curves(out, frames)
+    t_mo, v_mo, _ = tracks["mouth_open"]
+    want = sample(t_mo, v_mo, frames / 30.0, "monotone")
+    assert got["jawOpen"]["keys"] >= 60                 # baked on every frame
+    assert np.abs(np.array(got["jawOpen"]["at"]) - want).max() < 1e-3
