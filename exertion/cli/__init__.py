@@ -15,7 +15,7 @@ import sys
 import click
 
 from exertion._version import __version__
-from exertion.cli import (anim, annotate, assist, devices, hr, keyings, model, motion,
+from exertion.cli import (anim, annotate, assist, devices, hr, keyings, live, model, motion,
                           session, viewer)
 from exertion.errors import ExertionError
 from exertion.io.crash import one_line, write_crash_report
@@ -32,7 +32,8 @@ def cli(debug):
     """
 
 
-for _module in (session, hr, annotate, assist, keyings, motion, model, viewer, anim, devices):
+for _module in (session, hr, annotate, assist, keyings, motion, model, live, viewer, anim,
+                devices):
     for _command in _module.COMMANDS:
         cli.add_command(_command)
 

@@ -75,32 +75,36 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
     click.echo(f"report: {built.report}")
 
 
-@click.command()
-@click.argument("motion_file", metavar="MOTION.bvh", type=click.Path(dir_okay=False))
-@click.option("--model", "model_dir", type=click.Path(file_okay=False),
-              help="Model folder (default: the model bundled with exertion).")
-@click.option("--age", type=Number(5, 110, "years"), required=True, help="Years.")
-@click.option("--sex", type=click.Choice(["m", "f", "male", "female"]), required=True)
-@click.option("--height", type=HEIGHT, required=True, help="Body height, m (or cm).")
-@click.option("--weight", type=Number(15, 300, "kg"), required=True, help="Body mass, kg.")
-@click.option("--training-level", type=Number(0, 10), required=True,
-              help="0-10, the heart-rate monitor's activity class.")
-@click.option("--expressivity", default=None, metavar="V,V,..|CH=V,..",
-              help="Per-channel gain (1 = the training participants' average); values in "
-                   "the model's channel order or channel=value pairs.")
-@click.option("--load", "loads", multiple=True, metavar="WHERE=KG",
-              help="A carried load: left=5, right=5 or back=10 (repeat).")
-@click.option("--rcn0", type=Number(0, 1), default=0.05, show_default=True,
-              help="Starting normalised heart rate (0 = resting).")
-@click.option("--repeat", default=1, show_default=True, type=click.IntRange(1, 1000),
-              help="Play the motion this many times back to back (a looped clip).")
-@click.option("--mapping", type=click.Path(dir_okay=False), help="Joint mapping (TOML).")
-@click.option("-o", "--output", required=True, type=OutputPath((".csv", ".json")),
-              help="curves.csv or curves.json (per frame).")
-def predict(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
-            loads, rcn0, repeat, mapping, output):
-    """Blend-shape curves, heart rate and metabolism per frame of a motion."""
-    check_output(output, inputs=[motion_file, mapping], suffixes=(".csv", ".json"))
+PERSON_OPTIONS = [
+    click.option("--model", "model_dir", type=click.Path(file_okay=False),
+                 help="Model folder (default: the model bundled with exertion)."),
+    click.option("--age", type=Number(5, 110, "years"), required=True, help="Years."),
+    click.option("--sex", type=click.Choice(["m", "f", "male", "female"]), required=True),
+    click.option("--height", type=HEIGHT, required=True, help="Body height, m (or cm)."),
+    click.option("--weight", type=Number(15, 300, "kg"), required=True, help="Body mass, kg."),
+    click.option("--training-level", type=Number(0, 10), required=True,
+                 help="0-10, the heart-rate monitor's activity class."),
+    click.option("--expressivity", default=None, metavar="V,V,..|CH=V,..",
+                 help="Per-channel gain (1 = the training participants' average); values in "
+                      "the model's channel order or channel=value pairs."),
+    click.option("--load", "loads", multiple=True, metavar="WHERE=KG",
+                 help="A carried load: left=5, right=5 or back=10 (repeat)."),
+    click.option("--rcn0", type=Number(0, 1), default=0.05, show_default=True,
+                 help="Starting normalised heart rate (0 = resting)."),
+    click.option("--mapping", type=click.Path(dir_okay=False), help="Joint mapping (TOML)."),
+]
+
+
+def person_options(f):
+    """The options that say who moves (as ``predict`` takes them)."""
+    for option in reversed(PERSON_OPTIONS):
+        f = option(f)
+    return f
+
+
+def predict_person(motion_file, model_dir, age, sex, height, weight, training_level,
+                   expressivity, loads, rcn0, mapping, repeat=1):
+    """(Prediction, model, character) for a motion and the person options."""
     h_cm = height_cm(height)
     model = load_model(model_dir) if model_dir else load_default_model()
     gains = parse_expressivity(expressivity, model.channels)
@@ -111,6 +115,23 @@ def predict(motion_file, model_dir, age, sex, height, weight, training_level, ex
                          repeat)
     character = {"age": age, "sex": p.sex, "height_cm": h_cm, "weight_kg": weight,
                  "training_level": training_level, "expressivity": gains, "loads_kg": load_kg}
+    return res, model, character
+
+
+@click.command()
+@click.argument("motion_file", metavar="MOTION.bvh", type=click.Path(dir_okay=False))
+@person_options
+@click.option("--repeat", default=1, show_default=True, type=click.IntRange(1, 1000),
+              help="Play the motion this many times back to back (a looped clip).")
+@click.option("-o", "--output", required=True, type=OutputPath((".csv", ".json")),
+              help="curves.csv or curves.json (per frame).")
+def predict(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
+            loads, rcn0, mapping, repeat, output):
+    """Blend-shape curves, heart rate and metabolism per frame of a motion."""
+    check_output(output, inputs=[motion_file, mapping], suffixes=(".csv", ".json"))
+    res, model, character = predict_person(motion_file, model_dir, age, sex, height, weight,
+                                           training_level, expressivity, loads, rcn0,
+                                           mapping, repeat)
     write_prediction(res, output, motion_file, model, character)
     if model_dir is None:
         click.echo(BUNDLED)

@@ -1,0 +1,216 @@
+"""``exertion live`` (issue 17, part 1): every frame reaches a VMC receiver
+(python-osc, and pyliblo3, which shares no code with it) and a Live Link
+receiver on loopback, with the names in order and the values of
+``exertion predict`` on the same motion."""
+
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from exertion.arkit import ALL, shape_weights
+from exertion.io.live import VmcEncoder, livelink_packet, shape_values, stream_names
+from exertion.pacing import Pacer
+from conftest import shared
+
+BODY = ["--age", "30", "--sex", "f", "--height", "1.7", "--weight", "60",
+        "--training-level", "5"]
+
+
+def _expected(bvh):
+    from exertion.cli.model import predict_person
+
+    res, _, _ = predict_person(str(bvh), None, 30, "f", 1.7, 60, 5, None, (), 0.05, None)
+    return res
+
+
+def _live(bvh, *args):
+    return subprocess.run([sys.executable, "-m", "exertion", "live", str(bvh), *BODY,
+                           "--speed", "8", *map(str, args)], capture_output=True, text=True,
+                          timeout=300)
+
+
+def _frames(messages, n_names):
+    """[(names, values)] per frame from (address, args) in arrival order."""
+    frames, names, values = [], [], []
+    for address, args in messages:
+        if address == "/VMC/Ext/Blend/Val":
+            names.append(args[0])
+            values.append(args[1])
+        elif address == "/VMC/Ext/Blend/Apply":
+            frames.append((names, values))
+            names, values = [], []
+    return frames
+
+
+def test_the_encoder_writes_python_oscs_bytes():
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    names = ["JawOpen", "MouthStretchLeft", "Ö", "BrowDownRight"]
+    values = [0.0, 0.25, 0.5, 1.0]
+    b = OscBundleBuilder(IMMEDIATELY)
+    for n, v in zip(names, values):
+        m = OscMessageBuilder("/VMC/Ext/Blend/Val")
+        m.add_arg(n)
+        m.add_arg(v, "f")
+        b.add_content(m.build())
+    b.add_content(OscMessageBuilder("/VMC/Ext/Blend/Apply").build())
+    assert VmcEncoder(names).bundle(values) == b.build().dgram
+
+
+def test_a_python_osc_receiver_gets_every_frame_as_predict_has_it():
+    from pythonosc.dispatcher import Dispatcher
+    from pythonosc.osc_server import ThreadingOSCUDPServer
+
+    bvh = shared("motion/cmu-12_01-walk.bvh")
+    got = []
+    lock = threading.Lock()
+
+    def take(address, *args):
+        with lock:
+            got.append((address, args))
+    d = Dispatcher()
+    d.set_default_handler(take)
+    server = ThreadingOSCUDPServer(("127.0.0.1", 0), d)
+    server.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    port = server.server_address[1]
+    t = threading.Thread(target=server.serve_forever, daemon=True)
+    t.start()
+    try:
+        r = _live(bvh, "--vmc", f"127.0.0.1:{port}")
+        assert r.returncode == 0, r.stderr
+        time.sleep(0.3)
+    finally:
+        server.shutdown()
+        server.server_close()
+    res = _expected(bvh)
+    names = list(shape_values(stream_names("arkit"), {c: 0.5 for c in res.curves}))
+    frames = _frames(got, len(names))
+    assert len(frames) == len(res.time_s)                       # every frame
+    assert all(f[0] == names for f in frames)                    # all names, in order
+    want = shape_weights({c: v for c, v in res.curves.items()})
+    for k, name in enumerate(names):
+        sent = np.array([f[1][k] for f in frames])
+        assert np.abs(sent - want[name]).max() < 1e-6, name
+    assert f"{len(frames)} frames sent" in r.stderr
+
+
+def test_pyliblo3_receives_the_same_frames():
+    import pyliblo3 as liblo
+
+    bvh = shared("motion/cmu-12_01-walk.bvh")
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    server = liblo.Server(port, liblo.UDP)
+    got = []
+    server.add_method(None, None, lambda path, args: got.append((path, tuple(args))))
+    stop = threading.Event()
+
+    def serve():
+        while not stop.is_set():
+            server.recv(20)
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    try:
+        r = _live(bvh, "--vmc", f"127.0.0.1:{port}", "--names", "vrm")
+        assert r.returncode == 0, r.stderr
+        time.sleep(0.5)
+    finally:
+        stop.set()
+        t.join(2)
+        server.free()
+    res = _expected(bvh)
+    frames = _frames(got, 4)
+    assert len(frames) == len(res.time_s)
+    assert all(f[0] == ["A", "I", "Blink", "Angry"] for f in frames)
+    a = np.array([f[1][f[0].index("A")] for f in frames])
+    assert np.abs(a - np.clip(res.curves["mouth_open"], 0, 1)).max() < 1e-6
+
+
+def _parse_livelink(data: bytes):
+    """The test's own reading of a version-6 packet."""
+    version = data[0]
+    i = 1
+    (n,) = struct.unpack_from(">i", data, i)
+    device = data[i + 4:i + 4 + n].decode()
+    i += 4 + n
+    (n,) = struct.unpack_from(">i", data, i)
+    subject = data[i + 4:i + 4 + n].decode()
+    i += 4 + n
+    frame, sub, num, den, count = struct.unpack_from(">ifiiB", data, i)
+    i += 17
+    values = struct.unpack_from(f">{count}f", data, i)
+    assert i + 4 * count == len(data)
+    return version, device, subject, frame, num, den, count, values
+
+
+def test_live_link_packets_decode_with_arkits_order():
+    bvh = shared("motion/cmu-12_01-walk.bvh")
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(5)
+    port = rx.getsockname()[1]
+    packets = []
+
+    def listen():
+        try:
+            while True:
+                packets.append(rx.recv(4096))
+        except (socket.timeout, OSError):
+            pass
+    t = threading.Thread(target=listen, daemon=True)
+    t.start()
+    r = _live(bvh, "--livelink", f"127.0.0.1:{port}", "--subject", "runner")
+    assert r.returncode == 0, r.stderr
+    t.join(10)
+    rx.close()
+    res = _expected(bvh)
+    parsed = [_parse_livelink(p) for p in packets]
+    assert len(parsed) == len(res.time_s)
+    assert {p[:3] for p in parsed} == {(6, "exertion", "runner")}
+    assert [p[3] for p in parsed] == list(range(len(parsed)))
+    assert {(p[4], p[5], p[6]) for p in parsed} == {(120, 1, 61)}
+    jaw = np.array([p[7][ALL.index("JawOpen")] for p in parsed])
+    assert np.abs(jaw - np.clip(res.curves["mouth_open"], 0, 1)).max() < 1e-6
+    assert all(p[7][ALL.index("TongueOut")] == 0 for p in parsed)
+    assert len(livelink_packet(np.zeros(61), 0, 30)) == 1 + 4 + 8 + 4 + 8 + 17 + 61 * 4
+
+
+def test_the_pacer_keeps_to_its_clock_without_drift():
+    now = [0.0]
+    slept = []
+
+    def sleep(s):
+        slept.append(s)
+        now[0] += s
+
+    p = Pacer(100, clock=lambda: now[0], sleep=sleep)
+    for i in range(50):
+        p.wait(i)
+        now[0] += 0.004                      # each frame takes 4 ms to make and send
+    assert now[0] == pytest.approx(0.49 + 0.004)         # 50 frames: 0.49 s, no drift
+    assert p.late == 0
+    now[0] += 0.05                           # a stall of 5 frames
+    p.wait(50)
+    assert p.late == 1
+
+
+def test_bad_live_options_say_why_in_one_line(tmp_path):
+    bvh = shared("motion/cmu-12_01-walk.bvh")
+    bad = tmp_path / "names.toml"
+    bad.write_text("[names]\nmouth_open = 3\n")
+    for args, words in ((["--vmc", "localhost:99999"], "port from 1 to 65535"),
+                        (["--names", str(bad)], "names.mouth_open"),
+                        (["--names", str(tmp_path / "none.toml")], "none.toml")):
+        r = _live(bvh, *args)
+        assert r.returncode == 2 and words in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
