@@ -33,6 +33,9 @@ CHANNELS = {
     "eye_squint": [("EyeSquintLeft", 1.0), ("EyeSquintRight", 1.0),
                    ("CheekSquintLeft", 0.5), ("CheekSquintRight", 0.5)],
     "brows": [("BrowDownLeft", 1.0), ("BrowDownRight", 1.0)],
+    # added by natural variation (trainer/variation.py)
+    "blink": [("EyeBlinkLeft", 1.0), ("EyeBlinkRight", 1.0)],
+    "mouth_expiration": [("MouthFunnel", 0.6), ("JawOpen", 0.25)],
 }
 
 

@@ -1,5 +1,6 @@
 """``exertion live`` (issue 17, part 1): every frame reaches a VMC receiver
-(python-osc, and pyliblo3, which shares no code with it) and a Live Link
+(python-osc, one datagram at a time so frames cannot interleave, and
+pyliblo3, which shares no code with it) and a Live Link
 receiver on loopback, with the names in order and the values of
 ``exertion predict`` on the same motion."""
 
@@ -29,10 +30,10 @@ def _expected(bvh):
     return res
 
 
-def _live(bvh, *args):
+def _live(bvh, *args, variation=0):
     return subprocess.run([sys.executable, "-m", "exertion", "live", str(bvh), *BODY,
-                           "--speed", "8", *map(str, args)], capture_output=True, text=True,
-                          timeout=300)
+                           "--speed", "8", "--variation", str(variation), *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
 
 
 def _frames(messages, n_names):
@@ -66,7 +67,7 @@ def test_the_encoder_writes_python_oscs_bytes():
 
 def test_a_python_osc_receiver_gets_every_frame_as_predict_has_it():
     from pythonosc.dispatcher import Dispatcher
-    from pythonosc.osc_server import ThreadingOSCUDPServer
+    from pythonosc.osc_server import BlockingOSCUDPServer
 
     bvh = shared("motion/cmu-12_01-walk.bvh")
     got = []
@@ -77,7 +78,7 @@ def test_a_python_osc_receiver_gets_every_frame_as_predict_has_it():
             got.append((address, args))
     d = Dispatcher()
     d.set_default_handler(take)
-    server = ThreadingOSCUDPServer(("127.0.0.1", 0), d)
+    server = BlockingOSCUDPServer(("127.0.0.1", 0), d)
     server.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
     port = server.server_address[1]
     t = threading.Thread(target=server.serve_forever, daemon=True)
@@ -214,3 +215,36 @@ def test_bad_live_options_say_why_in_one_line(tmp_path):
         r = _live(bvh, *args)
         assert r.returncode == 2 and words in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
+
+
+def _receive_vmc(bvh, *args, **kw):
+    from pythonosc.dispatcher import Dispatcher
+    from pythonosc.osc_server import BlockingOSCUDPServer
+
+    got = []
+    d = Dispatcher()
+    d.set_default_handler(lambda address, *a: got.append((address, a)))
+    server = BlockingOSCUDPServer(("127.0.0.1", 0), d)
+    server.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    t = threading.Thread(target=server.serve_forever, daemon=True)
+    t.start()
+    try:
+        r = _live(bvh, "--vmc", f"127.0.0.1:{server.server_address[1]}", *args, **kw)
+        assert r.returncode == 0, r.stderr
+        time.sleep(0.3)
+    finally:
+        server.shutdown()
+        server.server_close()
+    return _frames(got, 0)
+
+
+def test_live_varies_by_default_the_same_for_a_seed():
+    """Blinks and breath shapes join the stream; a seed gives the same face."""
+    bvh = shared("motion/cmu-12_01-walk.bvh")
+    a = _receive_vmc(bvh, "--seed", "7", variation=0.5)
+    b = _receive_vmc(bvh, "--seed", "7", variation=0.5)
+    c = _receive_vmc(bvh, "--seed", "8", variation=0.5)
+    names = a[0][0]
+    assert {"EyeBlinkLeft", "EyeBlinkRight", "MouthFunnel"} <= set(names)
+    assert [f[1] for f in a] == [f[1] for f in b]
+    assert [f[1] for f in a] != [f[1] for f in c]

@@ -33,8 +33,14 @@ from exertion.errors import InputError
 @click.option("--loop", is_flag=True, help="Start the motion over at its end.")
 @click.option("--duration", type=Number(0.001, 1e7, "s"), default=None,
               help="Stop after this many seconds of streaming.")
+@click.option("--variation", default=0.5, show_default=True, type=Number(0, 1),
+              help="Natural variation (noise, blinks, breath events); 0: exactly predict's "
+                   "curves.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
+              help="The variation's seed.")
 def live(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
-         loads, rcn0, mapping, vmc, livelink, names, subject, speed, loop, duration):
+         loads, rcn0, mapping, vmc, livelink, names, subject, speed, loop, duration, variation,
+         seed):
     """Stream a motion's blend-shape weights frame by frame, paced by a clock:
     VMC (VSeeFace, Warudo, EVMC4U, VMC4UE, VMC4B) and/or Live Link Face
     (Unreal). Ctrl+C ends it.
@@ -57,7 +63,8 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
         targets.append(("livelink", parse_address(livelink, LIVELINK_PORT, "--livelink")))
     name_map = stream_names(names)
     res, _, _ = predict_person(motion_file, model_dir, age, sex, height, weight,
-                               training_level, expressivity, loads, rcn0, mapping)
+                               training_level, expressivity, loads, rcn0, mapping,
+                               variation=variation, seed=seed)
     n = len(res.time_s)
     if n == 0:
         raise InputError(f"{motion_file}: no frames to stream")

@@ -103,7 +103,7 @@ def person_options(f):
 
 
 def predict_person(motion_file, model_dir, age, sex, height, weight, training_level,
-                   expressivity, loads, rcn0, mapping, repeat=1):
+                   expressivity, loads, rcn0, mapping, repeat=1, variation=0.0, seed=0):
     """(Prediction, model, character) for a motion and the person options."""
     h_cm = height_cm(height)
     model = load_model(model_dir) if model_dir else load_default_model()
@@ -112,7 +112,7 @@ def predict_person(motion_file, model_dir, age, sex, height, weight, training_le
     p = Participant("character", "male" if sex in ("m", "male") else "female", age, h_cm,
                     weight, training_level)
     res = predict_motion(model, read_bvh(motion_file), p, load_kg, gains, rcn0, mapping,
-                         repeat)
+                         repeat, variation, seed)
     character = {"age": age, "sex": p.sex, "height_cm": h_cm, "weight_kg": weight,
                  "training_level": training_level, "expressivity": gains, "loads_kg": load_kg}
     return res, model, character
@@ -123,15 +123,22 @@ def predict_person(motion_file, model_dir, age, sex, height, weight, training_le
 @person_options
 @click.option("--repeat", default=1, show_default=True, type=click.IntRange(1, 1000),
               help="Play the motion this many times back to back (a looped clip).")
+@click.option("--variation", default=0.0, show_default=True, type=Number(0, 1),
+              help="Natural variation: seeded noise, blinks (a blink curve) and breath events "
+                   "(mouth_expiration and swallow curves); 0 is the plain prediction.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
+              help="The variation's seed: the same seed, the same face.")
 @click.option("-o", "--output", required=True, type=OutputPath((".csv", ".json")),
               help="curves.csv or curves.json (per frame).")
 def predict(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
-            loads, rcn0, mapping, repeat, output):
+            loads, rcn0, mapping, repeat, variation, seed, output):
     """Blend-shape curves, heart rate and metabolism per frame of a motion."""
     check_output(output, inputs=[motion_file, mapping], suffixes=(".csv", ".json"))
     res, model, character = predict_person(motion_file, model_dir, age, sex, height, weight,
                                            training_level, expressivity, loads, rcn0,
-                                           mapping, repeat)
+                                           mapping, repeat, variation, seed)
+    if variation:
+        character["variation"] = {"amount": variation, "seed": seed}
     write_prediction(res, output, motion_file, model, character)
     if model_dir is None:
         click.echo(BUNDLED)

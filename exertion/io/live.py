@@ -26,7 +26,8 @@ from exertion.tomlfile import read_toml
 VMC_PORT, LIVELINK_PORT = 39539, 11111
 # VRM 0 presets (VSeeFace and the like): the nearest each channel has
 VRM = {"mouth_open": [("A", 1.0)], "mouth_stretch": [("I", 1.0)],
-       "eye_squint": [("Blink", 0.45)], "brows": [("Angry", 0.6)]}
+       "eye_squint": [("Blink", 0.45)], "brows": [("Angry", 0.6)],
+       "blink": [("Blink", 1.0)], "mouth_expiration": [("O", 0.6)]}
 
 
 def stream_names(kind: str) -> dict[str, list[tuple[str, float]]]:

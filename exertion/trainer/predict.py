@@ -9,7 +9,7 @@ expressivity, in [0, 1].
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -54,6 +54,7 @@ class Prediction:
     state: dict[str, np.ndarray]    # hr, rcn, vo2, epoc, respiration, energy, power_w per frame
     clipped_frames: int             # frames whose inputs lay outside the training span
     notes: list[str]
+    events: list = field(default_factory=list)   # [(time_s, kind)]: blinks, breaths (variation)
 
     def columns(self) -> dict[str, np.ndarray]:
         """time_s, frame, each channel, then the state, per frame."""
@@ -67,7 +68,8 @@ class Prediction:
         return {"motion": motion, "model": str(model.folder), "provenance": model.provenance,
                 "character": character, "units": UNITS,
                 "frames": {k: np.round(np.asarray(v, float), 5).tolist()
-                           for k, v in self.columns().items()}}
+                           for k, v in self.columns().items()},
+                "events": [{"time_s": round(t, 5), "kind": k} for t, k in self.events]}
 
     def summary(self) -> dict:
         """Heart rate and rcn from start to end; each channel's first and last
@@ -139,9 +141,10 @@ def metabolic_rcn(model: Model, power_s: np.ndarray, training_level: float,
 
 def predict_motion(model: Model, motion, participant: Participant, loads=None,
                    expressivity=None, rcn0: float = REST_RCN, mapping_file=None,
-                   repeat: int = 1) -> Prediction:
+                   repeat: int = 1, variation: float = 0.0, seed: int = 0) -> Prediction:
     """The curves of a motion (played ``repeat`` times back to back, its
-    horizontal travel carried on) for a participant."""
+    horizontal travel carried on) for a participant; ``variation`` (0-1)
+    adds seeded noise, blinks and breath events (``variation.py``)."""
     p = participant
     sk = map_skeleton(motion, mapping_file)
     motion = repeat_motion(motion, repeat, sk.horizontal)
@@ -172,4 +175,11 @@ def predict_motion(model: Model, motion, participant: Participant, loads=None,
         raise ModelError(f"{model.folder}: the prediction of {', '.join(bad)} is not a finite "
                          "number on every frame (the model or the motion holds values it "
                          "cannot use); nothing written")
-    return Prediction(t, curves, state, clipped, notes)
+    events = []
+    if variation > 0:
+        from exertion.trainer.variation import vary
+
+        curves, added, events = vary(t, curves, state["rcn"], state["respiration"],
+                                     variation, seed)
+        curves.update(added)
+    return Prediction(t, curves, state, clipped, notes, events)

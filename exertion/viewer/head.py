@@ -191,7 +191,26 @@ BUILT_IN: dict[str, list[Alternative]] = {
         ("VRM preset (approximate: angry)", [("VRM:angry", 0.6, True)]),
     ],
 }
-CHANNELS = tuple(BUILT_IN)
+CHANNELS = tuple(BUILT_IN)          # the four every head should show
+# curves natural variation adds (trainer/variation.py): driven where a head can
+BUILT_IN.update({
+    "blink": [
+        ("ARKit", [("eyeBlink_L", 1.0, True), ("eyeBlink_R", 1.0, True)]),
+        ("Rocketbox", [("ReyeClose_h", 1.0, True), ("LeyeClose_h", 1.0, True)]),
+        ("VRM preset", [("VRM:blink", 1.0, True)]),
+    ],
+    "mouth_expiration": [
+        ("ARKit", [("mouthFunnel", 0.6, True), ("jawOpen", 0.25, False)]),
+        ("Rocketbox", [("UW_U_h", 0.7, True), ("t_UW_U_h", 0.7, False)]),
+        ("VRM preset", [("VRM:ou", 0.6, True)]),
+        ("VRM preset", [("VRM:o", 0.6, True)]),
+        ("approximate: the jaw only", [("jawOpen", 0.3, True)]),
+    ],
+    "swallow": [
+        ("Rocketbox", [("Glotis_h", 1.0, True)]),
+    ],
+})
+EXTRA = tuple(c for c in BUILT_IN if c not in CHANNELS)
 # names an exporter gives targets it has no name for: guessed at by order
 _UNNAMED = re.compile(r"^(target|key|shape|morph|blendshape)?[ _.\-]*\d+$", re.IGNORECASE)
 
@@ -252,10 +271,14 @@ class Head:
         used = {t for entries in out.values() for t, _ in entries}
         spare = [t for t in self.target_names if t not in used and _UNNAMED.match(t.strip())]
         spare.sort(key=lambda t: int(re.findall(r"\d+", t)[-1]))
-        for channel in out:
+        for channel in CHANNELS:
             if not out[channel] and spare:
                 out[channel] = [(spare.pop(0), 1.0)]
                 self.mapping_notes[channel] = "guessed by order (the targets have no names)"
+        for channel in EXTRA:               # a head without blinks simply does not blink
+            if not out[channel]:
+                del out[channel]
+                self.mapping_notes.pop(channel, None)
         return out
 
     @property
@@ -269,8 +292,9 @@ class Head:
         lines = [f"{self.source}: {len(self.parts)} parts, {len(self.target_names)} morph "
                  "targets"]
         notes = getattr(self, "mapping_notes", {})
+        order = CHANNELS + EXTRA
         for channel in sorted(set(CHANNELS) | set(self.mapping), key=lambda c: (
-                c not in CHANNELS, CHANNELS.index(c) if c in CHANNELS else 0, c)):
+                c not in order, order.index(c) if c in order else 0, c)):
             entries = self.mapping.get(channel, [])
             if not entries:
                 lines.append(f"  {channel}: NOTHING FOUND - this channel does not move the "
@@ -282,6 +306,9 @@ class Head:
                 lines.append(f"    {target} x {weight:g}  ({len(on)} part"
                              f"{'s' if len(on) != 1 else ''}: {', '.join(on[:4])}"
                              f"{' ...' if len(on) > 4 else ''})")
+        absent = [c for c in EXTRA if c not in self.mapping]
+        if absent:
+            lines.append(f"  (variation's {', '.join(absent)}: nothing found, not shown)")
         used = {t for entries in self.mapping.values() for t, _ in entries}
         rest = [t for t in self.target_names if t not in used]
         if rest:
