@@ -248,3 +248,56 @@ def test_live_varies_by_default_the_same_for_a_seed():
     assert {"EyeBlinkLeft", "EyeBlinkRight", "MouthFunnel"} <= set(names)
     assert [f[1] for f in a] == [f[1] for f in b]
     assert [f[1] for f in a] != [f[1] for f in c]
+
+
+def test_a_games_power_in_gives_every_characters_face_back():
+    """--power-from: three characters' power sent once, weights back each
+    tick, equal to Crowd.step with that power (the clock starts with it)."""
+    from pythonosc.osc_message_builder import OscMessageBuilder
+    from pythonosc.osc_packet import OscPacket
+
+    from exertion.trainer.crowd import Crowd
+    from exertion.trainer.predict import load_default_model
+
+    game = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    game.bind(("127.0.0.1", 0))
+    game.settimeout(5)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    proc = subprocess.Popen([sys.executable, "-m", "exertion", "live", "--power-from",
+                             f"osc://127.0.0.1:{port}", "--characters", "3", "--duration", "1",
+                             *BODY], stderr=subprocess.PIPE, text=True)
+    try:
+        hello = OscMessageBuilder("/exertion/hello").build().dgram
+        deadline = time.time() + 60
+        while "listening" not in (proc.stderr.readline() if proc.poll() is None else "x"):
+            assert time.time() < deadline
+        m = OscMessageBuilder("/exertion/power")
+        for v in (0.0, 150.0, 400.0):
+            m.add_arg(v, "f")
+        game.sendto(hello, ("127.0.0.1", port))
+        game.sendto(m.build().dgram, ("127.0.0.1", port))
+        messages = []
+        try:
+            while True:
+                messages += [x.message for x in OscPacket(game.recv(65536)).messages]
+        except socket.timeout:
+            pass
+        assert proc.wait(30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        game.close()
+    model = load_default_model()
+    assert messages[0].address == "/exertion/channels"
+    assert list(messages[0].params) == list(model.channels)
+    ticks = [x.params[0] for x in messages if x.address == "/exertion/frame"]
+    assert ticks == list(range(60))                            # 1 s at 60 Hz, none lost
+    weights = [x.params for x in messages if x.address == "/exertion/weights"]
+    got = np.array([w[1:] for w in weights]).reshape(60, 3, -1)
+    crowd = Crowd(model, np.full(3, 5.0), 30, False, 170.0, 60.0)
+    want = np.stack([crowd.step(np.array([0.0, 150.0, 400.0]), 1 / 60) for _ in range(60)])
+    assert np.abs(got - want).max() < 1e-6
+    assert (got[-1, 2] > got[-1, 0]).any()                     # more power, more effort

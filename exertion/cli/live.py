@@ -15,7 +15,8 @@ from exertion.errors import InputError
 
 
 @click.command()
-@click.argument("motion_file", metavar="MOTION.bvh", type=click.Path(dir_okay=False))
+@click.argument("motion_file", metavar="[MOTION.bvh]", required=False,
+                type=click.Path(dir_okay=False))
 @person_options
 @click.option("--vmc", "vmc", metavar="HOST:PORT", default=None,
               help="Send VMC protocol bundles (OSC/UDP) there (default 127.0.0.1:39539 when "
@@ -38,9 +39,17 @@ from exertion.errors import InputError
                    "curves.")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
               help="The variation's seed.")
+@click.option("--power-from", metavar="osc://[HOST]:PORT", default=None,
+              help="No motion file: listen there for a game's /exertion/power messages (W per "
+                   "character) and answer each tick with /exertion/weights.")
+@click.option("--characters", default=1, show_default=True, type=click.IntRange(1, 100000),
+              help="With --power-from: how many characters (Live Link subjects SUBJECT0, "
+                   "SUBJECT1 ...; VMC carries the first).")
+@click.option("--rate", default=60.0, show_default=True, type=Number(1, 1000, "Hz"),
+              help="With --power-from: ticks per second.")
 def live(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
          loads, rcn0, mapping, vmc, livelink, names, subject, speed, loop, duration, variation,
-         seed):
+         seed, power_from, characters, rate):
     """Stream a motion's blend-shape weights frame by frame, paced by a clock:
     VMC (VSeeFace, Warudo, EVMC4U, VMC4UE, VMC4B) and/or Live Link Face
     (Unreal). Ctrl+C ends it.
@@ -54,6 +63,14 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
                                   parse_address, shape_values, stream_names)
     from exertion.pacing import Pacer
 
+    if power_from is not None:
+        if motion_file is not None:
+            raise click.UsageError("give a MOTION.bvh or --power-from, not both")
+        return _power_mode(power_from, characters, rate, duration, vmc, livelink, names,
+                           subject, model_dir, age, sex, height, weight, training_level,
+                           expressivity, rcn0)
+    if motion_file is None:
+        raise click.UsageError("give a MOTION.bvh (or --power-from osc://HOST:PORT)")
     if vmc is None and livelink is None:
         vmc = f"127.0.0.1:{VMC_PORT}"
     targets = []
@@ -125,6 +142,77 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
         sys.stderr.write("\n")
     click.echo(f"{pacer.sent} frames sent, {pacer.rate():.1f}/s (asked {fps * speed:.4g}), "
                f"{pacer.late} late" + (f", {errors} not delivered" if errors else ""), err=True)
+
+
+def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, subject,
+                model_dir, age, sex, height, weight, training_level, expressivity, rcn0):
+    """A game's power in (OSC), every character's face out each tick."""
+    from exertion.arkit import ALL, shape_weights
+    from exertion.cli.params import height_cm, parse_expressivity
+    from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packets,
+                                  parse_address, shape_values, stream_names)
+    from exertion.io.power_link import PowerLink, channels_message, weights_bundle
+    from exertion.pacing import Pacer
+    from exertion.trainer.crowd import Crowd
+    from exertion.trainer.modelfile import load_model
+    from exertion.trainer.predict import load_default_model
+
+    if not power_from.startswith("osc://"):
+        raise InputError(f"--power-from {power_from}: expected osc://[HOST]:PORT")
+    host, port = parse_address(power_from[len("osc://"):], 0, "--power-from")
+    model = load_model(model_dir) if model_dir else load_default_model()
+    gains = parse_expressivity(expressivity, model.channels)
+    gain = None if gains is None else [gains.get(c, 1.0) for c in model.channels]
+    crowd = Crowd(model, np.full(characters, float(training_level)), age, sex in ("m", "male"),
+                  height_cm(height), weight, gain, rcn0)
+    try:
+        link = PowerLink(host, port, characters)
+    except OSError as e:
+        raise InputError(f"--power-from {power_from}: cannot listen there ({e.strerror})") \
+            from None
+    vmc_addr = parse_address(vmc, VMC_PORT, "--vmc") if vmc else None
+    ll_addr = parse_address(livelink, LIVELINK_PORT, "--livelink") if livelink else None
+    name_map = stream_names(names)
+    shape_names = list(shape_values(name_map, {c: 0.5 for c in model.channels}))
+    encoder = VmcEncoder(shape_names)
+    width = len(str(characters - 1))
+    subjects = [f"{subject}{k:0{width}d}" for k in range(characters)]
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    click.echo(f"listening on {host}:{link.sock.getsockname()[1]} for /exertion/power "
+               f"({characters} characters, {rate:g} Hz); channels {', '.join(model.channels)}",
+               err=True)
+    pacer = Pacer(rate)
+    tick = 0
+    try:
+        while not link.heard:                       # the clock starts with the first power
+            if link.poll():
+                link.send(channels_message(model.channels))
+            time.sleep(0.002)
+        link.send(channels_message(model.channels))
+        while duration is None or tick / rate < duration:
+            pacer.wait(tick)
+            if link.poll():
+                link.send(channels_message(model.channels))
+            w = crowd.step(link.power, 1.0 / rate)
+            link.send(weights_bundle(tick, w))
+            cols = {c: w[:, i] for i, c in enumerate(model.channels)}
+            if vmc_addr is not None:
+                row = shape_values(name_map, {c: v[0] for c, v in cols.items()})
+                out.sendto(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
+            if ll_addr is not None:
+                arkit = np.zeros((characters, len(ALL)))
+                for name, col in shape_weights(cols).items():
+                    arkit[:, ALL.index(name)] = col
+                for row in livelink_packets(arkit, tick, rate, subjects):
+                    out.sendto(row.tobytes(), ll_addr)
+            tick += 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        link.close()
+        out.close()
+    click.echo(f"{tick} ticks for {characters} characters, {pacer.rate():.1f}/s (asked "
+               f"{rate:g}), {pacer.late} late", err=True)
 
 
 COMMANDS = [live]
