@@ -16,7 +16,7 @@ import click
 
 from exertion._version import __version__
 from exertion.cli import (anim, annotate, assist, devices, hr, keyings, live, model, motion,
-                          session, viewer)
+                          preview, session, viewer)
 from exertion.errors import ExertionError
 from exertion.io.crash import one_line, write_crash_report
 
@@ -32,8 +32,8 @@ def cli(debug):
     """
 
 
-for _module in (session, hr, annotate, assist, keyings, motion, model, live, viewer, anim,
-                devices):
+for _module in (session, hr, annotate, assist, keyings, motion, model, live, preview, viewer,
+                anim, devices):
     for _command in _module.COMMANDS:
         cli.add_command(_command)
 

@@ -3,8 +3,8 @@
 The thesis names identical faces for identical input as a limit of its
 synthesis. Three things vary here, all drawn from one seeded generator:
 
-- **Noise**: a slow random wobble on each channel (an Ornstein-Uhlenbeck
-  process, time constant ``NOISE_TAU_S``), half of it shared by all
+- **Noise**: a slow random wobble on each channel (white noise through two
+  first-order lags, time constant ``NOISE_TAU_S`` in all), half of it shared by all
   channels (a face moves together), scaled by the channel's own level so a
   face at rest stays still. At ``amount`` 1 its standard deviation is
   ``NOISE_SD`` x (0.3 + level).
@@ -41,16 +41,21 @@ SWALLOW_S = 0.8
 
 
 def _ou(rng, n: int, dt: np.ndarray, tau: float) -> np.ndarray:
-    """Unit-variance Ornstein-Uhlenbeck samples, frames dt apart (their
-    median step: frames are evenly spaced), as an AR(1) filter."""
+    """Smooth unit-variance noise, frames dt apart (their median step: frames
+    are evenly spaced): white noise through two first-order lags of tau / 2
+    (one lag alone leaves a frame-to-frame roughness a face does not have),
+    started 5 tau early so it begins in its steady state."""
     from scipy.signal import lfilter
 
-    e = rng.standard_normal(n)
     if n < 2:
-        return e
-    a = float(np.exp(-np.median(dt) / tau))
-    x, _ = lfilter([np.sqrt(1 - a * a)], [1, -a], e[1:], zi=[a * e[0]])
-    return np.concatenate([[e[0]], x])
+        return rng.standard_normal(n)
+    step = float(np.median(dt))
+    a = float(np.exp(-step / (tau / 2)))
+    burn = int(np.ceil(5 * tau / step))
+    e = rng.standard_normal(n + burn)
+    g = np.sqrt(1 - a * a)
+    y = lfilter([g], [1, -a], lfilter([g], [1, -a], e))[burn:]
+    return y / np.sqrt((1 + a * a) / (1 - a * a))
 
 
 def _events(rng, t: np.ndarray, rate_per_s: np.ndarray) -> np.ndarray:
