@@ -307,3 +307,52 @@ def render_video(window: PreviewWindow, path, fps: float = 30.0, app=None,
     finally:
         out.close()
     return frames
+
+
+def run_preview(prediction, motion, skeleton, head, title: str, size, render_path=None,
+                fps: float = 30.0) -> str:
+    """The window on a screen (until closed), or, with ``render_path``, the
+    video; without a screen, a screenshot. Returns what to tell the user."""
+    import os
+    import sys
+    import time
+    from pathlib import Path
+
+    from PySide6.QtWidgets import QApplication
+
+    from exertion.annotator.app import headless
+    from exertion.annotator.platform import check_display
+    from exertion.annotator.theme import apply_theme
+
+    offscreen = headless() or render_path is not None
+    if offscreen:
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"
+    else:
+        check_display()
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    apply_theme(app)
+    window = PreviewWindow(prediction, Figure(motion, skeleton), head, title,
+                           threaded=render_path is None)
+    window.resize(*size)
+    window.show()
+    if render_path:
+        app.processEvents()
+        n = render_video(window, render_path, fps, app)
+        got = window.size()
+        window.close()
+        shown = (got.width(), got.height())
+        return (f"{render_path}: {n} frames at {fps:g} fps, {shown[0]}x{shown[1]}" +
+                ("" if shown == tuple(size) else
+                 f" (the window's smallest; {size[0]}x{size[1]} was asked)"))
+    if offscreen:
+        shot = Path(title).with_suffix(".preview.png").name
+        end = time.perf_counter() + 2.0
+        while time.perf_counter() < end:        # the first face arrives
+            app.processEvents()
+            time.sleep(0.01)
+        window.grab().save(shot)
+        window.close()
+        return f"no screen: saved a screenshot of the preview to {shot}"
+    window.toggle()
+    app.exec()
+    return f"{title}: preview closed"

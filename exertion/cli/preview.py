@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 import click
@@ -32,7 +30,7 @@ def preview(motion_file, model_dir, age, sex, height, weight, training_level, ex
     """Play a motion's skeleton (drag to orbit) beside its predicted face, with the
     channel curves, a playhead and readouts of heart rate, rcn, VO2, respiration
     and energy; or --render it to an MP4 for papers and reviews."""
-    from exertion.annotator.app import headless
+    from exertion.annotator.preview import run_preview
     from exertion.io.bvh import read_bvh
     from exertion.trainer.skeleton import map_skeleton
     from exertion.viewer.load import open_head
@@ -54,47 +52,8 @@ def preview(motion_file, model_dir, age, sex, height, weight, training_level, ex
     head = open_head(head_path)
     if model_dir is None:
         click.echo(BUNDLED)
-    offscreen = headless() or render_path is not None
-    if offscreen:
-        os.environ["QT_QPA_PLATFORM"] = "offscreen"
-    else:
-        from exertion.annotator.platform import check_display
-
-        check_display()
-    from PySide6.QtWidgets import QApplication
-
-    from exertion.annotator.preview import Figure, PreviewWindow, render_video
-    from exertion.annotator.theme import apply_theme
-
-    app = QApplication.instance() or QApplication(sys.argv[:1])
-    apply_theme(app)
-    window = PreviewWindow(res, Figure(motion, skeleton), head, Path(motion_file).name,
-                           threaded=render_path is None)
-    window.resize(w, h)
-    window.show()
-    if render_path:
-        app.processEvents()
-        n = render_video(window, render_path, fps, app)
-        got = window.size()
-        window.close()
-        click.echo(f"{render_path}: {n} frames at {fps:g} fps, {got.width()}x{got.height()}"
-                   + ("" if (got.width(), got.height()) == (w, h) else
-                      f" (the window's smallest; {w}x{h} was asked)"))
-        return
-    if offscreen:
-        shot = Path(motion_file).with_suffix(".preview.png").name
-        for _ in range(50):
-            app.processEvents()
-        import time
-
-        time.sleep(1.5)
-        app.processEvents()
-        window.grab().save(shot)
-        window.close()
-        click.echo(f"no screen: saved a screenshot of the preview to {shot}")
-        return
-    window.toggle()
-    app.exec()
+    click.echo(run_preview(res, motion, skeleton, head, Path(motion_file).name, (w, h),
+                           render_path, fps))
 
 
 COMMANDS = [preview]
