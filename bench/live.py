@@ -108,6 +108,33 @@ def pacing(seconds: float, rate: float = 60.0):
     return np.array(late) * 1000, np.array(naive) * 1000
 
 
+def performer(seconds: float = 5.0):
+    """ms per pose for a VMC performer's skeleton -> power (LivePower), against
+    the offline biomechanics of the whole take at once (per frame)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from vmc_performer import pose
+
+    from exertion.io.vmc_in import Pose, poses_to_motion
+    from exertion.trainer.biomech import energies, work
+    from exertion.trainer.live_power import LivePower
+    from exertion.trainer.skeleton import map_skeleton
+
+    lp = LivePower(1.75, 70, "male")
+    poses, ts = [], []
+    for k in range(int(seconds * 60)):
+        p = Pose()
+        p.bones, p.time = pose(k / 60, 1.0), k / 60
+        poses.append(p)
+        t0 = time.perf_counter()
+        lp.push(p)
+        ts.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    m = poses_to_motion(poses, 1 / 60)
+    work(energies(m, 1.75, 70, "male", skeleton=map_skeleton(m)), 1.0, "between")
+    offline = (time.perf_counter() - t0) / len(poses)
+    return np.array(ts[20:]) * 1000, offline * 1000
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--characters", type=int, default=1000)
@@ -124,6 +151,11 @@ def main():
     theirs, ours = python_osc_baseline(vals, names)
     print(f"one VMC bundle ({len(names)} shapes): python-osc's builder {theirs:.1f} us, "
           f"exertion's encoder {ours:.1f} us ({theirs / ours:.1f}x faster)")
+    ms_pose, offline = performer()
+    print(f"a VMC performer's pose -> power (live biomechanics on a 0.25 s window): p50 "
+          f"{np.percentile(ms_pose, 50):.1f} ms, p95 {np.percentile(ms_pose, 95):.1f} ms per "
+          f"pose, against {offline:.2f} ms per frame offline on the whole take "
+          f"({np.percentile(ms_pose, 50) / offline:.0f}x: the window is recomputed each pose)")
     late, naive = pacing(a.seconds)
     print(f"pacing one character at 60 Hz for {a.seconds:g} s: lateness p50 "
           f"{np.percentile(late, 50):.2f} ms, p95 {np.percentile(late, 95):.2f} ms, max "

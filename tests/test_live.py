@@ -301,3 +301,83 @@ def test_a_games_power_in_gives_every_characters_face_back():
     want = np.stack([crowd.step(np.array([0.0, 150.0, 400.0]), 1 / 60) for _ in range(60)])
     assert np.abs(got - want).max() < 1e-6
     assert (got[-1, 2] > got[-1, 0]).any()                     # more power, more effort
+
+
+def _free_port():
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    return port
+
+
+def test_a_vmc_performers_skeleton_drives_the_face_as_a_recording_would():
+    """--motion-from vmc://: a performer walking in place, still for 3 s then
+    vigorous for 3 s, streamed at 60 Hz; every pose gives a face, and the
+    face moves with the effort. Its power per frame equals the offline
+    biomechanics on the same poses (LivePower, 50 ms late)."""
+    from pythonosc.osc_packet import OscPacket
+    from vmc_performer import bundles, pose
+
+    from exertion.io.vmc_in import Pose, poses_to_motion
+    from exertion.trainer.biomech import energies, work
+    from exertion.trainer.live_power import LivePower
+    from exertion.trainer.skeleton import map_skeleton
+
+    port = _free_port()
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.2)
+    proc = subprocess.Popen([sys.executable, "-m", "exertion", "live", "--motion-from",
+                             f"vmc://127.0.0.1:{port}", "--vmc",
+                             f"127.0.0.1:{rx.getsockname()[1]}", "--duration", "30", *BODY],
+                            stderr=subprocess.PIPE, text=True)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    faces = []
+    try:
+        deadline = time.time() + 60
+        while "listening" not in proc.stderr.readline():
+            assert time.time() < deadline and proc.poll() is None
+        frames = [(k / 60, 0.0 if k < 180 else 1.0) for k in range(360)]
+        start = time.perf_counter()
+        for k, (t, vigour) in enumerate(frames):
+            while time.perf_counter() < start + t:
+                time.sleep(0.0005)
+            tx.sendto(bundles(t, vigour), ("127.0.0.1", port))
+            try:
+                while True:
+                    faces.append(OscPacket(rx.recv(65536)).messages)
+            except (socket.timeout, BlockingIOError):
+                pass
+            rx.settimeout(0.0)
+        rx.settimeout(2.0)
+        try:
+            while True:
+                faces.append(OscPacket(rx.recv(65536)).messages)
+        except socket.timeout:
+            pass
+    finally:
+        proc.terminate()
+        proc.wait(20)
+        tx.close()
+        rx.close()
+    assert len(faces) >= 350                                  # a face for (nearly) every pose
+    stretch = np.array([next(m.message.params[1] for m in f
+                             if m.message.params[0] == "MouthStretchLeft") for f in faces])
+    assert stretch[-30:].mean() > stretch[100:170].mean() + 0.05   # effort shows
+
+    # the power the live mode computes is the offline biomechanics' per frame
+    poses = []
+    live = []
+    lp = LivePower(1.7, 60, "female")
+    for t, vigour in frames:
+        p = Pose()
+        p.bones, p.time = pose(t, vigour), t
+        poses.append(p)
+        live.append(lp.push(p)[0])
+    m = poses_to_motion(poses, 1 / 60)
+    e = energies(m, 1.7, 60, "female", skeleton=map_skeleton(m))
+    per_frame = work(e, 1.0, "between")[3]
+    assert np.abs(np.array(live)[20:-5] - per_frame[17:-8]).max() < 1e-3
+    assert np.mean(live[200:]) > 100 and np.max(live[20:170]) < 1e-6

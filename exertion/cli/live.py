@@ -42,6 +42,9 @@ from exertion.errors import InputError
 @click.option("--power-from", metavar="osc://[HOST]:PORT", default=None,
               help="No motion file: listen there for a game's /exertion/power messages (W per "
                    "character) and answer each tick with /exertion/weights.")
+@click.option("--motion-from", metavar="vmc://[HOST]:PORT", default=None,
+              help="No motion file: the skeleton a VMC performer (a body-tracking app) streams "
+                   "there drives the face, frame by frame.")
 @click.option("--characters", default=1, show_default=True, type=click.IntRange(1, 100000),
               help="With --power-from: how many characters (Live Link subjects SUBJECT0, "
                    "SUBJECT1 ...; VMC carries the first).")
@@ -49,7 +52,7 @@ from exertion.errors import InputError
               help="With --power-from: ticks per second.")
 def live(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
          loads, rcn0, mapping, vmc, livelink, names, subject, speed, loop, duration, variation,
-         seed, power_from, characters, rate):
+         seed, power_from, motion_from, characters, rate):
     """Stream a motion's blend-shape weights frame by frame, paced by a clock:
     VMC (VSeeFace, Warudo, EVMC4U, VMC4UE, VMC4B) and/or Live Link Face
     (Unreal). Ctrl+C ends it.
@@ -63,9 +66,13 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
                                   parse_address, shape_values, stream_names)
     from exertion.pacing import Pacer
 
+    if sum(x is not None for x in (motion_file, power_from, motion_from)) > 1:
+        raise click.UsageError("give one of MOTION.bvh, --power-from and --motion-from")
+    if motion_from is not None:
+        return _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir,
+                            age, sex, height, weight, training_level, expressivity, loads,
+                            rcn0)
     if power_from is not None:
-        if motion_file is not None:
-            raise click.UsageError("give a MOTION.bvh or --power-from, not both")
         return _power_mode(power_from, characters, rate, duration, vmc, livelink, names,
                            subject, model_dir, age, sex, height, weight, training_level,
                            expressivity, rcn0)
@@ -142,6 +149,80 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
         sys.stderr.write("\n")
     click.echo(f"{pacer.sent} frames sent, {pacer.rate():.1f}/s (asked {fps * speed:.4g}), "
                f"{pacer.late} late" + (f", {errors} not delivered" if errors else ""), err=True)
+
+
+def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir, age, sex,
+                 height, weight, training_level, expressivity, loads, rcn0):
+    """A VMC performer's skeleton in, the face out for every pose received."""
+    from exertion.arkit import ALL, shape_weights
+    from exertion.cli.params import height_cm, parse_expressivity, parse_loads
+    from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packet,
+                                  parse_address, shape_values, stream_names)
+    from exertion.io.vmc_in import VmcReceiver
+    from exertion.trainer.crowd import Crowd
+    from exertion.trainer.live_power import LivePower
+    from exertion.trainer.modelfile import load_model
+    from exertion.trainer.predict import load_default_model
+
+    if not motion_from.startswith("vmc://"):
+        raise InputError(f"--motion-from {motion_from}: expected vmc://[HOST]:PORT")
+    host, port = parse_address(motion_from[len("vmc://"):], 39540, "--motion-from")
+    if vmc is None and livelink is None:
+        vmc = f"127.0.0.1:{VMC_PORT}"
+    vmc_addr = parse_address(vmc, VMC_PORT, "--vmc") if vmc else None
+    ll_addr = parse_address(livelink, LIVELINK_PORT, "--livelink") if livelink else None
+    model = load_model(model_dir) if model_dir else load_default_model()
+    gains = parse_expressivity(expressivity, model.channels)
+    gain = None if gains is None else [gains.get(c, 1.0) for c in model.channels]
+    h_cm = height_cm(height)
+    male = sex in ("m", "male")
+    crowd = Crowd(model, [float(training_level)], age, male, h_cm, weight, gain, rcn0)
+    power = LivePower(h_cm / 100, weight, "male" if male else "female", parse_loads(loads))
+    name_map = stream_names(names)
+    shape_names = list(shape_values(name_map, {c: 0.5 for c in model.channels}))
+    encoder = VmcEncoder(shape_names)
+    try:
+        rx = VmcReceiver(host, port)
+    except OSError as e:
+        raise InputError(f"--motion-from {motion_from}: cannot listen there ({e.strerror})") \
+            from None
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    click.echo(f"listening on {host}:{rx.port} for a VMC performer's bones; face to "
+               f"{', '.join(str(a) for a in (vmc_addr, ll_addr) if a)}", err=True)
+    poses = sent = 0
+    start = None
+    try:
+        while duration is None or start is None or time.perf_counter() - start < duration:
+            got = rx.poll()
+            if not got:
+                time.sleep(0.001)
+                continue
+            if start is None:
+                start = time.perf_counter()
+            for pose in got:
+                poses += 1
+                watts, dt = power.push(pose)
+                if dt <= 0:
+                    continue
+                w = crowd.step(np.array([watts]), dt)[0]
+                values = dict(zip(model.channels, w))
+                if vmc_addr is not None:
+                    row = shape_values(name_map, values)
+                    out.sendto(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
+                if ll_addr is not None:
+                    arkit = np.zeros(len(ALL))
+                    for name, v in shape_weights(values).items():
+                        arkit[ALL.index(name)] = v
+                    out.sendto(livelink_packet(arkit, sent, 1.0 / dt, subject), ll_addr)
+                sent += 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rx.close()
+        out.close()
+    for note in power.notes:
+        click.echo(f"  {note}", err=True)
+    click.echo(f"{poses} poses received, {sent} faces sent", err=True)
 
 
 def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, subject,
