@@ -381,3 +381,25 @@ def test_a_vmc_performers_skeleton_drives_the_face_as_a_recording_would():
     per_frame = work(e, 1.0, "between")[3]
     assert np.abs(np.array(live)[20:-5] - per_frame[17:-8]).max() < 1e-3
     assert np.mean(live[200:]) > 100 and np.max(live[20:170]) < 1e-6
+
+
+def test_ctrl_c_ends_a_looping_stream_cleanly_with_its_summary(tmp_path):
+    import signal
+
+    names = tmp_path / "names.toml"
+    names.write_text("[names]\nmouth_open = { MouthOpenBig = 1.0 }\n")
+    proc = subprocess.Popen([sys.executable, "-m", "exertion", "live",
+                             str(shared("motion/cmu-12_01-walk.bvh")), *BODY, "--loop",
+                             "--names", str(names), "--vmc", f"127.0.0.1:{_free_port()}"],
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    header = ""
+    while "frames at" not in header:
+        header = proc.stderr.readline()
+        assert time.time() < deadline and proc.poll() is None
+    assert "(1 VMC names: MouthOpenBig)" in header
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(20) == 0
+    rest = proc.stderr.read()
+    assert "Traceback" not in rest and " frames sent, " in rest and " late" in rest
