@@ -57,3 +57,26 @@ def make_session(folder: Path, toml: str = VALID) -> Path:
     (folder / "session.toml").write_text(toml, encoding="utf-8")
     (folder / "hr.sdf").write_text(SDF, encoding="latin-1")
     return folder
+
+
+def keyed_session(folder: Path):
+    """A session keyed by zoe: mouth_open monotone through four keys, brows
+    linear through two; returns (folder, {channel: Track}) as saved."""
+    import numpy as np
+
+    from exertion.io.session_file import load_session
+    from exertion.io.store import AnnotationStore
+    from exertion.track import Track
+
+    folder = make_session(folder)
+    store = AnnotationStore.open(load_session(folder), "zoe", frame_rate=30, autosave_s=1e9)
+    for t, v in ((0.0, 0.1), (0.5, 0.7), (1.2, 0.2), (2.0, 0.9)):
+        store.editor.set_key("mouth_open", t, v)
+    store.editor.set_interpolation("mouth_open", "monotone")
+    for t, v in ((0.3, 0.0), (1.5, 0.6)):
+        store.editor.set_key("brows", t, v)
+    store.save()
+    tracks = {c: Track(np.array(tr.times), np.array(tr.values), tr.interpolation)
+              for c, tr in store.annotation.tracks.items()}
+    store.close()
+    return folder, tracks

@@ -21,7 +21,7 @@ from exertion.io.store import AnnotationStore
 from exertion.keyframes import combine, hermite
 from exertion.track import Track
 from conftest import ROOT, shared
-from helpers import make_session
+from helpers import keyed_session, make_session
 
 VALIDATOR = Path(os.environ.get("EXERTION_GLTF_VALIDATOR",
                                 ROOT / ".ci" / "node" / "node_modules" / "gltf-validator"))
@@ -55,18 +55,7 @@ def test_curves_keyed_apart_combine_exactly():
 @pytest.fixture(scope="module")
 def keyed(tmp_path_factory):
     """A session keyed by one annotator: mouth_open monotone, brows linear."""
-    folder = make_session(tmp_path_factory.mktemp("anim") / "s")
-    store = AnnotationStore.open(load_session(folder), "zoe", frame_rate=30, autosave_s=1e9)
-    for t, v in ((0.0, 0.1), (0.5, 0.7), (1.2, 0.2), (2.0, 0.9)):
-        store.editor.set_key("mouth_open", t, v)
-    store.editor.set_interpolation("mouth_open", "monotone")
-    for t, v in ((0.3, 0.0), (1.5, 0.6)):
-        store.editor.set_key("brows", t, v)
-    store.save()
-    tracks = {c: Track(np.array(tr.times), np.array(tr.values), tr.interpolation)
-              for c, tr in store.annotation.tracks.items()}
-    store.close()
-    return folder, tracks
+    return keyed_session(tmp_path_factory.mktemp("anim") / "s")
 
 
 def _animation(path):

@@ -14,10 +14,8 @@ import numpy as np
 import pytest
 
 from exertion.interpolation import sample
-from exertion.io.session_file import load_session
-from exertion.io.store import AnnotationStore
 from conftest import ROOT
-from helpers import make_session
+from helpers import keyed_session
 
 BLENDER = os.environ.get("EXERTION_BLENDER") or str(ROOT / ".ci" / "bpy" / "bin" / "python")
 pytestmark = pytest.mark.skipif(not Path(BLENDER).exists(),
@@ -60,18 +58,8 @@ def _blender_curves(path, frames):
 
 @pytest.fixture(scope="module")
 def keyed(tmp_path_factory):
-    folder = make_session(tmp_path_factory.mktemp("blender") / "s")
-    store = AnnotationStore.open(load_session(folder), "zoe", frame_rate=30, autosave_s=1e9)
-    for t, v in ((0.0, 0.1), (0.5, 0.7), (1.2, 0.2), (2.0, 0.9)):
-        store.editor.set_key("mouth_open", t, v)
-    store.editor.set_interpolation("mouth_open", "monotone")
-    for t, v in ((0.0, 0.0), (1.5, 0.6), (2.0, 0.4)):
-        store.editor.set_key("brows", t, v)
-    store.save()
-    tracks = {c: (np.array(tr.times), np.array(tr.values), tr.interpolation)
-              for c, tr in store.annotation.tracks.items()}
-    store.close()
-    return folder, tracks
+    folder, tracks = keyed_session(tmp_path_factory.mktemp("blender") / "s")
+    return folder, {c: (tr.times, tr.values, tr.interpolation) for c, tr in tracks.items()}
 
 
 def _anim(folder, out, *flags, **env):

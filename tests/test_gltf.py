@@ -341,42 +341,16 @@ def test_rocketbox_drives_head_and_teeth_together():
     assert any("TeethDown" in n for n in moving) and any("H_DDS" in n for n in moving)
 
 
-def _seed() -> bytes:
-    d = Path(tempfile.mkdtemp())
-    try:
-        return textured_quad(d / "seed.glb").read_bytes()
-    finally:
-        shutil.rmtree(d)
-
-
-def test_the_gltf_loader_raises_only_its_own_errors():
-    seed = _seed()
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+def test_the_gltf_loader_raises_only_its_own_errors(tmp_path, suffix):
+    """Damaged GLB, and damaged JSON of a .gltf with its buffer in a data URI."""
+    seed = textured_quad(tmp_path / f"seed{suffix}", save_json=suffix == ".gltf").read_bytes()
     d = Path(tempfile.mkdtemp())
 
     @FUZZ
     @given(mutated(seed))
     def run(data):
-        p = d / "h.glb"
-        p.write_bytes(data)
-        try:
-            load_gltf(p)
-        except ExertionError as e:
-            assert "\n" not in str(e)
-    try:
-        run()
-    finally:
-        shutil.rmtree(d)
-
-
-def test_the_gltf_json_loader_raises_only_its_own_errors(tmp_path):
-    """Damaged JSON of a .gltf with its buffer in a data URI."""
-    seed = textured_quad(tmp_path / "seed.gltf", save_json=True).read_bytes()
-    d = Path(tempfile.mkdtemp())
-
-    @FUZZ
-    @given(mutated(seed))
-    def run(data):
-        p = d / "h.gltf"
+        p = d / f"h{suffix}"
         p.write_bytes(data)
         try:
             load_gltf(p)

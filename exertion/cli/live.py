@@ -9,7 +9,7 @@ import time
 import click
 import numpy as np
 
-from exertion.cli.model import BUNDLED, person_options, predict_person
+from exertion.cli.model import BUNDLED, person_options, predict_person, variation_options
 from exertion.cli.params import Number
 from exertion.errors import InputError
 
@@ -34,11 +34,7 @@ from exertion.errors import InputError
 @click.option("--loop", is_flag=True, help="Start the motion over at its end.")
 @click.option("--duration", type=Number(0.001, 1e7, "s"), default=None,
               help="Stop after this many seconds of streaming.")
-@click.option("--variation", default=0.5, show_default=True, type=Number(0, 1),
-              help="Natural variation (noise, blinks, breath events); 0: exactly predict's "
-                   "curves.")
-@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
-              help="The variation's seed.")
+@variation_options(0.5)
 @click.option("--power-from", metavar="osc://[HOST]:PORT", default=None,
               help="No motion file: listen there for a game's /exertion/power messages (W per "
                    "character) and answer each tick with /exertion/weights.")

@@ -95,6 +95,20 @@ PERSON_OPTIONS = [
 ]
 
 
+def variation_options(default: float):
+    """--variation (natural variation, trainer/variation.py) and --seed."""
+    def apply(f):
+        f = click.option("--seed", default=0, show_default=True,
+                         type=click.IntRange(0, 2**32 - 1),
+                         help="The variation's seed: the same seed, the same face.")(f)
+        return click.option("--variation", default=default, show_default=True,
+                            type=Number(0, 1),
+                            help="Natural variation: seeded noise, blinks (a blink curve) and "
+                                 "breath events (mouth_expiration and swallow curves); 0 is "
+                                 "the plain prediction.")(f)
+    return apply
+
+
 def person_options(f):
     """The options that say who moves (as ``predict`` takes them)."""
     for option in reversed(PERSON_OPTIONS):
@@ -123,11 +137,7 @@ def predict_person(motion_file, model_dir, age, sex, height, weight, training_le
 @person_options
 @click.option("--repeat", default=1, show_default=True, type=click.IntRange(1, 1000),
               help="Play the motion this many times back to back (a looped clip).")
-@click.option("--variation", default=0.0, show_default=True, type=Number(0, 1),
-              help="Natural variation: seeded noise, blinks (a blink curve) and breath events "
-                   "(mouth_expiration and swallow curves); 0 is the plain prediction.")
-@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
-              help="The variation's seed: the same seed, the same face.")
+@variation_options(0.0)
 @click.option("-o", "--output", required=True, type=OutputPath((".csv", ".json")),
               help="curves.csv or curves.json (per frame).")
 def predict(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from exertion.cli.model import BUNDLED, person_options, predict_person
+from exertion.cli.model import BUNDLED, person_options, predict_person, variation_options
 from exertion.cli.params import Number, OutputPath
 from exertion.io.guard import check_output
 
@@ -16,9 +16,7 @@ from exertion.io.guard import check_output
 @person_options
 @click.option("--head", "head_path", type=click.Path(dir_okay=False),
               help="The avatar (glTF/GLB/VRM; default: the built-in head).")
-@click.option("--variation", default=0.0, show_default=True, type=Number(0, 1),
-              help="Natural variation (noise, blinks, breath events).")
-@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
+@variation_options(0.0)
 @click.option("--render", "render_path", type=OutputPath((".mp4",)), default=None,
               help="Write the view frame by frame to this H.264 video instead of showing it.")
 @click.option("--fps", default=30.0, show_default=True, type=Number(1, 120, "fps"),
