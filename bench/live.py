@@ -38,7 +38,8 @@ def synthesis(n: int, frames: int):
                   rng.uniform(155, 195, n), rng.uniform(50, 100, n))
     names_map = stream_names("arkit")
     names = list(shape_values(names_map, {c: 0.5 for c in model.channels}))
-    weights = {nm: [(c, w) for c, es in names_map.items() for s, w in es if s == nm]
+    weights = {nm: [(c, w) for c, es in names_map.items() for s, w in es
+                    if s == nm and c in model.channels]
                for nm in names}
     enc = VmcEncoder(names)
     subjects = [f"c{k:05d}" for k in range(n)]
