@@ -15,8 +15,8 @@ import sys
 import click
 
 from exertion._version import __version__
-from exertion.cli import (anim, annotate, assist, devices, hr, keyings, live, model, motion,
-                          preview, session, viewer)
+from exertion.cli import (anim, annotate, assist, devices, elan, hr, keyings, live, model,
+                          motion, preview, session, viewer)
 from exertion.errors import ExertionError
 from exertion.io.crash import one_line, write_crash_report
 
@@ -33,7 +33,7 @@ def cli(debug):
 
 
 for _module in (session, hr, annotate, assist, keyings, motion, model, live, preview, viewer,
-                anim, devices):
+                anim, elan, devices):
     for _command in _module.COMMANDS:
         cli.add_command(_command)
 

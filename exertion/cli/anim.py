@@ -8,31 +8,11 @@ import click
 import numpy as np
 
 from exertion.cli.params import Number, OutputPath
+from exertion.cli.sources import session_tracks
 from exertion.errors import InputError
 from exertion.io.guard import check_output
 
 SUFFIXES = (".glb", ".gltf", ".csv", ".anim", ".fbx")
-
-
-def _session_tracks(folder: Path, annotator: str | None):
-    from exertion.io.session_file import load_session
-    from exertion.io.store import current_keys
-
-    session = load_session(folder)
-    names = session.annotators()
-    if annotator is None:
-        if not names:
-            raise InputError(f"{folder}: no annotator has keyed this session yet")
-        if len(names) > 1:
-            raise InputError(f"{folder}: keyed by {', '.join(names)}; say whose keys with "
-                             "--annotator NAME")
-        annotator = names[0]
-    elif annotator not in names:
-        raise InputError(f"{folder}: no keys of annotator {annotator!r} (keyed by "
-                         f"{', '.join(names) or 'nobody'})")
-    keys = current_keys(session, annotator)
-    fps = keys.annotation.frame_rate or 30.0
-    return keys.annotation.tracks, fps, f"{folder.name} ({annotator})", keys.notes
 
 
 def _prediction_tracks(path: Path):
@@ -88,7 +68,7 @@ def anim(source, output, head_path, mapping, annotator, fps, every_frame):
     out = Path(output)
     check_output(out, inputs=[source, head_path, mapping], suffixes=SUFFIXES)
     if src.is_dir():
-        tracks, src_fps, name, notes = _session_tracks(src, annotator)
+        tracks, src_fps, name, notes, _ = session_tracks(src, annotator)
     else:
         if annotator:
             raise click.BadParameter("only for a session SOURCE", param_hint="--annotator")

@@ -315,6 +315,23 @@ def update_session_file(folder: str | Path, table: str, values: dict) -> None:
     atomic_write_text(path, tomlkit.dumps(doc))
 
 
+def replace_exercises(folder: str | Path, exercises) -> None:
+    """Set session.toml's [[exercises]], keeping everything else as the user
+    wrote it; the result is checked as a whole before it is written."""
+    path = Path(folder) / SESSION_FILE
+    doc = tomlkit.parse(path.read_text(encoding="utf-8"))
+    aot = tomlkit.aot()
+    for e in exercises:
+        aot.append(tomlkit.item({k: getattr(e, k) for k in _EXERCISE
+                                 if getattr(e, k) is not None}))
+    if "exercises" in doc:
+        del doc["exercises"]
+    doc.add("exercises", aot)
+    text = tomlkit.dumps(doc)
+    parse_session(tomllib.loads(text), Path(folder))        # a SessionError if it would not load
+    atomic_write_text(path, text)
+
+
 def save_sync(folder: str | Path, sync: Sync) -> None:
     """Store a sync in ``session.toml`` (the one place a sync is written):
     offsets to the microsecond, a confidence only for a found beep."""

@@ -1,0 +1,102 @@
+"""ELAN (.eaf) files: a session's keys, exercises and pose sets as tiers,
+and ELAN tiers back as exercises (pympi-ling reads and writes them).
+
+ELAN annotations are spans in whole milliseconds, so a channel's keys
+become one tier of spans, each from its key to the next (the last one a
+frame long), holding the key's value ("0.42"): ELAN shows the curve as
+steps and every key keeps its time and value. Exercises are spans named
+as in session.toml; each pose set is a tier of one-frame spans
+("pose 3"). The session's video is the linked media.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from exertion.errors import InputError
+from exertion.session import Exercise
+
+
+def _ms(t: float) -> int:
+    return int(round(t * 1000.0))
+
+
+def write_eaf(path, session, tracks: dict, annotator: str, frame_rate: float,
+              pose_sets: dict[str, list[float]] | None = None) -> Path:
+    """The tiers: exercises, poses (one per pose set), then one per channel
+    (``ANNOTATOR:channel``)."""
+    from pympi import Eaf
+
+    frame_ms = max(1, _ms(1.0 / (frame_rate or 30.0)))
+    eaf = Eaf(author="exertion")
+    eaf.remove_tier("default")
+    if session.video is not None:
+        rel = Path(session.video).name
+        eaf.add_linked_file(rel, relpath=rel, mimetype="video/mp4")
+    eaf.add_tier("exercises")
+    for e in session.exercises:
+        eaf.add_annotation("exercises", _ms(e.start_s), _ms(e.end_s), e.name)
+    for name, times in (pose_sets or {}).items():
+        tier = f"poses:{name}"
+        eaf.add_tier(tier)
+        for i, t in enumerate(times):
+            eaf.add_annotation(tier, _ms(t), _ms(t) + frame_ms, f"pose {i + 1}")
+    for channel, tr in tracks.items():
+        tier = f"{annotator}:{channel}"
+        eaf.add_tier(tier)
+        times = [_ms(t) for t in tr.times]
+        for k, (start, value) in enumerate(zip(times, tr.values)):
+            end = times[k + 1] if k + 1 < len(times) else start + frame_ms
+            if end <= start:
+                end = start + 1
+            eaf.add_annotation(tier, start, end, f"{float(value):.4f}")
+    eaf.to_file(str(path))
+    return Path(path)
+
+
+def read_tier_as_exercises(path, tier: str | None, kind: str) -> list[Exercise]:
+    """An ELAN tier's spans as exercises (their values are the names). With
+    no tier named, the file's only tier, or one called ``exercises``."""
+    from pympi import Eaf
+
+    import warnings
+
+    path = Path(path)
+    try:
+        with warnings.catch_warnings():       # pympi's notes on odd versions; errors are ours
+            warnings.simplefilter("ignore")
+            eaf = Eaf(str(path))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except Exception as e:   # pympi parses XML and raises many kinds on a damaged file
+        raise InputError(f"{path}: not a readable ELAN file ({type(e).__name__}: "
+                         f"{str(e)[:80]})") from None
+    try:
+        tiers = [str(t) for t in eaf.get_tier_names()]
+    except Exception as e:
+        raise InputError(f"{path}: not a readable ELAN file ({type(e).__name__})") from None
+    if tier is None:
+        tier = "exercises" if "exercises" in tiers else (tiers[0] if len(tiers) == 1 else None)
+        if tier is None:
+            raise InputError(f"{path}: say which tier holds the exercises with --tier "
+                             f"(tiers: {', '.join(tiers) or 'none'})")
+    if tier not in tiers:
+        raise InputError(f"{path}: no tier {tier!r} (tiers: {', '.join(tiers) or 'none'})")
+    out = []
+    try:
+        spans = sorted((int(a[0]), int(a[1]), str(a[2] or ""))
+                       for a in eaf.get_annotation_data_for_tier(tier))
+    except Exception as e:   # time slots without times, references to nowhere ...
+        raise InputError(f"{path}: tier {tier!r} cannot be read ({type(e).__name__}: "
+                         f"{str(e)[:80]})") from None
+    for start, end, value in spans:
+        name = value.strip() or f"exercise {len(out) + 1}"
+        if end > start:
+            out.append(Exercise(start / 1000.0, end / 1000.0, name, kind))
+    if not out:
+        raise InputError(f"{path}: tier {tier!r} holds no spans")
+    for a, b in zip(out, out[1:]):
+        if b.start_s < a.end_s:
+            raise InputError(f"{path}: tier {tier!r}: {a.name!r} and {b.name!r} overlap "
+                             f"({b.start_s:g} s < {a.end_s:g} s); exercises may not")
+    return out
