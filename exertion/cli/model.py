@@ -42,10 +42,17 @@ def _names(text: str | None) -> list[str] | None:
 @click.option("--metabolic", type=click.Choice(["published", "fitted"]), default="published",
               show_default=True, help="The model's heart-rate part: the thesis's published "
               "formula (physiology-checked default) or the formula refitted to these tables.")
-def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
+@click.option("--scheduler", metavar="tcp://HOST:PORT", default=None,
+              help="Run the C/gamma search on this Dask cluster (pip install "
+                   "'exertion[cluster]'); --jobs is then the cluster's.")
+def train(tables, output, channels, inputs, jobs, max_rows, metabolic, scheduler):
     """Learn one expression model per channel from training tables; write the
     model and its report (CV tables, curves, heart rate)."""
     out = check_output(output, inputs=tables, folder=True)
+    if scheduler:
+        from exertion.trainer.cluster import check_scheduler
+
+        check_scheduler(scheduler)      # before the progress bar: a bad address is one line
     bars = []    # made once the tables are checked, so an error is the only line
 
     def start(n):
@@ -56,7 +63,7 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
         bars[0].update()
     try:
         built = build_model(tables, out, _names(inputs) or [], _names(channels), jobs,
-                            max_rows, metabolic, tick, start)
+                            max_rows, metabolic, tick, start, scheduler)
     finally:
         for b in bars:
             b.close()
@@ -64,7 +71,8 @@ def train(tables, output, channels, inputs, jobs, max_rows, metabolic):
     for note in res.notes:
         click.echo(note, err=True)
     click.echo(f"{output}: {len(res.fits)} channel models on {', '.join(res.inputs)} "
-               f"({len(res.rows['key'])} rows, {res.seconds:.0f} s)")
+               f"({len(res.rows['key'])} rows, {res.seconds:.0f} s; search "
+               f"{res.search.get('where', 'here')})")
     header = "  ".join(f"{SHORT_LABELS[m]:>14s}" for m in res.cv[res.channels[0]])
     for scheme in res.schemes:
         click.echo(f"CV RMSE (0-100), {scheme}:")

@@ -35,7 +35,8 @@ def provenance(df, parts: list[dict], res, tables) -> dict:
             "rows_used": int(len(res.rows["key"])),
             "participants": sorted(df["participant"].astype(str).unique()),
             "sessions": sessions, "generated_data": generated,
-            "row_step_s": res.row_step_s, "trained_with": f"exertion {__version__}"}
+            "row_step_s": res.row_step_s, "trained_with": f"exertion {__version__}",
+            "search": res.search}
 
 
 def evaluation(res) -> dict:
@@ -56,7 +57,8 @@ def channels_to_train(df, inputs, channels=None) -> int:
 
 
 def build_model(tables, output, inputs, channels=None, jobs: int = 1, max_rows: int = 2000,
-                metabolic: str = "published", progress=None, on_start=None) -> BuiltModel:
+                metabolic: str = "published", progress=None, on_start=None,
+                scheduler: str | None = None) -> BuiltModel:
     """Train on the tables and write the model folder with its report.
 
     ``on_start(n)`` is called with the number of models before training;
@@ -65,7 +67,7 @@ def build_model(tables, output, inputs, channels=None, jobs: int = 1, max_rows: 
     n = channels_to_train(df, inputs, channels)
     if on_start:
         on_start(n)
-    res = train(df, inputs, channels, jobs, progress, max_rows)
+    res = train(df, inputs, channels, jobs, progress, max_rows, scheduler=scheduler)
     prov = provenance(df, parts, res, tables)
     save_model(output, res.fits, res.inputs, prov, metabolic_section(res, metabolic),
                ranges=res.ranges, evaluation=evaluation(res))

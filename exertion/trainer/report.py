@@ -190,7 +190,9 @@ img{{max-width:100%;margin:0.5em 0}}.note{{background:#fff6d5;padding:0.6em}}</s
 {len(set(res.rows['key']))} keyed session(s), participants
 {html.escape(', '.join(sorted(set(res.rows['participant']))))}; inputs
 <code>{html.escape(', '.join(res.inputs))}</code>; targets each channel divided by the
-annotator's maximum (expressivity); RMSE on the 0-100 scale. Trained in {res.seconds:.0f} s.</p>
+annotator's maximum (expressivity); RMSE on the 0-100 scale. Trained in {res.seconds:.0f} s;
+the C/gamma search ran {html.escape(res.search.get("where", "here"))}
+({html.escape(", ".join(f"{k} {v:.1f} s" for k, v in res.search.get("seconds", {}).items()))}).</p>
 {'<p class="note">Trained on generated sample sessions, not on real participants.</p>'
  if gen else ''}
 {''.join(f'<p class="note">{html.escape(n)}</p>' for n in res.notes)}

@@ -48,6 +48,7 @@ class TrainResult:
     medians: dict = field(default_factory=dict)      # input -> median in training
     notes: list = field(default_factory=list)
     seconds: float = 0.0
+    search: dict = field(default_factory=dict)     # where the C/gamma search ran, how long
 
     def winners(self, scheme: str) -> dict:
         return {ch: min(MODELS, key=lambda m: self.cv[ch][m][scheme]) for ch in self.channels}
@@ -86,7 +87,19 @@ def check_tables(df, inputs=ex.DEFAULT_INPUTS, channels=None):
 
 
 def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=None,
-          max_rows: int = MAX_ROWS, select: str = "auto") -> TrainResult:
+          max_rows: int = MAX_ROWS, select: str = "auto", scheduler: str | None = None) \
+        -> TrainResult:
+    """``scheduler``: a Dask scheduler's address for the C/gamma search
+    (cluster.py); else ``jobs`` local processes."""
+    from exertion.trainer.cluster import search_on
+
+    with search_on(scheduler, jobs) as (n_jobs, place):
+        res = _train(df, inputs, channels, n_jobs, progress, max_rows, select, place)
+    res.search = place.to_dict()
+    return res
+
+
+def _train(df, inputs, channels, jobs, progress, max_rows, select, place) -> TrainResult:
     started = time.perf_counter()
     use, notes, chans = check_tables(df, inputs, channels)
     targets = [f"{c}_norm" for c in chans]
@@ -127,7 +140,8 @@ def train(df, inputs=ex.DEFAULT_INPUTS, channels=None, jobs: int = 1, progress=N
         notes.append("rcn is not an input: the game rule has nothing to ramp on")
     for j, ch in enumerate(chans):
         y = Y[:, j]
-        f = ex.fit_channel(X, y, schemes[sel], ch, jobs)
+        with place.timed(f"search and fit {ch}"):
+            f = ex.fit_channel(X, y, schemes[sel], ch, jobs)
         fits.append(f)
         if f.at_edge:
             notes.append(f"{ch}: the best C/gamma (C {f.C:.3g}, gamma {f.gamma:.3g}) lies on "

@@ -1,0 +1,80 @@
+"""Where the C/gamma search runs: here (``jobs`` processes), or on a Dask
+cluster through joblib's dask backend (``--scheduler tcp://HOST:PORT``).
+
+The search's grid points are independent cross-validations; joblib sends
+each to a worker, and the best point is chosen here as it would be locally,
+so the model is the same to floating-point noise (a test holds it to 1e-9).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+
+from exertion.errors import ExertionError, InputError
+
+
+class SearchPlace:
+    """What ``train`` reports: where the search ran and how long each part took."""
+
+    def __init__(self, where: str):
+        self.where = where
+        self.seconds: dict[str, float] = {}
+
+    def timed(self, part: str):
+        place = self
+
+        class _T:
+            def __enter__(self):
+                self.t = time.perf_counter()
+
+            def __exit__(self, *exc):
+                place.seconds[part] = place.seconds.get(part, 0.0) + time.perf_counter() - self.t
+        return _T()
+
+    def to_dict(self) -> dict:
+        return {"where": self.where, "seconds": {k: round(v, 3) for k, v in self.seconds.items()}}
+
+
+def _client(scheduler: str):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError("--scheduler needs Dask: pip install 'exertion[cluster]'") from None
+    try:
+        return Client(scheduler, timeout="5s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise InputError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there "
+                         f"({type(e).__name__}: {str(e)[:80]})") from None
+
+
+def check_scheduler(scheduler: str) -> int:
+    """The cluster's worker count, or one line saying why it cannot be used
+    (before any training starts)."""
+    client = _client(scheduler)
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+    finally:
+        client.close()
+    if workers == 0:
+        raise ExertionError(f"--scheduler {scheduler}: the cluster has no workers")
+    return workers
+
+
+@contextlib.contextmanager
+def search_on(scheduler: str | None, jobs: int):
+    """(joblib n_jobs to use, SearchPlace) with the backend set up."""
+    if not scheduler:
+        yield jobs, SearchPlace(f"here, {jobs} process{'es' if jobs > 1 else ''}")
+        return
+    from joblib import parallel_config
+
+    client = _client(scheduler)
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+        if workers == 0:
+            raise ExertionError(f"--scheduler {scheduler}: the cluster has no workers")
+        with client.as_current(), parallel_config(backend="dask"):
+            yield -1, SearchPlace(f"Dask cluster {scheduler} ({workers} workers)")
+    finally:
+        client.close()
