@@ -29,7 +29,14 @@ def _stamp(sc: Scenario) -> str:
 
 
 def add_annotations(folder, sc: Scenario, truth: Truth) -> None:
-    sync_session(load_session(folder))
+    s = load_session(folder)
+    if s.video is not None:
+        sync_session(s)                 # found by its beep, as a user would
+    else:                               # no video, no beep to hear: the truth's offset
+        from exertion.io.session_file import save_sync
+        from exertion.session import Sync
+
+        save_sync(folder, Sync(sc.beep_s, "manual"))
     s = load_session(folder)
     rng = np.random.default_rng(sc.seed + 99)
     stamp = _stamp(sc)

@@ -111,10 +111,9 @@ def generate(sc: Scenario, out: Path, video: bool = True) -> Path:
                       hr_log=folder / "hr.sdf", hr_format="auto", exercises=list(sc.exercises),
                       sync=Sync(), title=sc.title, generated=True, motion_work=folder / "work.csv")
     write_session(session)
-    if video:
-        from exertion.samples.annotators import add_annotations
+    from exertion.samples.annotators import add_annotations
 
-        add_annotations(folder, sc, truth)
+    add_annotations(folder, sc, truth)
     return folder
 
 
