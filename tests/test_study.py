@@ -41,3 +41,57 @@ def test_a_generated_study_checks_exports_and_varies(tmp_path):
     again = subprocess.run([sys.executable, "-m", "exertion.samples.study", str(tmp_path),
                             "--participants", "1"], capture_output=True, text=True, timeout=60)
     assert again.returncode != 0 and "other files" in again.stderr     # not over user files
+
+
+def _run(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "exertion", *map(str, args)],
+                          capture_output=True, text=True, timeout=300, env=env)
+
+
+def test_a_study_folder_reports_progress_opens_the_next_and_exports_and_agrees(tmp_path):
+    import json
+    import os
+
+    out = tmp_path / "study"
+    r = subprocess.run([sys.executable, "-m", "exertion.samples.study", str(out),
+                        "--participants", "2"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with open(out / "study.toml", "a") as f:
+        f.write('\n[[annotators]]\nname = "dana"\n\n[[assignments]]\nsession = "P02-strength"\n'
+                'annotator = "dana"\nkind = "poses"\npose_set = "poses18"\n')
+    r = _run("study", out, "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    dana = [a for a in doc["assignments"] if a["annotator"] == "dana"]
+    assert dana == [{"session": "P02-strength", "annotator": "dana", "kind": "poses",
+                     "pose_set": "poses18", "share": dict.fromkeys(
+                         ["mouth_stretch", "mouth_open", "eye_squint", "brows"], 0.0),
+                     "keys": 0, "modified": "", "done": False}]
+    assert sum(a["done"] for a in doc["assignments"]) == 8
+    assert doc["agreement"]["overall"]["icc2_1"] > 0.5
+    text = _run("study", out).stdout
+    assert "8 of 9 assignments done" in text and "ICC(2,1)" in text
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["XDG_CONFIG_HOME"] = str(tmp_path / "cfg")
+    shot = tmp_path / "next.png"
+    r = _run("annotate", "--study", out, "--next", "--annotator", "dana", "--quit-after", "2",
+             "--screenshot", shot, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "next for dana: P02-strength, pose set poses18 (blind)" in r.stderr and shot.exists()
+    assert (out / "P02-strength" / "annotations" / "dana.json").exists()   # opened that one
+    r = _run("annotate", "--study", out, "--next", "--annotator", "keyer", env=env)
+    assert r.returncode == 2 and "finished every assignment" in r.stderr
+
+    r = _run("export", "--study", out, "--annotator", "keyer", "--rate", "1",
+             "-o", tmp_path / "t.parquet")
+    assert r.returncode == 0 and "from 2 annotations" in r.stdout, r.stderr
+    r = _run("agree", "--study", out, "-o", tmp_path / "agree")
+    assert r.returncode == 0, r.stderr
+    assert "over 2 sessions" in r.stdout and "36 poses" in r.stdout
+    assert json.loads((tmp_path / "agree" / "agreement.json").read_text())["poses"] == 36
+
+    (out / "study.toml").write_text('[[sessions]]\nfolder = "nowhere"\n')
+    r = _run("study", out)
+    assert r.returncode == 2 and "sessions[0].folder: nowhere: no session there" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

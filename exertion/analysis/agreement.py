@@ -84,12 +84,22 @@ def compute(annotations: dict, poses: list[float], channels: list[str]) -> Agree
     if len(annotations) < 2:
         raise InputError(f"agreement needs at least two annotators, found "
                          f"{len(annotations)} ({', '.join(annotations) or 'none'})")
-    vals = pose_values(annotations, poses, channels)
+    return compute_values(list(annotations), poses, channels,
+                          pose_values(annotations, poses, channels))
+
+
+def compute_values(annotators: list[str], poses: list[float], channels: list[str],
+                   vals: np.ndarray) -> Agreement:
+    """Agreement from pose values (poses x annotators x channels, NaN where
+    not keyed): also what a study stacks over its sessions."""
+    if len(annotators) < 2:
+        raise InputError(f"agreement needs at least two annotators, found "
+                         f"{len(annotators)} ({', '.join(annotators) or 'none'})")
     shared = np.sum(np.isfinite(vals).all(axis=2), axis=1) >= 2
     if not shared.any():
         raise InputError("no pose is keyed by two annotators: nothing to compare (key the "
                          "poses in blind mode: exertion annotate SESSION --poses NAME)")
-    ag = Agreement(list(annotations), list(poses), list(channels), vals)
+    ag = Agreement(list(annotators), list(poses), list(channels), vals)
     for c, ch in enumerate(channels + ["overall"]):
         if ch == "overall":
             m = vals.transpose(0, 2, 1).reshape(-1, vals.shape[1])  # (pose, channel) x rater

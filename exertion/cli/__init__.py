@@ -16,7 +16,7 @@ import click
 
 from exertion._version import __version__
 from exertion.cli import (anim, annotate, assist, devices, elan, hr, keyings, live, model,
-                          motion, preview, session, viewer)
+                          motion, preview, session, study, viewer)
 from exertion.errors import ExertionError
 from exertion.io.crash import one_line, write_crash_report
 
@@ -33,7 +33,7 @@ def cli(debug):
 
 
 for _module in (session, hr, annotate, assist, keyings, motion, model, live, preview, viewer,
-                anim, elan, devices):
+                anim, elan, study, devices):
     for _command in _module.COMMANDS:
         cli.add_command(_command)
 

@@ -40,17 +40,20 @@ def _rate(text: str) -> str:
 
 
 @click.command()
-@click.argument("sessions", nargs=-1, required=True, type=SESSION)
+@click.argument("sessions", nargs=-1, required=False, type=SESSION)
+@click.option("--study", "study_dir", type=click.Path(file_okay=False),
+              help="Every session of a study folder (study.toml) instead of SESSIONS.")
 @click.option("-o", "--output", required=True, type=OutputPath())
 @click.option("--format", "fmt", type=click.Choice(FORMATS), help="Default: from the file ending.")
 @click.option("--rate", default="hr", show_default=True,
               help="Time steps: hr (the log's samples), video (every frame) or a rate in Hz.")
 @click.option("--annotator", help="Whose keys (default: the session's only annotator).")
 @click.option("--all-annotators", is_flag=True, help="One set of rows per annotator.")
-def export(sessions, output, fmt, rate, annotator, all_annotators):
+def export(sessions, study_dir, output, fmt, rate, annotator, all_annotators):
     """Write training tables: one row per time step per session, inside the
     span the heart-rate log and the video share (unsaved journal edits
     included)."""
+    sessions = _study_sessions(sessions, study_dir)
     rate = _rate(rate)
     folders = [load_session(f, check_files=False) for f in sessions]
     check_output(output, sessions=folders)
@@ -95,15 +98,62 @@ def poses(session, count, name):
         click.echo(f"  {fmt_s(t)}  {stratum}" + (f"  effort {e:.2f}" if effort else ""))
 
 
+def _study_sessions(sessions, study_dir):
+    if study_dir:
+        if sessions:
+            raise click.UsageError("give SESSIONS or --study, not both")
+        from exertion.io.study_file import load_study
+
+        study = load_study(study_dir)
+        return tuple(str(study.session_folder(n)) for n in study.sessions)
+    if not sessions:
+        raise click.UsageError("give one or more SESSIONS (or --study DIR)")
+    return sessions
+
+
+def _agree_study(study_dir, output, as_json):
+    from exertion.analysis.study import study_agreement
+    from exertion.io.atomic import atomic_write_text
+    from exertion.io.study_file import load_study
+
+    study = load_study(study_dir)
+    out = check_output(output, folder=True, marker="agreement.json")
+    out.mkdir(parents=True, exist_ok=True)
+    ag = study_agreement(study)
+    summary = {"study": str(study.folder), "annotators": ag.annotators,
+               "poses": len(ag.poses), "rows": ag.rows}
+    atomic_write_text(out / "agreement.json", to_json(summary))
+    if as_json:
+        click.echo(to_json(summary))
+        return
+    o = ag.rows["overall"]
+    click.echo(f"{study.folder}: {len(ag.annotators)} annotators, {len(ag.poses)} poses over "
+               f"{len(study.sessions)} sessions: mean |difference| {o['mad_pct']:.1f} %, "
+               f"ICC(2,1) {o['icc2_1']:.2f}, alpha {o['alpha_interval']:.2f}")
+    for ch, r in ag.rows.items():
+        if ch != "overall":
+            click.echo(f"  {ch:15s} {r['mad_pct']:5.1f} %   ICC(2,1) {r['icc2_1']:.2f}   "
+                       f"ICC(3,k) {r['icc3_k']:.2f}   alpha {r['alpha_interval']:.2f}")
+    click.echo(f"written: {out / 'agreement.json'}")
+
+
 @click.command()
-@click.argument("session", type=SESSION)
+@click.argument("session", type=SESSION, required=False)
+@click.option("--study", "study_dir", type=click.Path(file_okay=False),
+              help="A study folder: ICC per channel over all its pose sets.")
 @click.option("--poses", "pose_name", default=None, help="Pose set (default: the only one).")
 @click.option("-o", "--output", required=True,
               type=OutputPath(folder=True, marker="agreement.json"))
 @click.option("--json", "as_json", is_flag=True)
-def agree(session, pose_name, output, as_json):
+def agree(session, study_dir, pose_name, output, as_json):
     """Inter-annotator agreement on a pose set: mean |difference| (% of range),
     ICC(2,1), ICC(3,k), Krippendorff's alpha, Bland-Altman plots, an HTML report."""
+    if study_dir:
+        if session:
+            raise click.UsageError("give a SESSION or --study, not both")
+        return _agree_study(study_dir, output, as_json)
+    if not session:
+        raise click.UsageError("give a SESSION (or --study DIR)")
     s = load_session(session)
     out = check_output(output, sessions=[s], folder=True)
     ag, pose_name = session_agreement(s, pose_name)

@@ -1,0 +1,110 @@
+"""``study.toml``: a study's sessions, annotators and who keys what.
+
+    title = "Treadmill study"
+    [[sessions]]
+    folder = "P01-cardio"          # relative to the study folder
+    [[annotators]]
+    name = "alice"
+    [[assignments]]
+    session = "P01-cardio"
+    annotator = "alice"
+    kind = "keys"                  # keys: the whole session | poses: a pose set
+    pose_set = "poses18"           # kind = "poses" only
+    blind = true                   # poses: keyed without seeing other keys (default true)
+
+Every problem is reported at once, each naming ``study.toml`` and the field.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from exertion.errors import InputError
+
+STUDY_FILE = "study.toml"
+
+
+@dataclass
+class Assignment:
+    session: str
+    annotator: str
+    kind: str = "keys"
+    pose_set: str | None = None
+    blind: bool = True
+
+
+@dataclass
+class Study:
+    folder: Path
+    title: str = ""
+    sessions: list[str] = field(default_factory=list)      # folder names, in order
+    annotators: list[str] = field(default_factory=list)
+    assignments: list[Assignment] = field(default_factory=list)
+
+    def session_folder(self, name: str) -> Path:
+        return self.folder / name
+
+
+def load_study(folder) -> Study:
+    folder = Path(folder)
+    path = folder / STUDY_FILE
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{folder}: no {STUDY_FILE} (a study folder lists its sessions, "
+                         "annotators and assignments there)") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise InputError(f"{path}: not valid TOML: {e}") from None
+    problems = []
+
+    def table_list(key):
+        v = data.get(key, [])
+        if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+            problems.append(f"{STUDY_FILE}: {key}: expected [[{key}]] tables")
+            return []
+        return v
+
+    study = Study(folder, str(data.get("title", "")))
+    for i, s in enumerate(table_list("sessions")):
+        name = s.get("folder")
+        if not isinstance(name, str) or not name:
+            problems.append(f"{STUDY_FILE}: sessions[{i}].folder: expected a folder name")
+        elif not (folder / name / "session.toml").is_file():
+            problems.append(f"{STUDY_FILE}: sessions[{i}].folder: {name}: no session there")
+        else:
+            study.sessions.append(name)
+    for i, a in enumerate(table_list("annotators")):
+        name = a.get("name")
+        if not isinstance(name, str) or not name:
+            problems.append(f"{STUDY_FILE}: annotators[{i}].name: expected a name")
+        else:
+            study.annotators.append(name)
+    for i, a in enumerate(table_list("assignments")):
+        where = f"{STUDY_FILE}: assignments[{i}]"
+        s, who, kind = a.get("session"), a.get("annotator"), a.get("kind", "keys")
+        if s not in study.sessions:
+            problems.append(f"{where}.session: {s!r} is not one of the study's sessions")
+            continue
+        if who not in study.annotators:
+            problems.append(f"{where}.annotator: {who!r} is not one of the study's annotators")
+            continue
+        if kind not in ("keys", "poses"):
+            problems.append(f"{where}.kind: {kind!r}: expected keys or poses")
+            continue
+        pose_set = a.get("pose_set")
+        if kind == "poses" and not (isinstance(pose_set, str) and (
+                folder / s / "poses" / f"{pose_set}.json").is_file()):
+            problems.append(f"{where}.pose_set: {pose_set!r}: no such pose set in {s}")
+            continue
+        blind = a.get("blind", True)
+        if not isinstance(blind, bool):
+            problems.append(f"{where}.blind: expected true or false")
+            continue
+        study.assignments.append(Assignment(s, who, kind, pose_set if kind == "poses" else None,
+                                            blind))
+    if problems:
+        raise InputError("; ".join(problems[:5]) + (f" (and {len(problems) - 5} more)"
+                                                     if len(problems) > 5 else ""))
+    return study
