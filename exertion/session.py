@@ -48,6 +48,16 @@ class Exercise:
 
 
 @dataclass
+class Camera:
+    """Another camera of the session: its file and where its clock puts the
+    main video's moments (its frame for video time t is at t + offset_s)."""
+    name: str
+    file: Path
+    offset_s: float | None = None       # None: not aligned yet (exertion sync --cameras)
+    confidence: float | None = None
+
+
+@dataclass
 class Sync:
     """Offset from the video clock to the heart-rate log clock:
     ``log_time = video_time - hr_offset_s`` (the beep's video time)."""
@@ -105,6 +115,7 @@ class Session:
     motion: Path | None = None         # full-body BVH
     motion_work: Path | None = None    # per-second work CSV (exertion motion -o, an ergometer)
     motion_offset_s: float = 0.0       # the motion clock's 0 on the video clock
+    cameras: list[Camera] = field(default_factory=list)   # [[media.cameras]]
     avatar_head: Path | None = None    # the head the annotator shows (glTF/GLB/VRM)
     avatar_mapping: Path | None = None  # its channel mapping file (TOML), if not the built-in
     format_version: int = 1

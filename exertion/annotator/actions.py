@@ -17,6 +17,7 @@ class ViewActions:
             "quit": lambda: self.w.close(),
             "open_session": self.open_session,
             "choose_avatar": self.choose_avatar,
+            "switch_camera": lambda: self.w.switch_camera(),
             "export_table": self.export_table,
             "zoom_in": lambda: self.zoom(0.5),
             "zoom_out": lambda: self.zoom(2.0),

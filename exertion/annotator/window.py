@@ -205,6 +205,13 @@ class AnnotatorWindow(QMainWindow):
         bl.setContentsMargins(0, 0, 0, 0)
         bl.addLayout(bar)
         bl.addWidget(self.sync_panel)
+        from exertion.annotator.cameras import CameraNudge, CameraSet
+
+        self.cameras = CameraSet(session, video)      # V shows the next one
+        for problem in self.cameras.problems:
+            self.show_banner(problem)
+        self.camera_nudge = CameraNudge(self.cameras, lambda: self._refresh(force=True))
+        bl.addWidget(self.camera_nudge)
         bl.addWidget(self.panel)
         self.legend = QLabel(legend_html(session.channels))
         self.legend.setStyleSheet("font-size: 11px; padding: 0 4px;")
@@ -403,6 +410,7 @@ class AnnotatorWindow(QMainWindow):
         self.sync_panel.close_panel()
         self.store.close()
         self.video.close()
+        self.cameras.close()
         self.help.close()
 
     def show_banner(self, text: str):
@@ -504,7 +512,12 @@ class AnnotatorWindow(QMainWindow):
             elif self._asked_frame is not None and frame != self._asked_frame:
                 self._travel = -1 if -STEP_FRAMES <= frame - self._asked_frame < 0 else 1
             self._asked_frame = frame
-            self.frames.request((frame, self._travel, now()))
+            if self.cameras.current == 0:
+                self.frames.request((frame, self._travel, now()))
+            else:
+                cam = self.cameras
+                self.frames.request((cam.frame_for(tr.time), self._travel, now(),
+                                     cam.sources[cam.current]))
         values = k.values()
         if values != self._avatar_values or force:
             self._avatar_values = values
@@ -542,6 +555,16 @@ class AnnotatorWindow(QMainWindow):
         self.video_view.show_image(img)
         self._shown_frame = index
         self.latencies["frame"].append(now() - asked)
+
+    def switch_camera(self) -> None:
+        """V: the next camera of the session (the main video after the last)."""
+        if len(self.cameras) < 2:
+            self.say("this session has no other cameras ([[media.cameras]] in session.toml)")
+            return
+        k = self.cameras.next()
+        self.camera_nudge.show_camera()
+        self.say(f"showing {'the main video' if k == 0 else 'camera ' + self.cameras.names[k]}")
+        self._refresh(force=True)
 
     def set_head(self, head) -> None:
         """Show another avatar (File > Avatar...): drawn from the next pose on."""

@@ -85,12 +85,13 @@ class FrameWorker(_LatestWorker):
         self.size_of = size_of  # () -> (w, h) the image is shown at
 
     def work(self, req):
-        index, direction, asked = req
-        img = self.source.frame(index)
+        index, direction, asked, *which = req
+        source = which[0] if which else self.source     # another camera of the session
+        img = source.frame(index)
         if self.size_of is not None:
             img = to_qimage(fit(img, self.size_of()))
         self.ready.emit(index, img, asked)
-        self.source.hint(index, direction)
+        source.hint(index, direction)
 
 
 SETTLE_S = 0.15      # a pose held this long is drawn at full detail

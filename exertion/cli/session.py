@@ -7,7 +7,7 @@ import sys
 import click
 
 from exertion.cli.params import Number, OutputPath, fmt_s, to_json
-from exertion.errors import SessionError
+from exertion.errors import InputError, SessionError
 from exertion.io.audio import read_audio
 from exertion.io.inspect import check_session, session_info
 from exertion.io.session_file import load_session
@@ -102,13 +102,18 @@ def info(session, as_json):
               "first).")
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--plot", type=OutputPath((".png",)), help="PNG of the sound around the beep.")
-def sync(session, beep_hz, window, pick, as_json, plot):
+@click.option("--cameras", is_flag=True,
+              help="Instead: align each [[media.cameras]] to the main video by their sound "
+                   "(GCC-PHAT over --window, default the first 60 s) and store its offset_s.")
+def sync(session, beep_hz, window, pick, as_json, plot, cameras):
     """Find the heart-rate monitor's beep in the video's sound and store the
     offset (sync.hr_offset_s, method auto, confidence) in session.toml."""
     s = load_session(session)
     if window and window[1] <= window[0]:
         raise click.BadParameter(f"{window[0]:g} {window[1]:g}: END must come after START",
                                  param_hint="--window")
+    if cameras:
+        return _sync_cameras(s, window, as_json)
     audio = read_audio(s.video, tuple(window) if window else None) if s.video else None
     r = sync_session(s, beep_hz, window, None if pick is None else pick - 1, audio)
     if plot:
@@ -127,6 +132,30 @@ def sync(session, beep_hz, window, pick, as_json, plot):
                    f"({len(r.candidates)} candidates; --pick N chooses another)")
     if r.confidence < 0.5:
         click.echo("low confidence: check it (--plot) or set the offset by hand")
+
+
+def _sync_cameras(s, window, as_json):
+    from exertion.io.camsync import camera_offset
+    from exertion.io.session_file import save_camera_offset
+
+    if s.video is None or not s.cameras:
+        what = "no [media] video" if s.video is None else "no [[media.cameras]]"
+        raise InputError(f"{s.folder}: {what} to align")
+    found = {}
+    for cam in s.cameras:
+        offset, conf = camera_offset(s.video, cam.file, tuple(window) if window else None)
+        save_camera_offset(s.folder, cam.name, offset, conf)
+        found[cam.name] = {"offset_s": offset, "confidence": conf}
+    if as_json:
+        click.echo(to_json(found))
+        return
+    for name, r in found.items():
+        click.echo(f"camera {name}: offset {r['offset_s']:+.4f} s (its frame for video time t "
+                   f"is at t {'+' if r['offset_s'] >= 0 else '-'} {abs(r['offset_s']):.4f} s), "
+                   f"confidence {r['confidence']:.2f}; written to session.toml")
+        if r["confidence"] < 0.3:
+            click.echo(f"  low confidence for {name}: check it in the annotator (V shows the "
+                       "camera) and nudge it there")
 
 
 COMMANDS = [check, info, sync]

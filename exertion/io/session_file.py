@@ -29,8 +29,8 @@ from exertion.channels import DEFAULT_CHANNELS, Channel, channel_for
 from exertion.errors import InputError, SessionError
 from exertion.io.atomic import atomic_write_text
 from exertion.io.checks import Checker, shown
-from exertion.session import (EXERCISE_KINDS, LOAD_PLACES, SEXES, SYNC_METHODS, Exercise,
-                              Participant, Session, Sync)
+from exertion.session import (EXERCISE_KINDS, LOAD_PLACES, SEXES, SYNC_METHODS, Camera,
+                              Exercise, Participant, Session, Sync)
 
 SESSION_FILE = "session.toml"
 FORMAT_VERSION = 1
@@ -104,10 +104,29 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
     video = hr_log = motion = motion_work = None
     motion_offset = 0.0
     hr_format = "auto"
+    cameras = []
     media = c.table(data, "media", "media", required=False)
     if media is not None:
-        c.unknown(media, ("video",), "media")
+        c.unknown(media, ("video", "cameras"), "media")
         video = file_field(media, "video", "media.video")
+        cams = media.get("cameras", [])
+        if not isinstance(cams, list) or not all(isinstance(x, dict) for x in cams):
+            c.problem("media.cameras", "expected [[media.cameras]] tables")
+            cams = []
+        for i, cam in enumerate(cams):
+            where = f"media.cameras[{i}]"
+            c.unknown(cam, ("name", "file", "offset_s", "confidence"), where)
+            name = c.string(cam, "name", f"{where}.name")
+            path = file_field(cam, "file", f"{where}.file")
+            if path is None and "file" not in cam:
+                c.problem(f"{where}.file", "missing (the camera's video file)")
+            offset = c.number(cam, "offset_s", f"{where}.offset_s", -86400, 86400,
+                              required=False)
+            conf = c.number(cam, "confidence", f"{where}.confidence", 0, 1, required=False)
+            if name is not None and any(k.name == name for k in cameras):
+                c.problem(f"{where}.name", f"{name!r} is used twice")
+            if name is not None and path is not None:
+                cameras.append(Camera(name, path, offset, conf))
     hr = c.table(data, "heart_rate", "heart_rate", required=False)
     if hr is not None:
         c.unknown(hr, ("log", "format"), "heart_rate")
@@ -159,7 +178,7 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
                    hr_format=hr_format, exercises=exercises, sync=sync, channels=channels,
                    generated=generated,
                    motion=motion, motion_work=motion_work, motion_offset_s=motion_offset or 0.0,
-                   avatar_head=avatar_head, avatar_mapping=avatar_mapping,
+                   avatar_head=avatar_head, avatar_mapping=avatar_mapping, cameras=cameras,
                    format_version=version, title=title)
 
 
@@ -257,7 +276,19 @@ def session_document(session: Session) -> tomlkit.TOMLDocument:
             return str(path)
 
     if session.video:
-        doc.add("media", {"video": rel(session.video)})
+        media = tomlkit.table()
+        media.add("video", rel(session.video))
+        if session.cameras:
+            aot = tomlkit.aot()
+            for cam in session.cameras:
+                t = {"name": cam.name, "file": rel(cam.file)}
+                if cam.offset_s is not None:
+                    t["offset_s"] = cam.offset_s
+                if cam.confidence is not None:
+                    t["confidence"] = cam.confidence
+                aot.append(tomlkit.item(t))
+            media.add("cameras", aot)
+        doc.add("media", media)
     if session.hr_log:
         doc.add("heart_rate", {"log": rel(session.hr_log), "format": session.hr_format})
     sync = {"method": session.sync.method}
@@ -312,6 +343,26 @@ def update_session_file(folder: str | Path, table: str, values: dict) -> None:
             doc[table].pop(k, None)
         else:
             doc[table][k] = v
+    atomic_write_text(path, tomlkit.dumps(doc))
+
+
+def save_camera_offset(folder: str | Path, name: str, offset_s: float,
+                       confidence: float | None) -> None:
+    """Store one camera's offset (and the sound match's confidence, or none
+    for a manual one) in session.toml, keeping the rest as written."""
+    path = Path(folder) / SESSION_FILE
+    doc = tomlkit.parse(path.read_text(encoding="utf-8"))
+    cams = doc.get("media", {}).get("cameras", [])
+    for cam in cams:
+        if cam.get("name") == name:
+            cam["offset_s"] = round(float(offset_s), 6)
+            if confidence is None:
+                cam.pop("confidence", None)
+            else:
+                cam["confidence"] = round(float(confidence), 3)
+            break
+    else:
+        raise InputError(f"{path}: no camera named {name!r} in [[media.cameras]]")
     atomic_write_text(path, tomlkit.dumps(doc))
 
 
