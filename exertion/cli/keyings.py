@@ -111,6 +111,13 @@ def _study_sessions(sessions, study_dir):
     return sessions
 
 
+def _channel_rows(ag) -> None:
+    for ch, r in ag.rows.items():
+        if ch != "overall":
+            click.echo(f"  {ch:15s} {r['mad_pct']:5.1f} %   ICC(2,1) {r['icc2_1']:.2f}   "
+                       f"ICC(3,k) {r['icc3_k']:.2f}   alpha {r['alpha_interval']:.2f}")
+
+
 def _agree_study(study_dir, output, as_json):
     from exertion.analysis.study import study_agreement
     from exertion.io.atomic import atomic_write_text
@@ -130,10 +137,7 @@ def _agree_study(study_dir, output, as_json):
     click.echo(f"{study.folder}: {len(ag.annotators)} annotators, {len(ag.poses)} poses over "
                f"{len(study.sessions)} sessions: mean |difference| {o['mad_pct']:.1f} %, "
                f"ICC(2,1) {o['icc2_1']:.2f}, alpha {o['alpha_interval']:.2f}")
-    for ch, r in ag.rows.items():
-        if ch != "overall":
-            click.echo(f"  {ch:15s} {r['mad_pct']:5.1f} %   ICC(2,1) {r['icc2_1']:.2f}   "
-                       f"ICC(3,k) {r['icc3_k']:.2f}   alpha {r['alpha_interval']:.2f}")
+    _channel_rows(ag)
     click.echo(f"written: {out / 'agreement.json'}")
 
 
@@ -165,10 +169,7 @@ def agree(session, study_dir, pose_name, output, as_json):
     click.echo(f"{len(ag.annotators)} annotators, {len(ag.poses)} poses: mean |difference| "
                f"{o['mad_pct']:.1f} % of the range, ICC(2,1) {o['icc2_1']:.2f}, "
                f"alpha {o['alpha_interval']:.2f}")
-    for ch, r in ag.rows.items():
-        if ch != "overall":
-            click.echo(f"  {ch:15s} {r['mad_pct']:5.1f} %   ICC(2,1) {r['icc2_1']:.2f}   "
-                       f"ICC(3,k) {r['icc3_k']:.2f}   alpha {r['alpha_interval']:.2f}")
+    _channel_rows(ag)
     click.echo(f"report: {out / 'report.html'}")
 
 
