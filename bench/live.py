@@ -23,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from exertion.arkit import ALL, shape_weights  # noqa: E402
+from exertion.arkit import shape_array  # noqa: E402
 from exertion.io.live import VmcEncoder, livelink_packets, shape_values, stream_names  # noqa
 from exertion.pacing import Pacer  # noqa: E402
 from exertion.trainer.crowd import Crowd  # noqa: E402
@@ -53,9 +53,7 @@ def synthesis(n: int, frames: int):
         cols = {c: w[:, i] for i, c in enumerate(model.channels)}
         vals = np.column_stack([np.clip(sum(wt * cols[c] for c, wt in weights[nm]), 0, 1)
                                 for nm in names])
-        arkit = np.zeros((n, len(ALL)), np.float32)
-        for name, col in shape_weights(cols).items():
-            arkit[:, ALL.index(name)] = col
+        arkit = shape_array(cols)
         bundles = enc.bundles(vals)
         packets = livelink_packets(arkit, f, 60, subjects)
         t1 = time.perf_counter()

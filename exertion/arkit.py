@@ -48,3 +48,15 @@ def shape_weights(values: dict) -> dict:
             out[shape] = out.get(shape, 0.0) + w * np.asarray(value, dtype=float)
     return {k: np.minimum(v, 1.0) if np.ndim(v) else float(min(v, 1.0))
             for k, v in out.items()}
+
+
+def shape_array(values: dict) -> np.ndarray:
+    """shape_weights in ALL's order: (..., 61) for channel values that are
+    numbers (one row) or arrays (a row per frame or character); 0 where no
+    channel drives a shape."""
+    shapes = shape_weights(values)
+    lead = np.broadcast_shapes(*(np.shape(v) for v in values.values())) if values else ()
+    out = np.zeros(lead + (len(ALL),))
+    for name, v in shapes.items():
+        out[..., ALL.index(name)] = v
+    return out

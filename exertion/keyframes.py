@@ -29,6 +29,13 @@ class KeySet:
     note: str = ""
 
 
+def frame_times(lo: float, hi: float, fps: float, end: bool = True) -> np.ndarray:
+    """Every frame from lo to hi at fps (and hi itself with ``end``)."""
+    n = int(np.floor((hi - lo) * fps + 1e-9)) + 1
+    times = lo + np.arange(n) / fps
+    return np.unique(np.concatenate([times, [hi]])) if end else times
+
+
 def _slopes(track, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(left, right) derivatives of a track's curve at times t (0 where the
     end values hold)."""
@@ -74,9 +81,7 @@ def combine(tracks: dict, weights: dict[str, list[tuple[str, float]]],
     times = np.unique(np.concatenate(keyed)) if keyed else np.zeros(1)
     note = ""
     if Interpolation.STEP in modes and len(modes) > 1:
-        lo, hi = times[0], times[-1]
-        n = int(np.floor((hi - lo) * fps + 1e-9)) + 1
-        times = np.unique(np.concatenate([lo + np.arange(n) / fps, [hi]]))
+        times = frame_times(times[0], times[-1], fps)
         kind = "LINEAR"
         note = "step and smooth channels together: sampled on every frame"
     elif modes == {Interpolation.STEP}:
@@ -135,8 +140,6 @@ def every_frame(ks: KeySet, fps: float) -> KeySet:
     """The same curves keyed on every frame (LINEAR): exact at frames in a
     client that ignores cubic tangents (Blender's glTF importer gives
     CUBICSPLINE weights automatic handles), and what FBX bakes anyway."""
-    lo, hi = ks.times[0], ks.times[-1]
-    n = int(np.floor((hi - lo) * fps + 1e-9)) + 1
-    times = np.unique(np.concatenate([lo + np.arange(n) / fps, [hi]]))
+    times = frame_times(ks.times[0], ks.times[-1], fps)
     return KeySet(times, {k: hermite(ks, k, times) for k in ks.values}, "LINEAR",
                   note=ks.note)

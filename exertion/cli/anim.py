@@ -61,7 +61,7 @@ def anim(source, output, head_path, mapping, annotator, fps, every_frame):
     exertion anim curves.csv -o take.csv     (Live Link Face, for Unreal)
     """
     from exertion.interpolation import sample
-    from exertion.keyframes import combine
+    from exertion.keyframes import combine, frame_times
     from exertion.keyframes import every_frame as frames_keys
 
     src = Path(source)
@@ -83,7 +83,7 @@ def anim(source, output, head_path, mapping, annotator, fps, every_frame):
 
         lo = min(tr.times[0] for tr in keyed.values())
         hi = max(tr.times[-1] for tr in keyed.values())
-        times = lo + np.arange(int(np.floor((hi - lo) * fps + 1e-9)) + 1) / fps
+        times = frame_times(lo, hi, fps, end=False)
         curves = {c: sample(tr.times, tr.values, times, tr.interpolation)
                   for c, tr in keyed.items()}
         write_livelink_csv(times, curves, out, fps)

@@ -57,7 +57,7 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
     exertion live walk.bvh --age 30 --sex f --height 1.7 --weight 60 \\
         --training-level 5 --vmc 127.0.0.1:39539
     """
-    from exertion.arkit import ALL, shape_weights
+    from exertion.arkit import shape_array
     from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packet,
                                   parse_address, shape_values, stream_names)
     from exertion.pacing import Pacer
@@ -97,9 +97,7 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
         raise InputError(f"--names {names}: none of the model's channels "
                          f"({', '.join(channels)}) has a name there")
     encoder = VmcEncoder(shape_names)
-    arkit = np.zeros((n, len(ALL)))
-    for name, col in shape_weights({c: curves[:, i] for i, c in enumerate(channels)}).items():
-        arkit[:, ALL.index(name)] = col
+    arkit = shape_array({c: curves[:, i] for i, c in enumerate(channels)})
     try:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     except OSError as e:
@@ -147,18 +145,30 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
                f"{pacer.late} late" + (f", {errors} not delivered" if errors else ""), err=True)
 
 
+def _crowd(characters, model_dir, expressivity, training_level, age, sex, height, weight,
+           rcn0):
+    """(model, Crowd of that many characters of one body) for the live modes."""
+    from exertion.cli.params import height_cm, parse_expressivity
+    from exertion.trainer.crowd import Crowd
+    from exertion.trainer.modelfile import load_model
+    from exertion.trainer.predict import load_default_model
+
+    model = load_model(model_dir) if model_dir else load_default_model()
+    gains = parse_expressivity(expressivity, model.channels)
+    gain = None if gains is None else [gains.get(c, 1.0) for c in model.channels]
+    return model, Crowd(model, np.full(characters, float(training_level)), age,
+                        sex in ("m", "male"), height_cm(height), weight, gain, rcn0)
+
+
 def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir, age, sex,
                  height, weight, training_level, expressivity, loads, rcn0):
     """A VMC performer's skeleton in, the face out for every pose received."""
-    from exertion.arkit import ALL, shape_weights
-    from exertion.cli.params import height_cm, parse_expressivity, parse_loads
+    from exertion.arkit import shape_array
+    from exertion.cli.params import height_cm, parse_loads
     from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packet,
                                   parse_address, shape_values, stream_names)
     from exertion.io.vmc_in import VmcReceiver
-    from exertion.trainer.crowd import Crowd
     from exertion.trainer.live_power import LivePower
-    from exertion.trainer.modelfile import load_model
-    from exertion.trainer.predict import load_default_model
 
     if not motion_from.startswith("vmc://"):
         raise InputError(f"--motion-from {motion_from}: expected vmc://[HOST]:PORT")
@@ -167,13 +177,11 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
         vmc = f"127.0.0.1:{VMC_PORT}"
     vmc_addr = parse_address(vmc, VMC_PORT, "--vmc") if vmc else None
     ll_addr = parse_address(livelink, LIVELINK_PORT, "--livelink") if livelink else None
-    model = load_model(model_dir) if model_dir else load_default_model()
-    gains = parse_expressivity(expressivity, model.channels)
-    gain = None if gains is None else [gains.get(c, 1.0) for c in model.channels]
-    h_cm = height_cm(height)
+    model, crowd = _crowd(1, model_dir, expressivity, training_level, age, sex, height, weight,
+                          rcn0)
     male = sex in ("m", "male")
-    crowd = Crowd(model, [float(training_level)], age, male, h_cm, weight, gain, rcn0)
-    power = LivePower(h_cm / 100, weight, "male" if male else "female", parse_loads(loads))
+    power = LivePower(height_cm(height) / 100, weight, "male" if male else "female",
+                      parse_loads(loads))
     name_map = stream_names(names)
     shape_names = list(shape_values(name_map, {c: 0.5 for c in model.channels}))
     encoder = VmcEncoder(shape_names)
@@ -206,10 +214,8 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
                     row = shape_values(name_map, values)
                     out.sendto(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
                 if ll_addr is not None:
-                    arkit = np.zeros(len(ALL))
-                    for name, v in shape_weights(values).items():
-                        arkit[ALL.index(name)] = v
-                    out.sendto(livelink_packet(arkit, sent, 1.0 / dt, subject), ll_addr)
+                    out.sendto(livelink_packet(shape_array(values), sent, 1.0 / dt, subject),
+                               ll_addr)
                 sent += 1
     except KeyboardInterrupt:
         pass
@@ -224,24 +230,17 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
 def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, subject,
                 model_dir, age, sex, height, weight, training_level, expressivity, rcn0):
     """A game's power in (OSC), every character's face out each tick."""
-    from exertion.arkit import ALL, shape_weights
-    from exertion.cli.params import height_cm, parse_expressivity
+    from exertion.arkit import shape_array
     from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packets,
                                   parse_address, shape_values, stream_names)
     from exertion.io.power_link import PowerLink, channels_message, weights_bundle
     from exertion.pacing import Pacer
-    from exertion.trainer.crowd import Crowd
-    from exertion.trainer.modelfile import load_model
-    from exertion.trainer.predict import load_default_model
 
     if not power_from.startswith("osc://"):
         raise InputError(f"--power-from {power_from}: expected osc://[HOST]:PORT")
     host, port = parse_address(power_from[len("osc://"):], 0, "--power-from")
-    model = load_model(model_dir) if model_dir else load_default_model()
-    gains = parse_expressivity(expressivity, model.channels)
-    gain = None if gains is None else [gains.get(c, 1.0) for c in model.channels]
-    crowd = Crowd(model, np.full(characters, float(training_level)), age, sex in ("m", "male"),
-                  height_cm(height), weight, gain, rcn0)
+    model, crowd = _crowd(characters, model_dir, expressivity, training_level, age, sex,
+                          height, weight, rcn0)
     try:
         link = PowerLink(host, port, characters)
     except OSError as e:
@@ -277,10 +276,7 @@ def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, su
                 row = shape_values(name_map, {c: v[0] for c, v in cols.items()})
                 out.sendto(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
             if ll_addr is not None:
-                arkit = np.zeros((characters, len(ALL)))
-                for name, col in shape_weights(cols).items():
-                    arkit[:, ALL.index(name)] = col
-                for row in livelink_packets(arkit, tick, rate, subjects):
+                for row in livelink_packets(shape_array(cols), tick, rate, subjects):
                     out.sendto(row.tobytes(), ll_addr)
             tick += 1
     except KeyboardInterrupt:

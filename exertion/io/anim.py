@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exertion.arkit import ALL, shape_weights
+from exertion.arkit import ALL, shape_array
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_text
 from exertion.keyframes import KeySet
@@ -78,12 +78,11 @@ def timecode(t: float, fps: float) -> str:
 def write_livelink_csv(times: np.ndarray, channels: dict[str, np.ndarray], path,
                        fps: float) -> Path:
     """One row per frame time; ARKit shapes the channels drive, the rest 0."""
-    shapes = shape_weights(channels)
-    cols = [np.asarray(shapes.get(name, np.zeros(len(times))), float) for name in ALL]
+    rows = shape_array(channels)
     lines = ["Timecode,BlendShapeCount," + ",".join(ALL)]
-    for i, t in enumerate(times):
+    for t, row in zip(times, rows):
         lines.append(f"{timecode(float(t), fps)},{len(ALL)}," +
-                     ",".join(f"{c[i]:.6g}" for c in cols))
+                     ",".join(f"{v:.6g}" for v in row))
     atomic_write_text(path, "\n".join(lines) + "\n")
     return Path(path)
 

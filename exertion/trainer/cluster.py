@@ -21,16 +21,13 @@ class SearchPlace:
         self.where = where
         self.seconds: dict[str, float] = {}
 
+    @contextlib.contextmanager
     def timed(self, part: str):
-        place = self
-
-        class _T:
-            def __enter__(self):
-                self.t = time.perf_counter()
-
-            def __exit__(self, *exc):
-                place.seconds[part] = place.seconds.get(part, 0.0) + time.perf_counter() - self.t
-        return _T()
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[part] = self.seconds.get(part, 0.0) + time.perf_counter() - t
 
     def to_dict(self) -> dict:
         return {"where": self.where, "seconds": {k: round(v, 3) for k, v in self.seconds.items()}}
