@@ -154,7 +154,9 @@ def main():
     print(f"a VMC performer's pose -> power (live biomechanics on a 0.25 s window): p50 "
           f"{np.percentile(ms_pose, 50):.1f} ms, p95 {np.percentile(ms_pose, 95):.1f} ms per "
           f"pose, against {offline:.2f} ms per frame offline on the whole take "
-          f"({np.percentile(ms_pose, 50) / offline:.0f}x: the window is recomputed each pose)")
+          f"({np.percentile(ms_pose, 50) / offline:.0f}x: the window is recomputed each pose); "
+          f"goal p95 <= 16.7 ms (a 60 Hz performer): "
+          f"{'met' if np.percentile(ms_pose, 95) <= 1000 / 60 else 'MISSED'}")
     late, naive = pacing(a.seconds)
     print(f"pacing one character at 60 Hz for {a.seconds:g} s: lateness p50 "
           f"{np.percentile(late, 50):.2f} ms, p95 {np.percentile(late, 95):.2f} ms, max "

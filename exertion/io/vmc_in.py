@@ -66,6 +66,10 @@ class VmcReceiver:
 
     def __init__(self, host: str, port: int, clock=time.perf_counter):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # room for a few seconds of poses (a 55-bone pose is about 2 KB), so a
+        # pause of the receiving loop delays faces rather than losing poses;
+        # the system may grant less
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind((host, port))
         self.sock.setblocking(False)
         self.clock = clock

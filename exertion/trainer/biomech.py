@@ -136,22 +136,29 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
     glitch = np.zeros(n, bool)
     com = np.zeros((n, 3))
     joint_of = dict(sk.orient)
+    segs = []
     for seg, side, a, b in segments_of(points):
-        _, _, mass_pct, cm_pct, radii = DE_LEVA[seg]
-        m = weight_kg * mass_pct[k] / 100.0
-        pa, pb = tr[a], tr[b]
-        L = np.linalg.norm(pb - pa, axis=1)
-        c = pa + (cm_pct[k] / 100.0) * (pb - pa)
-        v = _savgol(c, dt)
-        speed = np.linalg.norm(v, axis=1)
-        limit = SPEED_LIMIT.get(seg, LIMB_LIMIT)
-        glitch |= speed > limit
         # orientation: the global rotation of the joint at the segment's upper end
         j = joint_of.get(a) if seg not in ("head",) else joint_of.get(b)
         if j is None:
             j = joint_of.get(b, 0)
-        R = rot[j]                                    # (3, 3, n)
-        dR = _savgol(R.reshape(9, n).T, dt).T.reshape(3, 3, n)
+        c = tr[a] + (DE_LEVA[seg][3][k] / 100.0) * (tr[b] - tr[a])
+        segs.append((seg, side, a, b, c, rot[j]))
+    # one filter over every segment's centre and rotation: the same values as
+    # filtering each on its own, at a fraction of the calls (the live mode runs
+    # this for every pose received)
+    d = _savgol(np.concatenate([np.concatenate([c, R.reshape(9, n).T], axis=1)
+                                for *_, c, R in segs], axis=1), dt) if segs else None
+    for i, (seg, side, a, b, c, R) in enumerate(segs):
+        _, _, mass_pct, _cm, radii = DE_LEVA[seg]
+        m = weight_kg * mass_pct[k] / 100.0
+        pa, pb = tr[a], tr[b]
+        L = np.linalg.norm(pb - pa, axis=1)
+        v = d[:, 12 * i:12 * i + 3]
+        speed = np.linalg.norm(v, axis=1)
+        limit = SPEED_LIMIT.get(seg, LIMB_LIMIT)
+        glitch |= speed > limit
+        dR = d[:, 12 * i + 3:12 * i + 12].T.reshape(3, 3, n)
 
         def Wc(i, k):  # (dR R^T)[i, k]
             return dR[i, 0] * R[k, 0] + dR[i, 1] * R[k, 1] + dR[i, 2] * R[k, 2]

@@ -33,6 +33,9 @@ class LivePower:
         self.poses: list = []
         self.skeleton = None
         self.notes: list[str] = []
+        # the derivative filters' module takes half a second to import: here,
+        # before the performer starts, not on the first pose (which it would delay)
+        import scipy.signal  # noqa: F401
 
     def push(self, pose) -> tuple[float, float]:
         """(power W at this pose, seconds since the previous pose)."""
