@@ -45,7 +45,7 @@ def _open(folder, head_name, baseline):
     from PySide6.QtWidgets import QApplication
 
     from exertion.annotator import workers
-    from exertion.annotator.app import build_window
+    from exertion.annotator.app import SETTLE_AFTER_MS, build_window, settle_memory
     from exertion.viewer.render import HeadRenderer
 
     if baseline:
@@ -61,6 +61,7 @@ def _open(folder, head_name, baseline):
     w, _ = build_window(folder, "bench", head=head)
     w.resize(1366, 740)
     w.show()
+    QTimer.singleShot(SETTLE_AFTER_MS, settle_memory)      # as `exertion annotate` does
     probe = {"last": time.perf_counter(), "gap": 0.0}
 
     def beat():

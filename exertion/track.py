@@ -54,6 +54,7 @@ class Track:
             t, v = t[last], v[last]
         self._t = t
         self._v = v
+        self.revision = 0       # bumped by every change: views redraw only what changed
 
     # -- reading ---------------------------------------------------------
     @property
@@ -128,6 +129,7 @@ class Track:
             raise KeyError(f"no key at {missing:.6f} s")
         self._t = np.delete(self._t, idx)
         self._v = np.delete(self._v, idx)
+        self.revision += 1
 
     def _insert(self, times: np.ndarray, values: np.ndarray) -> None:
         if len(times) == 0:
@@ -144,3 +146,4 @@ class Track:
         at = np.searchsorted(self._t, times)
         self._t = np.insert(self._t, at, times)
         self._v = np.insert(self._v, at, values)
+        self.revision += 1

@@ -261,3 +261,74 @@ def test_a_long_keying_draws_a_bounded_number_of_markers_and_keeps_its_peaks(qtb
     tl.getPlotItem().setXRange(1330, 1336, padding=0)   # zoomed in: every key, exactly
     tl.set_tracks(tracks)
     assert len(tl.keys["brows"].data) == 6 * 30 + 1
+
+
+def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
+    """The curves stroke only the strip the playhead uncovers: after a sweep
+    of partial repaints the window's pixels are those of a full repaint, and
+    an edit sets only the edited channel's curve again."""
+    from PySide6.QtGui import QImage
+    from PySide6.QtWidgets import QApplication
+
+    from exertion.annotator.timeline import Timeline
+    from exertion.channels import DEFAULT_CHANNELS
+    from exertion.track import Track
+
+    rng = np.random.default_rng(0)
+    tl = Timeline(DEFAULT_CHANNELS, 120.0, 30.0)
+    qtbot.addWidget(tl)
+    tl.resize(900, 300)
+    tl.show()
+    tracks = {c.id: Track(np.sort(rng.uniform(0, 120, 80)), rng.uniform(0, 1, 80))
+              for c in DEFAULT_CHANNELS}
+    tl.set_tracks(tracks)
+    app = QApplication.instance()
+
+    def shown():
+        app.processEvents()
+        q = app.primaryScreen().grabWindow(tl.winId()).toImage()
+        q = q.convertToFormat(QImage.Format.Format_RGB32)
+        return np.array(q.constBits()).reshape(q.height(), q.width(), 4)[..., :3].copy()
+
+    qtbot.waitUntil(lambda: shown().std() > 0, timeout=5000)
+    for t in np.arange(5.0, 40.0, 0.07):
+        tl.set_playhead(float(t))
+        app.processEvents()
+    tl.set_playhead(50.0)
+    swept = shown()
+    tl.viewport().repaint()
+    whole = shown()
+    assert (np.abs(swept.astype(int) - whole.astype(int)).sum(axis=2) > 0).sum() == 0
+    # the curve of a linear channel is its keys, held flat beyond them
+    x, y = tl.curves["brows"].getData()
+    tr = tracks["brows"]
+    inside = (tr.times >= x[0]) & (tr.times <= x[-1])
+    assert np.allclose(np.interp(tr.times[inside], x, y), tr.values[inside])
+    # an edit on one channel sets that channel's curve only
+    before = {c: tl.curves[c].getData()[0] for c in tl.curves}
+    tracks["brows"]._insert(np.array([30.01]), np.array([0.5]))
+    tl.set_tracks(tracks)
+    after = {c: tl.curves[c].getData()[0] for c in tl.curves}
+    assert [c for c in after if after[c] is not before[c]] == ["brows"]
+
+
+def test_settling_hides_what_is_alive_from_the_collector_and_still_collects_new_garbage():
+    import gc
+    import weakref
+
+    from exertion.annotator.app import settle_memory
+
+    class Node:
+        pass
+
+    try:
+        settle_memory()
+        assert gc.get_freeze_count() > 1000          # the start-up's objects
+        a = Node()
+        a.me = a                                     # a cycle made after settling
+        gone = weakref.ref(a)
+        del a
+        gc.collect()
+        assert gone() is None
+    finally:
+        gc.unfreeze()

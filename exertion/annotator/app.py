@@ -6,6 +6,7 @@ screenshot is saved and the program ends, so scripts and CI can run it.
 
 from __future__ import annotations
 
+import gc
 import getpass
 import os
 import re
@@ -64,6 +65,19 @@ def configure_process() -> None:
 
     pg.setConfigOptions(antialias=False)
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+
+SETTLE_AFTER_MS = 2000
+
+
+def settle_memory() -> None:
+    """Once the window is up, everything alive then (Qt's, numpy's and
+    pyqtgraph's objects, the head: about 200,000) is moved out of the
+    garbage collector's sight. A full collection over them took 50-90 ms on
+    the UI thread, among the longest stalls while keying; what is made later
+    is still collected. Opening another session lets them go again."""
+    gc.collect()
+    gc.freeze()
 
 
 def build_window(session_dir, annotator: str, poses_name: str | None = None,
@@ -217,6 +231,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
         app.setQuitOnLastWindowClosed(False)
         old_folder = old.session.folder
         old.close()
+        gc.unfreeze()               # the old window's objects may go now
         for target in (folder, old_folder):
             devs = Devices()
             devs.start()
@@ -230,6 +245,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
                 continue
             new.open_session.connect(open_other)
             new.show()
+            QTimer.singleShot(SETTLE_AFTER_MS, settle_memory)
             for m in msgs:
                 new.show_banner(m)
             if target != folder:
@@ -242,6 +258,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
 
     window.open_session.connect(open_other)
     window.show()
+    QTimer.singleShot(SETTLE_AFTER_MS, settle_memory)
     for m in messages:
         print(m)
     if quit_after is not None:

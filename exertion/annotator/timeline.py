@@ -14,7 +14,9 @@ import html
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtGui import QColor
+from PySide6.QtGui import QColor, QPainter
+from PySide6.QtWidgets import QGraphicsItem
+from exertion.interpolation import Interpolation
 from exertion.trainer.ghost import scaled
 
 
@@ -88,6 +90,48 @@ class _Keys(pg.ScatterPlotItem):
             self._drag = None
             self.timeline.finish_move(d.x(), d.y())
         ev.accept()
+
+
+class _Curve(pg.PlotCurveItem):
+    """A solid curve that strokes only the part the view repaints. Each move
+    of the playhead repaints a strip a few pixels wide, and stroking all
+    1,500 segments of each curve for it took the UI thread about a
+    millisecond per curve. Dashed pens (their pattern would restart at the
+    strip) and anything with gaps are drawn whole, as pyqtgraph does."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
+
+    def paint(self, p, opt, widget):
+        x, y, pen = self.xData, self.yData, self.opts["pen"]
+        if (x is None or len(x) < 2 or pen.style() != Qt.PenStyle.SolidLine
+                or self.opts["shadowPen"] is not None or self.opts["fillLevel"] is not None):
+            return super().paint(p, opt, widget)
+        # from a point a few pixels outside the strip on each side, so that
+        # the pen's end caps fall outside it and the strip matches the whole
+        m = p.transform()
+        pad = 4.0 / max(abs(m.m11()), 1e-12) if m.isAffine() else 0.0
+        r = opt.exposedRect
+        a = max(int(np.searchsorted(x, r.left() - pad, side="right")) - 1, 0)
+        b = min(int(np.searchsorted(x, r.right() + pad, side="left")) + 1, len(x))
+        if b - a < 2:
+            return
+        xs, ys = x[a:b], y[a:b]
+        if not (np.isfinite(xs).all() and np.isfinite(ys).all()):
+            return super().paint(p, opt, widget)
+        # stroked in device pixels: a wide pen stroked through the view's
+        # scaling costs several times as much
+        if m.isAffine():
+            xs, ys = (m.m11() * xs + m.m21() * ys + m.dx(),
+                      m.m12() * xs + m.m22() * ys + m.dy())
+            p.save()
+            p.resetTransform()
+        p.setRenderHint(QPainter.RenderHint.Antialiasing, self.opts["antialias"])
+        p.setPen(pen)
+        p.drawPolyline(pg.functions.arrayToQPolygonF(xs, ys))
+        if m.isAffine():
+            p.restore()
 
 
 class _Proposal(pg.PlotCurveItem):
@@ -167,10 +211,12 @@ class Timeline(pg.PlotWidget):
         self.curves = {}
         self.keys = {}
         self._tracks = {}
+        self._drawn = {}            # channel -> what its curve and keys show
         self._pens = {ch.id: (pg.mkPen(ch.colour, width=2), pg.mkPen(ch.colour, width=1))
                       for ch in channels}
         for ch in channels:
-            self.curves[ch.id] = p.plot([], [], pen=self._pens[ch.id][0], name=ch.label)
+            self.curves[ch.id] = _Curve(pen=self._pens[ch.id][0])
+            p.addItem(self.curves[ch.id])
             k = _Keys(self, ch)
             p.addItem(k)
             self.keys[ch.id] = k
@@ -338,6 +384,13 @@ class Timeline(pg.PlotWidget):
         for cid, tr in self._tracks.items():
             if cid not in self.curves:
                 continue
+            # a channel left as it was drawn is not set again: setting it
+            # repaints its items, and an edit changes one channel
+            drawn = (tr, tr.revision, tr.interpolation, x0, x1)
+            was = self._drawn.get(cid)
+            if was is not None and was[0] is tr and was[1:] == drawn[1:]:
+                continue
+            self._drawn[cid] = drawn
             if len(tr) == 0:
                 self.curves[cid].setData([], [])
                 self.keys[cid].setData([], [])
@@ -352,7 +405,11 @@ class Timeline(pg.PlotWidget):
             # value is held, and the avatar shows it, so the curve says so;
             # every key's corner is drawn while there are few enough
             curve = self.curves[cid]
-            if b - a <= CURVE_POINTS:
+            if b - a <= CURVE_POINTS and tr.interpolation is Interpolation.LINEAR:
+                # exact and light: straight between keys, held at the ends
+                tt = np.concatenate(([x0], times[a:b], [x1]))
+                curve.setData(tt, tr.sample(tt), pen=self._pens[cid][0])
+            elif b - a <= CURVE_POINTS:
                 tt = np.union1d(t, times[a:b])
                 curve.setData(tt, tr.sample(tt), pen=self._pens[cid][0])
             else:           # a thin pen: wide lines cost a software rasteriser dearly
