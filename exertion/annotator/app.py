@@ -75,8 +75,9 @@ def settle_memory() -> None:
     pyqtgraph's objects, the head: about 200,000) is moved out of the
     garbage collector's sight. A full collection over them took 50-90 ms on
     the UI thread, among the longest stalls while keying; what is made later
-    is still collected. Opening another session lets them go again."""
-    gc.collect()
+    is still collected. Opening another session lets them go again. No
+    collection first: it would be that very stall (the few cycles already
+    garbage stay, once)."""
     gc.freeze()
 
 
