@@ -57,6 +57,27 @@ class _Keys(pg.ScatterPlotItem):
         self.timeline = timeline
         self.channel = channel.id
         self._drag = None
+        self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
+
+    def paint(self, p, opt, widget):
+        """Only the markers in the strip a repaint asks for (as `_Curve`
+        does): pyqtgraph's own drawing, over the keys near the strip."""
+        x, m = self.data["x"], p.transform()
+        if len(x) < 2 or not m.isAffine() or not self.opts["pxMode"]:
+            return super().paint(p, opt, widget)
+        pad = (self.opts["size"] + 4.0) / max(abs(m.m11()), 1e-12)
+        r = opt.exposedRect
+        a, b = np.searchsorted(x, [r.left() - pad, r.right() + pad])
+        if b <= a:
+            return
+        if b - a == len(x):
+            return super().paint(p, opt, widget)
+        whole = self.data
+        self.data = whole[a:b]
+        try:
+            super().paint(p, opt, widget)
+        finally:
+            self.data = whole
 
     def mouseClickEvent(self, ev):
         pts = self.pointsAt(ev.pos())
