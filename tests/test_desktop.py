@@ -264,9 +264,9 @@ def test_a_long_keying_draws_a_bounded_number_of_markers_and_keeps_its_peaks(qtb
 
 
 def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
-    """The curves stroke only the strip the playhead uncovers: after a sweep
-    of partial repaints the window's pixels are those of a full repaint, and
-    an edit sets only the edited channel's curve again."""
+    """The curves and key markers draw only the strip the playhead uncovers:
+    after a sweep of partial repaints the window's pixels are those of a full
+    repaint, and an edit sets only the edited channel's curve again."""
     from PySide6.QtGui import QImage
     from PySide6.QtWidgets import QApplication
 
