@@ -144,9 +144,9 @@ def energies(motion: Motion, height_m: float, weight_kg: float, sex: str,
             j = joint_of.get(b, 0)
         c = tr[a] + (DE_LEVA[seg][3][k] / 100.0) * (tr[b] - tr[a])
         segs.append((seg, side, a, b, c, rot[j]))
-    # one filter over every segment's centre and rotation: the same values as
-    # filtering each on its own, at a fraction of the calls (the live mode runs
-    # this for every pose received)
+    # one filter over every segment's centre and rotation: the values of
+    # filtering each on its own (the edge frames' polynomial fits agree to
+    # rounding), at a 28th of the calls; the live mode runs this every pose
     d = _savgol(np.concatenate([np.concatenate([c, R.reshape(9, n).T], axis=1)
                                 for *_, c, R in segs], axis=1), dt) if segs else None
     for i, (seg, side, a, b, c, R) in enumerate(segs):
