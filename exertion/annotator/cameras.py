@@ -5,8 +5,9 @@ session.toml as a manual one."""
 
 from __future__ import annotations
 
-from PySide6.QtWidgets import QDoubleSpinBox, QHBoxLayout, QLabel, QPushButton, QWidget
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QWidget
 
+from exertion.annotator.syncpanel import add_nudges, seconds_box
 from exertion.errors import InputError
 
 
@@ -63,20 +64,10 @@ class CameraNudge(QWidget):
         lay.setContentsMargins(0, 0, 0, 0)
         self.label = QLabel()
         lay.addWidget(self.label)
-        self.offset = QDoubleSpinBox()
-        self.offset.setRange(-86400, 86400)
-        self.offset.setDecimals(4)
-        self.offset.setSingleStep(0.01)
-        self.offset.setSuffix(" s")
-        self.offset.setKeyboardTracking(False)
+        self.offset = seconds_box(4)
         self.offset.valueChanged.connect(self._typed)
         lay.addWidget(self.offset)
-        for text, frames, secs in (("−1 frame", -1, 0), ("−10 ms", 0, -0.01),
-                                   ("+10 ms", 0, 0.01), ("+1 frame", 1, 0)):
-            b = QPushButton(text)
-            b.setFocusPolicy(b.focusPolicy().NoFocus)
-            b.clicked.connect(lambda _=False, f=frames, s=secs: self.nudge(f, s))
-            lay.addWidget(b)
+        add_nudges(lay, self.nudge)
         self.state = QLabel()
         lay.addWidget(self.state)
         lay.addStretch()

@@ -16,6 +16,30 @@ from exertion.io.sync import detect_beep
 from exertion.session import Sync
 
 
+def seconds_box(decimals: int) -> QDoubleSpinBox:
+    """An offset in seconds, typed or stepped; a typed value counts once
+    it is finished, not at every digit."""
+    box = QDoubleSpinBox()
+    box.setRange(-86400, 86400)
+    box.setDecimals(decimals)
+    box.setSingleStep(0.01)
+    box.setSuffix(" s")
+    box.setKeyboardTracking(False)
+    return box
+
+
+def add_nudges(lay, nudge) -> None:
+    """The -1 frame, -10 ms, +10 ms, +1 frame buttons; each calls
+    ``nudge(frames, seconds)``. They take no focus, so the keys stay the
+    transport's."""
+    for text, frames, secs in (("−1 frame", -1, 0), ("−10 ms", 0, -0.01),
+                               ("+10 ms", 0, 0.01), ("+1 frame", 1, 0)):
+        b = QPushButton(text)
+        b.setFocusPolicy(b.focusPolicy().NoFocus)
+        b.clicked.connect(lambda _=False, f=frames, s=secs: nudge(f, s))
+        lay.addWidget(b)
+
+
 class SyncPanel(QWidget):
     changed = Signal(object)       # the new Sync
     recorded = Signal(object, object, str)  # before, after, what: a change to undo
@@ -30,19 +54,9 @@ class SyncPanel(QWidget):
         lay = QHBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addWidget(QLabel("HR sync: beep at"))
-        self.offset = QDoubleSpinBox()
-        self.offset.setRange(-86400, 86400)
-        self.offset.setDecimals(3)
-        self.offset.setSingleStep(0.01)
-        self.offset.setSuffix(" s")
-        self.offset.setKeyboardTracking(False)
+        self.offset = seconds_box(3)
         lay.addWidget(self.offset)
-        for text, step in (("−1 frame", -1 / fps), ("−10 ms", -0.01), ("+10 ms", 0.01),
-                           ("+1 frame", 1 / fps)):
-            b = QPushButton(text)
-            b.setFocusPolicy(b.focusPolicy().NoFocus)
-            b.clicked.connect(lambda _=False, s=step: self.nudge(s))
-            lay.addWidget(b)
+        add_nudges(lay, lambda frames, secs: self.nudge(frames / fps + secs))
         self.detect_button = QPushButton("find the beep")
         self.detect_button.clicked.connect(self.detect)
         lay.addWidget(self.detect_button)
