@@ -1,8 +1,9 @@
 """Avatar rendering speed: ms per frame at 512x512, pose changing every frame.
 
-Goal (issue 3): default head <= 33 ms a frame here; the ICT head reported,
-and the textured Rocketbox avatar beside the same head without its texture
-(issue 19: what texturing costs).
+Goal (issue 3): default head <= 33 ms a frame here (the built-in MakeHuman
+head; the procedural sample face beside it); the ICT head reported,
+and the textured Rocketbox avatar beside the same head without its normal
+map and without any texture (issue 19: what texturing and bumps cost).
 Baselines in the same run: morph targets deformed in numpy with the vertex
 buffer uploaded per pose (the renderer before issue 18), and pyrender's
 stock configuration (its PBR shader and 4x multisampling). The light mesh
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exertion.viewer.load import default_head
 from exertion.viewer.procedural import build_head
 from exertion.viewer.render import HeadRenderer
 
@@ -44,7 +46,7 @@ def measure(head, detail="full", **kw):
 
 
 def main():
-    heads = [("default head", build_head())]
+    heads = [("default head", default_head()), ("procedural", build_head())]
     if ICT.exists():
         from exertion.viewer.gltf import load_gltf
 
@@ -57,11 +59,17 @@ def main():
         from exertion.viewer.gltf import load_gltf
 
         textured = load_gltf(ROCKETBOX)
-        plain = copy.copy(textured)             # the same head without its texture: baseline
-        plain.parts = [copy.copy(p) for p in textured.parts]
-        for p in plain.parts:
-            p.texture, p.uv = None, None
-        heads += [("Rocketbox", textured), ("Rocketbox plain", plain)]
+
+        def without(**fields):                  # the same head with less: baselines
+            h = copy.copy(textured)
+            h.parts = [copy.copy(p) for p in textured.parts]
+            for p in h.parts:
+                for k, v in fields.items():
+                    setattr(p, k, v)
+            return h
+
+        heads += [("Rocketbox", textured), ("Rocketbox no bumps", without(normal_texture=None)),
+                  ("Rocketbox plain", without(texture=None, normal_texture=None, uv=None))]
     print("ms per frame at 512x512, a new pose every frame (median / p95)")
     for name, head in heads:
         ours = measure(head)
@@ -71,7 +79,7 @@ def main():
         goal = ""
         if name == "default head":
             goal = "   goal <= 33 ms: " + ("met" if ours[0] <= 33 else "MISSED")
-        print(f"  {name:15s} {head.vertex_count:6d} vertices: GPU morph {ours[0]:5.1f} / "
+        print(f"  {name:18s} {head.vertex_count:6d} vertices: GPU morph {ours[0]:5.1f} / "
               f"{ours[1]:5.1f} ms, light mesh {light[0]:5.1f} / {light[1]:5.1f} ms | numpy "
               f"morph {numpy_[0]:5.1f} / {numpy_[1]:5.1f} ms ({numpy_[0] / ours[0]:.2f}x, light "
               f"{numpy_[0] / light[0]:.2f}x) | pyrender stock {stock[0]:5.1f} / {stock[1]:5.1f}"

@@ -72,8 +72,10 @@ class Maker:
 
 def textured_quad(path, *, image=None, image_uri=None, mime="image/png", alpha_mode=None,
                   cutoff=None, transform=None, sampler=None, required=None, base=None,
-                  save_json=False, buffer_uri=None):
-    """The quad with its texture embedded (or at ``image_uri``); returns path."""
+                  save_json=False, buffer_uri=None, normal_map=None, normal=None):
+    """The quad with its texture embedded (or at ``image_uri``); returns path.
+    ``normal_map``: PNG bytes of a normal texture; ``normal``: one vertex
+    normal for all four corners."""
     m = Maker()
     pos = m.accessor(QUAD, "VEC3")
     uv = m.accessor(UV, "VEC2")
@@ -92,11 +94,19 @@ def textured_quad(path, *, image=None, image_uri=None, mime="image/png", alpha_m
     if alpha_mode:
         material.alphaMode = alpha_mode
         material.alphaCutoff = cutoff
-    prim = g.Primitive(attributes=g.Attributes(POSITION=pos, TEXCOORD_0=uv), indices=idx,
+    textures = [g.Texture(source=0, sampler=0)]
+    if normal_map is not None:
+        images.append(g.Image(bufferView=m.view(normal_map), mimeType="image/png"))
+        textures.append(g.Texture(source=1, sampler=0))
+        material.normalTexture = g.NormalMaterialTexture(index=1)
+    attributes = g.Attributes(POSITION=pos, TEXCOORD_0=uv)
+    if normal is not None:
+        attributes.NORMAL = m.accessor(np.tile(np.asarray(normal, np.float32), (4, 1)), "VEC3")
+    prim = g.Primitive(attributes=attributes, indices=idx,
                        material=0, targets=[{"POSITION": jaw}])
     out = m.gltf(scenes=[g.Scene(nodes=[0])], scene=0, nodes=[g.Node(mesh=0, name="face")],
                  meshes=[g.Mesh(primitives=[prim], extras={"targetNames": ["jawOpen"]})],
-                 materials=[material], textures=[g.Texture(source=0, sampler=0)],
+                 materials=[material], textures=textures,
                  samplers=[g.Sampler(**(sampler or {"magFilter": 9728, "minFilter": 9728}))],
                  images=images, extensionsRequired=required or [],
                  extensionsUsed=sorted(set(required or []) | (

@@ -105,7 +105,7 @@ def test_a_keyed_session_becomes_a_valid_animated_head(keyed, tmp_path, suffix):
         jaw = v[:, names.index("jawOpen")]
         mo = tracks["mouth_open"]
         assert np.allclose(jaw, sample(mo.times, mo.values, want_t, "monotone"), atol=1e-6)
-        brow = v[:, names.index("browDown_L")]
+        brow = v[:, names.index("browDownLeft")]
         assert np.allclose(brow, np.interp(want_t, tracks["brows"].times,
                                            tracks["brows"].values), atol=1e-6)
 
@@ -118,6 +118,7 @@ def test_a_textured_avatar_animates_valid_too(keyed, tmp_path):
     _, _, names, _, gl = _animation(out)
     assert "h_expressions.MouthOpen_h" in names and "t_MouthOpen_h" in names
     assert gl.images and gl.meshes[0].primitives[0].attributes.TEXCOORD_0 is not None
+    assert gl.materials[0].normalTexture is not None           # its normal map kept too
     issues = _khronos(out)
     assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
 
@@ -167,7 +168,7 @@ def test_predicted_curves_become_files_too(tmp_path):
     r = run("anim", src, "-o", tmp_path / "p.glb")
     assert r.returncode == 0, r.stderr
     times, kind, names, values, _ = _animation(tmp_path / "p.glb")
-    assert kind == "LINEAR" and len(times) == 90 and "browDown_L" in names
+    assert kind == "LINEAR" and len(times) == 90 and "browDownLeft" in names
     assert np.allclose(values.reshape(90, -1)[:, names.index("jawOpen")], mouth, atol=1e-6)
     r = run("anim", src, "-o", tmp_path / "p.csv")
     assert r.returncode == 0 and len((tmp_path / "p.csv").read_text().splitlines()) == 91

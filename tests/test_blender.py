@@ -85,7 +85,7 @@ def test_blender_imports_the_glb_with_the_curves_as_shape_key_fcurves(keyed, tmp
         want_jaw = sample(t_mo, v_mo, times, "monotone")
         want_brow = sample(t_br, v_br, times, "linear")
         assert np.abs(np.array(got["jawOpen"]["at"]) - want_jaw).max() < 1e-3, flags
-        assert np.abs(np.array(got["browDown_L"]["at"]) - want_brow).max() < 1e-3, flags
+        assert np.abs(np.array(got["browDownLeft"]["at"]) - want_brow).max() < 1e-3, flags
 
 
 def test_the_fbx_written_through_blender_carries_the_curves(keyed, tmp_path):

@@ -18,7 +18,7 @@ from exertion.viewer.head import HeadError
 from exertion.viewer.load import open_head
 from exertion.viewer.render import HeadRenderer
 from conftest import shared
-from gltf_maker import FACES, JAW, QUAD, Maker, image_bytes, textured_quad
+from gltf_maker import FACES, JAW, QUAD, UV, Maker, image_bytes, textured_quad
 from test_fuzz import FUZZ, mutated
 
 
@@ -60,6 +60,41 @@ def test_a_textured_glb_shows_its_texture_colours_in_place(tmp_path):
     head = load_gltf(textured_quad(tmp_path / "t.glb"))
     assert head.parts[0].texture is not None
     _quadrants_right(_render(head))
+
+
+def test_a_normal_map_shades_as_the_normals_it_encodes(tmp_path):
+    """A normal map tilting the quad's normals up and to the left, towards
+    the key light (tangent space: +x along u, +y up the image), shades it as
+    the same tilt given as vertex normals does; tilted away, darker, again
+    as vertex normals; a flat map changes nothing."""
+    tilt = np.array([-0.5, 0.45, 0.0])
+    tilt[2] = np.sqrt(1 - tilt @ tilt)
+    grey = image_bytes(np.full((2, 2, 3), 110, np.uint8))      # no channel saturates
+
+    def shade(name, **kw):
+        head = load_gltf(textured_quad(tmp_path / f"{name}.glb", image=grey, **kw))
+        with HeadRenderer(head, 96, 96, light_triangles=None) as r:
+            return r.render({}).astype(int)[30:66, 30:66]
+
+    def as_map(n):
+        return image_bytes(np.full((4, 4, 3), np.round((n + 1) / 2 * 255), np.uint8))
+
+    bumped = shade("bumped", normal_map=as_map(tilt))
+    geometry = shade("geometry", normal=tilt)
+    flat = shade("flat", normal_map=as_map(np.array([0.0, 0.0, 1.0])))
+    plain = shade("plain")
+    away = shade("away", normal_map=as_map(tilt * [-1, -1, 1]))
+    assert bumped.mean() > plain.mean() + 4 > away.mean() + 30    # the map changes the shading
+    assert np.abs(bumped - geometry).max() <= 3                   # ... as those normals would
+    assert np.abs(away - shade("geometry2", normal=tilt * [-1, -1, 1])).max() <= 3
+    assert np.abs(flat - plain).max() <= 2
+    # and written back out, the tangents say the same: +u is +x, up the image is +y (w = 1)
+    from exertion.viewer.gltf_write import tangents
+
+    t = tangents(QUAD, np.tile([0.0, 0.0, 1.0], (4, 1)), UV, FACES)
+    assert np.allclose(t, [[1, 0, 0, 1]] * 4)
+    assert np.allclose(tangents(QUAD, np.tile([0.0, 0.0, 1.0], (4, 1)), UV * [1, -1] + [0, 1],
+                                FACES)[:, 3], -1)          # the image flipped: the other side
 
 
 @pytest.mark.parametrize("fmt, mime", [("JPEG", "image/jpeg"), ("WEBP", "image/webp")])

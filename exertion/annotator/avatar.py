@@ -14,8 +14,7 @@ from pathlib import Path
 from exertion.errors import InputError
 from exertion.io.session_file import update_session_file
 from exertion.viewer.head import Head
-from exertion.viewer.load import open_head
-from exertion.viewer.procedural import build_head
+from exertion.viewer.load import default_head, open_head
 
 
 def session_head(session, fallback: Head | None = None) -> tuple[Head, str | None]:
@@ -24,10 +23,10 @@ def session_head(session, fallback: Head | None = None) -> tuple[Head, str | Non
         try:
             return open_head(session.avatar_head, session.avatar_mapping), None
         except InputError as e:
-            return (fallback or build_head(),
+            return (fallback or default_head(),
                     f"avatar not shown: {e} (session.toml [avatar]); showing the "
                     f"{'previous' if fallback else 'built-in'} head")
-    return fallback or build_head(), None
+    return fallback or default_head(), None
 
 
 def remember_avatar(session, path, mapping=None) -> str | None:

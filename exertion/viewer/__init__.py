@@ -1,6 +1,6 @@
 """The avatar: a head with morph targets, driven by channels, rendered
 offscreen with pyrender. Qt-free: the annotator shows the rendered images.
 
-``head`` (Head, Part, channel mapping), ``procedural`` (the default head),
+``head`` (Head, Part, channel mapping), ``procedural`` (sample participants' faces),
 ``gltf`` (glTF/GLB heads), ``load`` (open a head by file name), ``render``
 (HeadRenderer)."""

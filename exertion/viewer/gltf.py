@@ -53,12 +53,14 @@ class PartSpec:
     def part(self) -> Part:
         lk = self.look
         texture = lk.texture if self.uv is not None else None
+        bumps = lk.normal_texture if self.uv is not None else None
         return Part(self.name, self.vertices, self.faces, self.colours,
                     base_colour=lk.base_colour, roughness=lk.roughness,
                     double_sided=lk.double_sided, targets=self.targets,
-                    uv=self.uv if texture is not None else None, texture=texture,
-                    alpha_mode=lk.alpha_mode, alpha_cutoff=lk.alpha_cutoff,
-                    emissive=lk.emissive, normals=self.normals)
+                    uv=self.uv if texture is not None or bumps is not None else None,
+                    texture=texture, alpha_mode=lk.alpha_mode, alpha_cutoff=lk.alpha_cutoff,
+                    emissive=lk.emissive, normals=self.normals, normal_texture=bumps,
+                    normal_scale=lk.normal_scale)
 
 
 def _read(path: Path):
@@ -97,6 +99,7 @@ def load_gltf(path: str | Path, mapping_file: str | Path | None = None) -> Head:
         from exertion.viewer.vrm import add_expressions
 
         add_expressions(gltf, specs)
+        _drop_still_targets(specs)
         parts = [s.part() for s in specs]
     except HeadError:
         raise
@@ -109,6 +112,25 @@ def load_gltf(path: str | Path, mapping_file: str | Path | None = None) -> Head:
     head.mapping = load_mapping(mapping_file, head) if mapping_file is not None else \
         head.default_mapping()
     return head
+
+
+def _drop_still_targets(specs) -> None:
+    """glTF gives every primitive of a mesh the same targets, most of them
+    zero on most parts (a jaw target on the eyes): those are dropped, so a
+    part only carries what moves it (and the mapping report names the parts
+    a target really moves). A target that moves nothing anywhere is kept on
+    its first part, so a mapping file may still name it."""
+    kept: set[str] = set()
+    for s in specs:
+        still = [k for k, d in s.targets.items() if not np.any(d)]
+        for k in still:
+            del s.targets[k]
+        kept.update(s.targets)
+    for s in specs:
+        for k in s.target_order:
+            if k not in kept:
+                s.targets[k] = np.zeros((len(s.vertices), 3), np.float32)
+                kept.add(k)
 
 
 def node_matrix(node) -> np.ndarray:
@@ -193,6 +215,20 @@ def _scene_parts(data: GltfData, materials: Materials) -> list[PartSpec]:
     return specs
 
 
+def _part_name(g, mesh, pi, prim, node_name) -> str:
+    """``node/mesh/index``; a primitive of a mesh with several is named by
+    its material where that has a unique name (``head/skin``), as an artist
+    knows the parts."""
+    prims = mesh.primitives or []
+    mat = g.materials[prim.material] if isinstance(prim.material, int) and \
+        0 <= prim.material < len(g.materials or []) else None
+    label = getattr(mat, "name", None)
+    if len(prims) > 1 and isinstance(label, str) and label.strip() and sum(
+            1 for q in prims if q.material == prim.material) == 1:
+        return f"{node_name}/{label.strip()[:60]}"
+    return f"{node_name}/{mesh.name or 'mesh'}/{pi}"
+
+
 def _joint_matrices(data: GltfData, skin_index: int, world) -> np.ndarray:
     """Per joint: its world transform times its inverse bind matrix."""
     skin = data.g.skins[skin_index]
@@ -274,7 +310,7 @@ def _mesh_parts(data, materials, mesh_index, node_index, world, joint_m, budget,
         texcoord = getattr(prim.attributes, f"TEXCOORD_{look.tex_coord}", None) \
             if look.tex_coord in (0, 1) else None
         uv = attribute(f"TEXCOORD_{look.tex_coord}", 2, texcoord) \
-            if look.texture is not None else None
+            if look.texture is not None or look.normal_texture is not None else None
         if uv is not None and look.uv_transform is not None:
             uv = np.column_stack([uv, np.ones(n)]) @ look.uv_transform.T
             uv = uv[:, :2]
@@ -333,7 +369,7 @@ def _mesh_parts(data, materials, mesh_index, node_index, world, joint_m, budget,
         if normals is not None:
             length = np.linalg.norm(normals, axis=1, keepdims=True)
             normals = None if np.any(length < 1e-9) else normals / length
-        out.append(PartSpec(f"{node_name}/{mesh.name or 'mesh'}/{pi}", mesh_index,
+        out.append(PartSpec(_part_name(g, mesh, pi, prim, node_name), mesh_index,
                             node_index, vw, np.ascontiguousarray(faces, np.uint32), normals, uv,
                             colours, look, {k: d.astype(np.float32) for k, d in deltas.items()},
                             order))

@@ -51,6 +51,8 @@ class Look:
     alpha_mode: str = "OPAQUE"
     alpha_cutoff: float = 0.5
     emissive: tuple = (0.0, 0.0, 0.0)
+    normal_texture: TextureImage | None = None   # tangent-space, on the same coordinates
+    normal_scale: float = 1.0
 
 
 class Materials:
@@ -87,6 +89,7 @@ class Materials:
                 tt = (info.extensions or {}).get("KHR_texture_transform") or {}
                 if isinstance(tt.get("texCoord"), int):
                     out.tex_coord = tt["texCoord"]
+        self._normal_map(m, out)
         mode = m.alphaMode or "OPAQUE"
         out.alpha_mode = mode if mode in ("OPAQUE", "MASK", "BLEND") else "OPAQUE"
         out.alpha_cutoff = float(m.alphaCutoff) if m.alphaCutoff is not None else 0.5
@@ -96,6 +99,24 @@ class Materials:
             out.emissive = tuple(float(np.clip(c * float(strength), 0, 1))
                                  for c in m.emissiveFactor)
         return out
+
+    def _normal_map(self, m, out: Look) -> None:
+        """The normal map, where it shares the base colour's texture
+        coordinates (or there is no base colour texture): one set of
+        coordinates per part."""
+        info = m.normalTexture
+        if info is None or not isinstance(info.index, int):
+            return
+        coord = int(info.texCoord or 0)
+        if out.texture is not None and (coord != out.tex_coord or out.uv_transform is not None):
+            self.warnings.append("a normal map on other texture coordinates is not drawn")
+            return
+        out.normal_texture = self.texture(info.index)
+        if out.normal_texture is None:
+            return
+        out.tex_coord = coord
+        scale = info.scale if isinstance(info.scale, (int, float)) else 1.0
+        out.normal_scale = float(np.clip(scale, -10.0, 10.0))
 
     def texture(self, index: int) -> TextureImage | None:
         if index in self._textures:

@@ -56,6 +56,52 @@ class _Blob:
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
+    def deltas(self, d: np.ndarray) -> int:
+        """A morph target's POSITION deltas; sparse (only the moved vertices
+        stored) when fewer than a third of them move, as targets mostly do."""
+        moved = np.flatnonzero(np.any(d != 0, axis=1)).astype(np.uint32)
+        if len(moved) * 3 >= len(d) or not len(moved):
+            return self.accessor(d, "VEC3", ARRAY_BUFFER, bounds=True)
+        acc = {"componentType": 5126, "count": len(d), "type": "VEC3",
+               "min": [float(x) for x in np.minimum(d.min(axis=0), 0)],
+               "max": [float(x) for x in np.maximum(d.max(axis=0), 0)],
+               "sparse": {"count": len(moved),
+                          "indices": {"bufferView": self.view(moved.tobytes()),
+                                      "componentType": 5125},
+                          "values": {"bufferView": self.view(
+                              np.ascontiguousarray(d[moved], np.float32).tobytes())}}}
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+
+def tangents(vertices, normals, uv, faces) -> np.ndarray:
+    """Per-vertex glTF tangents (xyz along +u, w the bitangent's side) from
+    the texture coordinates' slopes over each triangle: a normal map then
+    has the tangent space it was baked in, in any viewer."""
+    v = np.asarray(vertices, np.float64)
+    t = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]).astype(np.float64)  # up the image
+    f = np.asarray(faces, np.int64)
+    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
+    d1, d2 = t[f[:, 1]] - t[f[:, 0]], t[f[:, 2]] - t[f[:, 0]]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    r = np.where(np.abs(det) > 1e-12, 1.0 / np.where(det == 0, 1, det), 0.0)[:, None]
+    tri_t = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * r
+    tri_b = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * r
+    tan = np.zeros_like(v)
+    bit = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(tan, f[:, k], tri_t)
+        np.add.at(bit, f[:, k], tri_b)
+    n = np.asarray(normals, np.float64)
+    tan -= n * np.sum(n * tan, axis=1, keepdims=True)             # Gram-Schmidt
+    length = np.linalg.norm(tan, axis=1, keepdims=True)
+    # no slope (a degenerate mapping): any unit vector across the normal
+    fallback = np.cross(n, np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    tan = np.where(length > 1e-12, tan / np.maximum(length, 1e-12), fallback)
+    tan /= np.linalg.norm(tan, axis=1, keepdims=True)
+    w = np.where(np.sum(np.cross(n, tan) * bit, axis=1) < 0, -1.0, 1.0)
+    return np.column_stack([tan, w]).astype(np.float32)
+
 
 def _png(pixels: np.ndarray) -> bytes:
     from PIL import Image
@@ -65,10 +111,12 @@ def _png(pixels: np.ndarray) -> bytes:
     return out.getvalue()
 
 
-def head_document(head: Head, keys: KeySet, name: str = "exertion") -> tuple[dict, bytes]:
+def head_document(head: Head, keys: KeySet | None, name: str = "exertion") -> tuple[dict, bytes]:
     """(glTF JSON document, binary buffer) for the head animated by ``keys``
-    (one entry per morph target of the head, by name)."""
-    targets = [t for t in keys.values if t in head.target_names]
+    (one entry per morph target of the head, by name); with no keys, the
+    head with every target and no animation."""
+    targets = (list(head.target_names) if keys is None else
+               [t for t in keys.values if t in head.target_names])
     blob = _Blob()
     primitives, materials, images, textures = [], [], [], []
     image_of: dict[int, int] = {}
@@ -85,18 +133,27 @@ def head_document(head: Head, keys: KeySet, name: str = "exertion") -> tuple[dic
             attrs["COLOR_0"] = blob.accessor(part.colours[:, :3].astype(np.float32), "VEC3",
                                              ARRAY_BUFFER)
             pbr["baseColorFactor"] = [1.0, 1.0, 1.0, float(part.base_colour[3])]
-        if part.texture is not None and part.uv is not None:
-            attrs["TEXCOORD_0"] = blob.accessor(part.uv.astype(np.float32), "VEC2",
-                                                ARRAY_BUFFER)
-            key = id(part.texture)
-            if key not in image_of:
-                images.append({"bufferView": blob.view(_png(part.texture.pixels)),
+        def texture_index(tex) -> int:
+            if id(tex) not in image_of:
+                images.append({"bufferView": blob.view(_png(tex.pixels)),
                                "mimeType": "image/png"})
                 textures.append({"source": len(images) - 1, "sampler": 0})
-                image_of[key] = len(textures) - 1
-            pbr["baseColorTexture"] = {"index": image_of[key]}
+                image_of[id(tex)] = len(textures) - 1
+            return image_of[id(tex)]
+
+        if part.uv is not None and (part.texture is not None or
+                                    part.normal_texture is not None):
+            attrs["TEXCOORD_0"] = blob.accessor(part.uv.astype(np.float32), "VEC2",
+                                                ARRAY_BUFFER)
+        if part.texture is not None and part.uv is not None:
+            pbr["baseColorTexture"] = {"index": texture_index(part.texture)}
         material = {"pbrMetallicRoughness": pbr, "doubleSided": bool(part.double_sided),
                     "name": part.name[:60]}
+        if part.normal_texture is not None and part.uv is not None:
+            material["normalTexture"] = {"index": texture_index(part.normal_texture),
+                                         "scale": float(part.normal_scale)}
+            attrs["TANGENT"] = blob.accessor(tangents(part.vertices, normals, part.uv,
+                                                      part.faces), "VEC4", ARRAY_BUFFER)
         if part.alpha_mode != "OPAQUE":
             material["alphaMode"] = part.alpha_mode
             if part.alpha_mode == "MASK":
@@ -108,8 +165,7 @@ def head_document(head: Head, keys: KeySet, name: str = "exertion") -> tuple[dic
         for t in targets:
             d = part.targets.get(t)
             d = np.zeros((n, 3), np.float32) if d is None else d.astype(np.float32)
-            prim_targets.append({"POSITION": blob.accessor(d, "VEC3", ARRAY_BUFFER,
-                                                           bounds=True)})
+            prim_targets.append({"POSITION": blob.deltas(d)})
         prim = {"attributes": attrs, "material": len(materials) - 1, "mode": 4,
                 "indices": blob.accessor(part.faces.astype(np.uint32).ravel(), "SCALAR",
                                          ELEMENT_ARRAY_BUFFER)}
@@ -124,6 +180,7 @@ def head_document(head: Head, keys: KeySet, name: str = "exertion") -> tuple[dic
     if targets:
         mesh["weights"] = [0.0] * len(targets)
         mesh["extras"] = {"targetNames": targets}
+    if targets and keys is not None:
         times = blob.accessor(keys.times.astype(np.float32), "SCALAR", bounds=True)
         v = np.stack([keys.values[t] for t in targets], axis=1)       # (keys, targets)
         if keys.interpolation == "CUBICSPLINE":
@@ -147,8 +204,19 @@ def head_document(head: Head, keys: KeySet, name: str = "exertion") -> tuple[dic
 
 def write_animation(head: Head, keys: KeySet, path, name: str = "exertion") -> Path:
     """A .glb (binary) or .gltf (JSON, buffer embedded), atomically."""
-    path = Path(path)
-    doc, data = head_document(head, keys, name)
+    return _write(Path(path), *head_document(head, keys, name))
+
+
+def write_head(head: Head, path, extras: dict | None = None) -> Path:
+    """The head alone (every morph target, no animation), e.g. to ship it;
+    ``extras`` go in ``asset.extras`` (where it came from, its licence)."""
+    doc, data = head_document(head, None, head.name)
+    if extras:
+        doc["asset"]["extras"] = extras
+    return _write(Path(path), doc, data)
+
+
+def _write(path: Path, doc: dict, data: bytes) -> Path:
     if path.suffix.lower() == ".gltf":
         doc["buffers"][0]["uri"] = ("data:application/octet-stream;base64," +
                                     base64.b64encode(data).decode("ascii"))

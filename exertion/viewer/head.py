@@ -36,6 +36,8 @@ class Part:
     alpha_cutoff: float = 0.5
     emissive: tuple = (0.0, 0.0, 0.0)
     normals: np.ndarray | None = None   # (n, 3) rest normals from the file (smooth seams)
+    normal_texture: object | None = None  # a tangent-space normal map (TextureImage), on uv
+    normal_scale: float = 1.0
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float32)
@@ -52,6 +54,8 @@ class Part:
                 self.normals = None
         if self.texture is not None and self.uv is None:
             raise ValueError(f"part {self.name}: a texture without texture coordinates")
+        if self.uv is None:
+            self.normal_texture = None
         for k, d in self.targets.items():
             if d.shape != (n, 3):
                 raise ValueError(f"part {self.name}: target {k} has shape {d.shape}, "
@@ -97,7 +101,9 @@ def look_key(p: Part) -> tuple:
     """Parts with equal keys can be drawn as one (merge_parts): same sides,
     texture, alpha handling and glow."""
     alpha = round(p.base_colour[3], 3) if p.alpha_mode != "OPAQUE" else 1.0
-    return (p.double_sided, id(p.texture) if p.texture is not None else 0, p.alpha_mode,
+    return (p.double_sided, id(p.texture) if p.texture is not None else 0,
+            id(p.normal_texture) if p.normal_texture is not None else 0,
+            round(p.normal_scale, 3), p.alpha_mode,
             round(p.alpha_cutoff, 3) if p.alpha_mode == "MASK" else 0.0, alpha,
             tuple(round(c, 3) for c in p.emissive))
 
@@ -126,7 +132,7 @@ def merge_parts(parts: list[Part], name: str = "merged") -> Part:
                        vertex_normals(p.vertices, p.faces))
         offset += n
     first = parts[0]
-    textured = first.texture is not None
+    textured = first.texture is not None or first.normal_texture is not None
     return Part(name, np.concatenate(verts), np.concatenate(faces).astype(np.uint32),
                 np.concatenate(cols),
                 base_colour=(1.0, 1.0, 1.0, first.base_colour[3] if first.alpha_mode != "OPAQUE"
@@ -135,7 +141,8 @@ def merge_parts(parts: list[Part], name: str = "merged") -> Part:
                 targets={k: np.concatenate(v) for k, v in deltas.items()},
                 uv=np.concatenate(uvs) if textured else None, texture=first.texture,
                 alpha_mode=first.alpha_mode, alpha_cutoff=first.alpha_cutoff,
-                emissive=first.emissive,
+                emissive=first.emissive, normal_texture=first.normal_texture,
+                normal_scale=first.normal_scale,
                 normals=(np.concatenate(normals) if any(p.normals is not None for p in parts)
                          else None))
 

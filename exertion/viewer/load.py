@@ -6,19 +6,28 @@ from pathlib import Path
 
 from exertion.errors import InputError
 from exertion.viewer.gltf import load_gltf
-from exertion.viewer.head import Head, HeadError, load_mapping
-from exertion.viewer.procedural import build_head
+from exertion.viewer.head import Head, HeadError
 
 
 HEAD_SUFFIXES = (".glb", ".gltf", ".vrm")
+DEFAULT_HEAD = Path(__file__).with_name("data") / "default_head.glb"
+
+
+def default_head(mapping: str | Path | None = None) -> Head:
+    """The built-in head: MakeHuman's base head with the Face Units pack's
+    ARKit targets (both CC0), built by tools/build_default_head.py."""
+    if not DEFAULT_HEAD.exists():
+        raise HeadError(f"{DEFAULT_HEAD}: the built-in head is missing (a broken install: "
+                        "reinstall exertion)")
+    head = load_gltf(DEFAULT_HEAD, mapping)
+    head.name = "default head"
+    head.source = "built-in head (MakeHuman, CC0)"
+    return head
 
 
 def open_head(path: str | Path | None = None, mapping: str | Path | None = None) -> Head:
     if path is None:
-        head = build_head()
-        if mapping is not None:
-            head.mapping = load_mapping(mapping, head)
-        return head
+        return default_head(mapping)
     path = Path(path)
     if path.suffix.lower() in HEAD_SUFFIXES:
         return load_gltf(path, mapping)

@@ -62,16 +62,17 @@ class MorphBuffer:
 
 
 class Uniforms:
-    """exertion's per-draw uniforms (morphs, alpha cutoff), their locations
+    """exertion's per-draw uniforms (morphs, alpha cutoff, normal-map scale), their locations
     looked up once per shader program."""
 
     NAMES = ("morph_deltas", "morph_vertices", "morph_count", "morph_slot", "morph_weight",
-             "alpha_cutoff")
+             "alpha_cutoff", "normal_scale")
 
     def __init__(self):
         self._programs: dict[int, dict[str, int]] = {}
 
-    def bind(self, program_id: int, morph: MorphBuffer | None, cutoff: float = -1.0) -> None:
+    def bind(self, program_id: int, morph: MorphBuffer | None, cutoff: float = -1.0,
+             normal_scale: float = 1.0) -> None:
         """``cutoff``: fragments with less alpha are dropped (glTF's MASK);
         negative for none."""
         from OpenGL.GL import (GL_TEXTURE0, GL_TEXTURE_BUFFER, glActiveTexture, glBindTexture,
@@ -86,6 +87,8 @@ class Uniforms:
             return
         if loc["alpha_cutoff"] != -1:
             glUniform1f(loc["alpha_cutoff"], cutoff)
+        if loc["normal_scale"] != -1:
+            glUniform1f(loc["normal_scale"], normal_scale)
         # the sampler always points at its own unit: two sampler types on one
         # unit make every draw of the program fail, used or not
         glUniform1i(loc["morph_deltas"], UNIT)

@@ -1,4 +1,4 @@
-"""The embedded default head, built by code: stylised but clearly a face.
+"""Faces built by code, one per sample participant (their videos).
 
 The skin is one latitude/longitude sheet over a head-shaped ellipsoid with
 shape features (nose, sockets, brow ridge, cheeks, lips, chin, ears). The

@@ -151,6 +151,7 @@ class HeadRenderer:
         self.head = head
         self.width, self.height = width, height
         self._pyrender = pyrender
+        self.stock_shader = stock_shader
         self.scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=[0.22] * 3)
         self._prims = []
         self._weights_key = None
@@ -168,6 +169,7 @@ class HeadRenderer:
         self._meshes = {"full": [], "light": []}
         self._shares = {}                      # id(light primitive) -> id(its full one)
         self._cutoff = {}                      # id(primitive) -> its alpha cutoff (MASK)
+        self._bump = {}                        # id(primitive) -> its normal map's scale
         for part, light_f in zip(groups, light):
             normals = part.deform_normals({})
             colours = np.asarray(part.colours, np.float32)
@@ -179,7 +181,6 @@ class HeadRenderer:
                 lighter = self._add_mesh(part, light_f, "light", normals, colours, material)
                 self._shares[id(lighter)] = id(full)
         self.detail = "full"
-        self.stock_shader = stock_shader
         self._frame(yfov, turn_deg)
         self.renderer = None
         try:
@@ -206,21 +207,26 @@ class HeadRenderer:
     def _material(self, part):
         """A pyrender material for a merged group: white factor (the vertex
         colours carry each part's), the group's alpha, texture and glow."""
-        pyrender = self._pyrender
-        texture = None
-        tex = part.texture
-        if tex is not None:
-            sampler = pyrender.Sampler(magFilter=tex.mag_filter, minFilter=tex.min_filter,
-                                       wrapS=tex.wrap_s, wrapT=tex.wrap_t)
-            pixels = tex.pixels
-            if not tex.has_alpha:          # RGBA rows are 4-byte aligned, as GL unpacks them
-                pixels = np.dstack([pixels, np.full(pixels.shape[:2], 255, np.uint8)])
-            texture = pyrender.Texture(source=pixels, sampler=sampler, source_channels="RGBA")
-        return pyrender.MetallicRoughnessMaterial(
+        # a normal map only with exertion's shader, which builds its tangent
+        # frame from screen-space derivatives (files seldom carry tangents)
+        bumps = None if self.stock_shader else self._texture(part.normal_texture)
+        return self._pyrender.MetallicRoughnessMaterial(
             baseColorFactor=[1.0, 1.0, 1.0, part.base_colour[3]], metallicFactor=0.0,
-            roughnessFactor=1.0, doubleSided=part.double_sided, baseColorTexture=texture,
+            roughnessFactor=1.0, doubleSided=part.double_sided,
+            baseColorTexture=self._texture(part.texture), normalTexture=bumps,
             alphaMode=part.alpha_mode, alphaCutoff=part.alpha_cutoff,
             emissiveFactor=list(part.emissive))
+
+    def _texture(self, tex):
+        if tex is None:
+            return None
+        pyrender = self._pyrender
+        sampler = pyrender.Sampler(magFilter=tex.mag_filter, minFilter=tex.min_filter,
+                                   wrapS=tex.wrap_s, wrapT=tex.wrap_t)
+        pixels = tex.pixels
+        if not tex.has_alpha:          # RGBA rows are 4-byte aligned, as GL unpacks them
+            pixels = np.dstack([pixels, np.full(pixels.shape[:2], 255, np.uint8)])
+        return pyrender.Texture(source=pixels, sampler=sampler, source_channels="RGBA")
 
     def _add_mesh(self, part, faces, detail, normals, colours, material):
         uv = None if part.uv is None else np.column_stack([part.uv[:, 0], 1.0 - part.uv[:, 1]])
@@ -228,6 +234,8 @@ class HeadRenderer:
                                         color_0=colours, texcoord_0=uv, material=material)
         if part.alpha_mode == "MASK":
             self._cutoff[id(prim)] = part.alpha_cutoff
+        if material.normalTexture is not None:       # bumps are drawn once the pose holds
+            self._bump[id(prim)] = part.normal_scale if detail == "full" else 0.0
         mesh = self._pyrender.Mesh([prim], name=f"{part.name} ({detail})")
         mesh.is_visible = detail == "full"
         self.scene.add(mesh)
@@ -250,11 +258,11 @@ class HeadRenderer:
             self.gpu_morph = False
         uniforms = Uniforms()
         inner = self.renderer._renderer._bind_and_draw_primitive
-        morphs, cutoff = self._morphs, self._cutoff
+        morphs, cutoff, bump = self._morphs, self._cutoff, self._bump
 
         def draw(primitive, pose, program, flags):
             uniforms.bind(program._program_id, morphs.get(id(primitive)),
-                          cutoff.get(id(primitive), -1.0))
+                          cutoff.get(id(primitive), -1.0), bump.get(id(primitive), 1.0))
             inner(primitive=primitive, pose=pose, program=program, flags=flags)
         self.renderer._renderer._bind_and_draw_primitive = draw
 

@@ -2,8 +2,10 @@
 // exertion's fragment shader for pyrender: base colour (factor x vertex
 // colour x texture, alpha cut or blended), Lambert diffuse with a slight
 // wrap (skin) and a Blinn-Phong highlight whose size follows roughness, for
-// up to MAX_DIRECTIONAL_LIGHTS directional lights. Far cheaper per pixel than
-// pyrender's PBR shader on a software renderer, with the same inputs.
+// up to MAX_DIRECTIONAL_LIGHTS directional lights; a tangent-space normal map
+// with its tangent frame from screen-space derivatives (no TANGENT needed).
+// Far cheaper per pixel than pyrender's PBR shader on a software renderer,
+// with the same inputs.
 struct DirectionalLight {
     vec3 direction;
     vec3 color;
@@ -17,6 +19,9 @@ struct Material {
 #ifdef HAS_BASE_COLOR_TEX
     sampler2D base_color_texture;
 #endif
+#ifdef HAS_NORMAL_TEX
+    sampler2D normal_texture;
+#endif
 };
 
 uniform Material material;
@@ -25,6 +30,7 @@ uniform int n_directional_lights;
 uniform vec3 cam_pos;
 uniform vec3 ambient_light;
 uniform float alpha_cutoff;     // glTF MASK: less alpha is not drawn; negative: none
+uniform float normal_scale;     // glTF normalTexture.scale
 
 in vec3 frag_position;
 in vec3 frag_normal;
@@ -42,6 +48,25 @@ void main()
     vec3 n = normalize(frag_normal);
     vec3 v = normalize(cam_pos - frag_position);
     if (!gl_FrontFacing) n = -n;
+#ifdef HAS_NORMAL_TEX
+#ifdef TEXCOORD_0_LOC
+    {
+        // the cotangent frame of the surface at this pixel (Schueler 2006)
+        vec3 dp1 = dFdx(frag_position), dp2 = dFdy(frag_position);
+        vec2 duv1 = dFdx(uv_0), duv2 = dFdy(uv_0);
+        vec3 dp2perp = cross(dp2, n), dp1perp = cross(n, dp1);
+        vec3 t = dp2perp * duv1.x + dp1perp * duv2.x;
+        vec3 b = dp2perp * duv1.y + dp1perp * duv2.y;
+        float len2 = max(dot(t, t), dot(b, b));
+        if (len2 > 0.0 && normal_scale != 0.0) {   // 0: the light mesh, skipped
+            vec3 m = texture(material.normal_texture, uv_0).xyz * 2.0 - 1.0;
+            m.xy *= normal_scale;
+            float k = inversesqrt(len2);
+            n = normalize(mat3(t * k, b * k, n) * m);
+        }
+    }
+#endif
+#endif
     // vertex colour alpha carries the roughness of the part (see merge_parts)
     vec4 base = vec4(material.base_color_factor.rgb * color_multiplier.rgb,
                      material.base_color_factor.a);
