@@ -173,12 +173,13 @@ class HeadRenderer:
         for part, light_f in zip(groups, light):
             normals = part.deform_normals({})
             colours = np.asarray(part.colours, np.float32)
-            material = self._material(part)
+            material, light_material = self._materials(part)
             full = self._add_mesh(part, part.faces, "full", normals, colours, material)
             if light_f is None:                # light enough already: drawn as it is
                 self._meshes["light"].append(self._meshes["full"][-1])
             else:
-                lighter = self._add_mesh(part, light_f, "light", normals, colours, material)
+                lighter = self._add_mesh(part, light_f, "light", normals, colours,
+                                         light_material)
                 self._shares[id(lighter)] = id(full)
         self.detail = "full"
         self._frame(yfov, turn_deg)
@@ -204,18 +205,26 @@ class HeadRenderer:
         self._deformed: set[int] = set()            # primitives whose buffer holds a pose
         self._dirty = True                          # something changed since the last image
 
-    def _material(self, part):
-        """A pyrender material for a merged group: white factor (the vertex
-        colours carry each part's), the group's alpha, texture and glow."""
-        # a normal map only with exertion's shader, which builds its tangent
-        # frame from screen-space derivatives (files seldom carry tangents)
-        bumps = None if self.stock_shader else self._texture(part.normal_texture)
-        return self._pyrender.MetallicRoughnessMaterial(
-            baseColorFactor=[1.0, 1.0, 1.0, part.base_colour[3]], metallicFactor=0.0,
-            roughnessFactor=1.0, doubleSided=part.double_sided,
-            baseColorTexture=self._texture(part.texture), normalTexture=bumps,
-            alphaMode=part.alpha_mode, alphaCutoff=part.alpha_cutoff,
-            emissiveFactor=list(part.emissive))
+    def _materials(self, part):
+        """pyrender materials for a merged group, (full, light): white factor
+        (the vertex colours carry each part's), the group's alpha, texture
+        and glow; the full one with the normal map (exertion's shader builds
+        its tangent frame from screen-space derivatives: files seldom carry
+        tangents), the light one without, as the pose is moving then. They
+        share one base colour texture."""
+        base = self._texture(part.texture)
+
+        def material(bumps):
+            return self._pyrender.MetallicRoughnessMaterial(
+                baseColorFactor=[1.0, 1.0, 1.0, part.base_colour[3]], metallicFactor=0.0,
+                roughnessFactor=1.0, doubleSided=part.double_sided, baseColorTexture=base,
+                normalTexture=bumps, alphaMode=part.alpha_mode,
+                alphaCutoff=part.alpha_cutoff, emissiveFactor=list(part.emissive))
+
+        plain = material(None)
+        if self.stock_shader or part.normal_texture is None:
+            return plain, plain
+        return material(self._texture(part.normal_texture)), plain
 
     def _texture(self, tex):
         if tex is None:
@@ -234,8 +243,8 @@ class HeadRenderer:
                                         color_0=colours, texcoord_0=uv, material=material)
         if part.alpha_mode == "MASK":
             self._cutoff[id(prim)] = part.alpha_cutoff
-        if material.normalTexture is not None:       # bumps are drawn once the pose holds
-            self._bump[id(prim)] = part.normal_scale if detail == "full" else 0.0
+        if material.normalTexture is not None:
+            self._bump[id(prim)] = part.normal_scale
         mesh = self._pyrender.Mesh([prim], name=f"{part.name} ({detail})")
         mesh.is_visible = detail == "full"
         self.scene.add(mesh)

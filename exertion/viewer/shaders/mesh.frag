@@ -58,7 +58,7 @@ void main()
         vec3 t = dp2perp * duv1.x + dp1perp * duv2.x;
         vec3 b = dp2perp * duv1.y + dp1perp * duv2.y;
         float len2 = max(dot(t, t), dot(b, b));
-        if (len2 > 0.0 && normal_scale != 0.0) {   // 0: the light mesh, skipped
+        if (len2 > 0.0) {
             vec3 m = texture(material.normal_texture, uv_0).xyz * 2.0 - 1.0;
             m.xy *= normal_scale;
             float k = inversesqrt(len2);
