@@ -322,28 +322,25 @@ def build(wheel: Path) -> Head:
     targets = {Path(name).stem: read_target(z.read(name), n)
                for name in sorted(z.namelist())
                if name.startswith(UNITS) and name.endswith(".target")}
-    neck = obj.centre("joint-neck")
-    cut = neck[1] - 0.11            # a bust: the cut is below the frame
+    # the mesh stands on the ground; the head is placed with its neck joint at the origin
+    obj.v = obj.v - obj.centre("joint-neck")
 
-    def above(face):
+    def above(face):                # a bust: the cut is below the camera's frame
         c = obj.v[[vi for vi, _ in face]].mean(axis=0)
-        return c[1] > cut and abs(c[0] - neck[0]) < 0.2
+        return c[1] > -0.11 and abs(c[0]) < 0.2
 
     skin, skin_ids = part_of(obj, lambda f, g: g == "body" and above(f), "skin", targets,
                              True, base_colour=(1, 1, 1, 1), roughness=0.55)
-    head_top = obj.v[skin_ids][:, 1].max()
-    joints = {j: obj.centre(f"joint-{j}") - neck for j in ("l-eye", "r-eye", "mouth", "jaw")}
+    joints = {j: obj.centre(f"joint-{j}") for j in ("l-eye", "r-eye", "mouth", "jaw")}
     atlas_uv = skin.uv
     skin.uv = repack(atlas_uv)
-    skin.vertices -= neck.astype(np.float32)
     eyes = {}
     for side in ("l", "r"):
         ball = obj.v[sorted({vi for f, g in zip(obj.faces, obj.groups)
-                             if g == f"helper-{side}-eye" for vi, _ in f})] - neck
+                             if g == f"helper-{side}-eye" for vi, _ in f})]
         centre = ball.mean(axis=0)
         eyes[side] = (centre, float(np.linalg.norm(ball - centre, axis=1).mean()))
     skin.texture = TextureImage(skin_texture(z, skin, atlas_uv, joints, eyes), name="skin")
-    skin.vertices += neck.astype(np.float32)
     parts, ids_of = [skin], [skin_ids]
     for side in ("l", "r"):
         eye, ids = part_of(obj, lambda f, g, s=side: g == f"helper-{s}-eye", f"eye {side}",
@@ -356,20 +353,19 @@ def build(wheel: Path) -> Head:
                                 ("helper-tongue", "tongue", (0.60, 0.30, 0.30))):
         p, ids = part_of(obj, lambda f, g, want=group: g == want, name, targets, False,
                          roughness=0.4)
-        p.colours = cavity(p, colour)
         if name == "tongue":
             # MakeHuman's tongue sits up against the palate; lowered onto the
             # floor of the mouth, an open mouth shows its dark inside
-            p.vertices[:, 1] -= 0.007
-            p.targets["jawOpen"] *= 1.25
+            p = Part(name, p.vertices - [0.0, 0.007, 0.0], p.faces, roughness=p.roughness,
+                     targets={k: d * (1.25 if k == "jawOpen" else 1.0)
+                              for k, d in p.targets.items()})
+        p.colours = cavity(p, colour)
         parts.append(p)
         ids_of.append(ids)
-    # the mesh stands on the ground; the head is placed with its neck joint at the origin
     normals = obj.normals()
     for p, ids in zip(parts, ids_of):
-        p.vertices -= neck.astype(np.float32)
         p.normals = normals[ids]
-    print(f"head top {head_top - neck[1]:.3f} m above the neck joint; "
+    print(f"head top {skin.vertices[:, 1].max():.3f} m above the neck joint; "
           f"{sum(len(p.vertices) for p in parts)} vertices, "
           f"{sum(len(p.faces) for p in parts)} triangles, {len(targets)} targets")
     return Head(parts, name="default head")
