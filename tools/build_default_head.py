@@ -35,6 +35,7 @@ from exertion.viewer.gltf_material import TextureImage  # noqa: E402
 from exertion.viewer.gltf_write import write_head  # noqa: E402
 from exertion.viewer.head import Head, Part, vertex_normals  # noqa: E402
 
+LINEAR, LINEAR_MIPMAP_NEAREST = 9729, 9985
 WHEEL = "anny==0.6.2"
 WHEEL_SHA256 = "bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2"
 OUT = ROOT / "exertion" / "viewer" / "data" / "default_head.glb"
@@ -340,7 +341,10 @@ def build(wheel: Path) -> Head:
                              if g == f"helper-{side}-eye" for vi, _ in f})]
         centre = ball.mean(axis=0)
         eyes[side] = (centre, float(np.linalg.norm(ball - centre, axis=1).mean()))
-    skin.texture = TextureImage(skin_texture(z, skin, atlas_uv, joints, eyes), name="skin")
+    # mipmaps, the nearest level: on a software renderer trilinear filtering
+    # costs a quarter of a frame, and at the avatar's size it looks the same
+    skin.texture = TextureImage(skin_texture(z, skin, atlas_uv, joints, eyes), name="skin",
+                                mag_filter=LINEAR, min_filter=LINEAR_MIPMAP_NEAREST)
     parts, ids_of = [skin], [skin_ids]
     for side in ("l", "r"):
         eye, ids = part_of(obj, lambda f, g, s=side: g == f"helper-{s}-eye", f"eye {side}",

@@ -118,7 +118,7 @@ def head_document(head: Head, keys: KeySet | None, name: str = "exertion") -> tu
     targets = (list(head.target_names) if keys is None else
                [t for t in keys.values if t in head.target_names])
     blob = _Blob()
-    primitives, materials, images, textures = [], [], [], []
+    primitives, materials, images, textures, samplers = [], [], [], [], []
     image_of: dict[int, int] = {}
     for part in head.parts:
         n = len(part.vertices)
@@ -137,7 +137,13 @@ def head_document(head: Head, keys: KeySet | None, name: str = "exertion") -> tu
             if id(tex) not in image_of:
                 images.append({"bufferView": blob.view(_png(tex.pixels)),
                                "mimeType": "image/png"})
-                textures.append({"source": len(images) - 1, "sampler": 0})
+                sampler = {"magFilter": tex.mag_filter or 9729,
+                           "minFilter": tex.min_filter or 9987,
+                           "wrapS": tex.wrap_s, "wrapT": tex.wrap_t}
+                if sampler not in samplers:
+                    samplers.append(sampler)
+                textures.append({"source": len(images) - 1,
+                                 "sampler": samplers.index(sampler)})
                 image_of[id(tex)] = len(textures) - 1
             return image_of[id(tex)]
 
@@ -193,8 +199,7 @@ def head_document(head: Head, keys: KeySet | None, name: str = "exertion") -> tu
             "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}]
     if images:
         doc["images"], doc["textures"] = images, textures
-        doc["samplers"] = [{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497,
-                            "wrapT": 10497}]
+        doc["samplers"] = samplers
     while len(blob.data) % 4:
         blob.data.append(0)
     doc["bufferViews"], doc["accessors"] = blob.views, blob.accessors
