@@ -310,6 +310,36 @@ def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
     tl.set_tracks(tracks)
     after = {c: tl.curves[c].getData()[0] for c in tl.curves}
     assert [c for c in after if after[c] is not before[c]] == ["brows"]
+    # and repaints only between the new key's neighbours, pixel for pixel as
+    # a whole repaint draws it; a key beyond the curve's range repaints all
+    from PySide6.QtCore import QEvent, QObject
+
+    class Regions(QObject):
+        seen = []
+
+        def eventFilter(self, obj, ev):
+            if ev.type() == QEvent.Type.Paint:
+                self.seen.append(ev.region().boundingRect().width())
+            return False
+
+    spy = Regions()
+    tl.viewport().installEventFilter(spy)
+    shown()
+    for channel, t, v in (("mouth_open", 33.3, 0.4), ("eye_squint", 12.1, 0.05),
+                          ("mouth_open", 33.9, 0.6)):
+        spy.seen.clear()
+        tracks[channel]._insert(np.array([t]), np.array([v]))
+        tl.set_tracks(tracks)
+        partial = shown()
+        assert spy.seen and max(spy.seen) < 0.25 * tl.viewport().width(), spy.seen
+        tl.viewport().repaint()
+        assert (np.abs(partial.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
+    spy.seen.clear()
+    tracks["brows"]._insert(np.array([20.0]), np.array([1.0]))        # a new highest value
+    tl.set_tracks(tracks)
+    shown()
+    assert max(spy.seen) > 0.9 * tl.viewport().width()
+    tl.viewport().removeEventFilter(spy)
 
 
 def test_settling_hides_what_is_alive_from_the_collector_and_still_collects_new_garbage():

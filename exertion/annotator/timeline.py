@@ -13,7 +13,7 @@ import html
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QPainter
 from PySide6.QtWidgets import QGraphicsItem
 from exertion.interpolation import Interpolation
@@ -36,6 +36,60 @@ def envelope(times: np.ndarray, values: np.ndarray, x0: float, x1: float,
     y = np.empty(2 * len(edges))
     y[0::2], y[1::2] = lo, hi
     return x, y
+
+
+def changed_span(xa, ya, xb, yb):
+    """Where polyline b differs from polyline a, as (lo, hi) in x, () where
+    they are the same, or None where they cannot be compared (other ends,
+    a point or none): an edit that moves one key redraws only between its
+    neighbours."""
+    if xa is None or len(xa) < 2 or len(xb) < 2 or xa[0] != xb[0] or xa[-1] != xb[-1]:
+        return None
+    u = np.union1d(xa, xb)
+    differ = np.flatnonzero(np.abs(np.interp(u, xa, ya) - np.interp(u, xb, yb)) > 1e-9)
+    if not len(differ):
+        return ()
+    return float(u[max(differ[0] - 1, 0)]), float(u[min(differ[-1] + 1, len(u) - 1)])
+
+
+def changed_points(xa, ya, xb, yb):
+    """As changed_span, for markers (points with unique, sorted x)."""
+    if xa is None or not len(xa) or not len(xb):
+        return None
+    moved = np.setxor1d(xa, xb)
+    both, ia, ib = np.intersect1d(xa, xb, assume_unique=True, return_indices=True)
+    moved = np.concatenate([moved, both[np.abs(ya[ia] - yb[ib]) > 1e-9]])
+    return (float(moved.min()), float(moved.max())) if len(moved) else ()
+
+
+class _Quiet:
+    """Data set on an item without it asking for a repaint of all of itself
+    (or a new place in the scene: only while its bounds stay the same); the
+    caller then repaints the part that changed."""
+
+    NAMES = ("update", "prepareGeometryChange", "informViewBoundsChanged")
+
+    def __init__(self, item):
+        self.item = item
+
+    def __enter__(self):
+        for n in self.NAMES:
+            setattr(self.item, n, _nothing)
+        return self.item
+
+    def __exit__(self, *exc):
+        for n in self.NAMES:
+            delattr(self.item, n)
+
+
+def _nothing(*args, **kwargs):
+    return None
+
+
+def _bounds(x, y):
+    if x is None or not len(x):
+        return None
+    return float(np.min(x)), float(np.max(x)), float(np.min(y)), float(np.max(y))
 
 
 def legend_html(channels) -> str:
@@ -425,18 +479,44 @@ class Timeline(pg.PlotWidget):
             # the whole view: before the first key and after the last the
             # value is held, and the avatar shows it, so the curve says so;
             # every key's corner is drawn while there are few enough
-            curve = self.curves[cid]
             if b - a <= CURVE_POINTS and tr.interpolation is Interpolation.LINEAR:
                 # exact and light: straight between keys, held at the ends
                 tt = np.concatenate(([x0], times[a:b], [x1]))
-                curve.setData(tt, tr.sample(tt), pen=self._pens[cid][0])
+                xy, pen = (tt, tr.sample(tt)), self._pens[cid][0]
             elif b - a <= CURVE_POINTS:
                 tt = np.union1d(t, times[a:b])
-                curve.setData(tt, tr.sample(tt), pen=self._pens[cid][0])
+                xy, pen = (tt, tr.sample(tt)), self._pens[cid][0]
             else:           # a thin pen: wide lines cost a software rasteriser dearly
-                curve.setData(*envelope(times[a:b], tr.values[a:b], x0, x1),
-                              pen=self._pens[cid][1])
-            self.keys[cid].setData(shown_t, shown_v)
+                xy, pen = envelope(times[a:b], tr.values[a:b], x0, x1), self._pens[cid][1]
+            curve = self.curves[cid]
+            same_view = was is not None and was[3:] == drawn[3:]
+            span = (changed_span(curve.xData, curve.yData, *xy)
+                    if same_view and curve.opts["pen"] == pen else None)
+            self._set_part(curve, span, lambda: curve.setData(*xy, pen=pen), *xy)
+            k = self.keys[cid]
+            old = k.data["x"], k.data["y"]
+            span = changed_points(*old, shown_t, shown_v) if same_view else None
+            self._set_part(k, span, lambda: k.setData(shown_t, shown_v), shown_t, shown_v)
+
+    def _set_part(self, item, span, set_data, x, y):
+        """``set_data()``; where only ``span`` (x) of the item changed and its
+        bounds stay, only that part is repainted: while keying, an edit then
+        costs a strip of the timeline, not all of it."""
+        if span == ():
+            return
+        before = (_bounds(item.xData, item.yData) if isinstance(item, pg.PlotCurveItem)
+                  else _bounds(item.data["x"], item.data["y"]))
+        if span is None or before != _bounds(x, y):
+            set_data()
+            return
+        with _Quiet(item):
+            set_data()
+        vb = self.getPlotItem().getViewBox()
+        (x0, x1), _ = vb.viewRange()
+        pad = 12.0 * (x1 - x0) / max(vb.width(), 1.0)     # pixels: pen and marker sizes
+        box = item.boundingRect()
+        item.update(QRectF(span[0] - pad, box.top(), span[1] - span[0] + 2 * pad,
+                           box.height()))
 
     def set_playhead(self, t: float):
         """Move the line when it moves on screen: each move repaints every
@@ -484,7 +564,8 @@ class Timeline(pg.PlotWidget):
             if tr is None:
                 continue
             pts.append((t + dt, float(np.clip(tr.value_at(t) + dv, 0, 1))))
-        self.selected_item.setData([p[0] for p in pts], [p[1] for p in pts])
+        if pts or len(self.selected_item.data):    # none shown and none to show: no repaint
+            self.selected_item.setData([p[0] for p in pts], [p[1] for p in pts])
 
     def preview_move(self, dt: float, dv: float):
         self._show_selection(dt, dv)
