@@ -240,6 +240,24 @@ def test_ctrl_z_after_a_sync_nudge_undoes_the_nudge_not_a_key(qtbot, session_dir
         w.shutdown()
 
 
+def test_decimated_markers_change_only_near_an_edit():
+    """Zoomed out over many keys, a key written mid-span changes the markers
+    drawn only around it (so the edit repaints a strip, not the timeline)."""
+    from exertion.annotator.timeline import changed_points, decimate
+
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0, 180, 5000))
+    v = rng.uniform(0, 1, 5000)
+    before = decimate(t, v, 0.0, 180.0, bins=600)
+    assert len(before[0]) <= 600 and before[0][0] == t[0]
+    assert np.all(np.diff(before[0]) > 0)                  # evenly over the span
+    assert np.percentile(np.diff(before[0]), 95) < 3 * 180 / 600
+    at = np.searchsorted(t, 90.0)
+    t2, v2 = np.insert(t, at, 90.0), np.insert(v, at, 0.5)
+    lo, hi = changed_points(*before, *decimate(t2, v2, 0.0, 180.0, bins=600))
+    assert 89.0 < lo <= hi < 91.0
+
+
 def test_a_long_keying_draws_a_bounded_number_of_markers_and_keeps_its_peaks(qtbot):
     from exertion.annotator.timeline import MAX_MARKERS, Timeline
     from exertion.channels import DEFAULT_CHANNELS

@@ -38,6 +38,17 @@ def envelope(times: np.ndarray, values: np.ndarray, x0: float, x1: float,
     return x, y
 
 
+def decimate(times: np.ndarray, values: np.ndarray, x0: float, x1: float,
+             bins: int = MAX_MARKERS):
+    """At most ``bins`` markers, evenly over [x0, x1]: the first key at or
+    after each bin's start. A key added or removed changes the pick only
+    near itself (picking every n-th key would shift them all, and an edit
+    would repaint the whole timeline)."""
+    first = np.unique(np.searchsorted(times, np.linspace(x0, x1, bins + 1)[:-1]))
+    first = first[first < len(times)]
+    return times[first], values[first]
+
+
 def changed_span(xa, ya, xb, yb):
     """Where polyline b differs from polyline a, as (lo, hi) in x, () where
     they are the same, or None where they cannot be compared (other ends,
@@ -474,8 +485,7 @@ class Timeline(pg.PlotWidget):
             a, b = np.searchsorted(times, x0), np.searchsorted(times, x1, side="right")
             shown_t, shown_v = times[a:b], tr.values[a:b]
             if b - a > MAX_MARKERS:
-                pick = np.linspace(0, b - a - 1, MAX_MARKERS).round().astype(int)
-                shown_t, shown_v = shown_t[pick], shown_v[pick]
+                shown_t, shown_v = decimate(shown_t, shown_v, x0, x1)
             # the whole view: before the first key and after the last the
             # value is held, and the avatar shows it, so the curve says so;
             # every key's corner is drawn while there are few enough
