@@ -167,6 +167,14 @@ def test_the_light_mesh_keeps_original_vertices_and_follows_the_pose(head):
         assert np.array_equal(r.render(), full_open)
         with pytest.raises(ValueError):
             r.set_detail("medium")
+    # a smaller picture while moving, when asked (the annotator scales it up)
+    with HeadRenderer(head, 192, 192, light_scale=0.5) as r:
+        assert r.render({}).shape == (192, 192, 3)
+        r.set_detail("light")
+        small = r.render({"mouth_open": 1.0})
+        assert small.shape == (96, 96, 3) and small.std() > 20
+        r.set_detail("full")
+        assert r.render().shape == (192, 192, 3)
 
 
 def test_an_unchanged_pose_is_not_drawn_again(renderer):

@@ -95,6 +95,7 @@ class FrameWorker(_LatestWorker):
 
 
 SETTLE_S = 0.15      # a pose held this long is drawn at full detail
+LIGHT_SCALE = 0.75   # while the pose moves: 0.56x the pixels (288² for 384²), scaled up
 
 
 class AvatarWorker(_LatestWorker):
@@ -113,7 +114,8 @@ class AvatarWorker(_LatestWorker):
         self._head_lock = threading.Lock()
 
     def setup(self):
-        self.renderer = HeadRenderer(self.head, self.size, self.size, samples=0)
+        self.renderer = HeadRenderer(self.head, self.size, self.size, samples=0,
+                                     light_scale=LIGHT_SCALE)
 
     def set_head(self, head) -> None:
         """Draw ``head`` from the next request on (its renderer is made on
@@ -126,7 +128,7 @@ class AvatarWorker(_LatestWorker):
             head, self._next_head = self._next_head, None
         if head is None:
             return
-        renderer = HeadRenderer(head, self.size, self.size, samples=0)
+        renderer = HeadRenderer(head, self.size, self.size, samples=0, light_scale=LIGHT_SCALE)
         self.renderer.close()
         self.renderer, self.head = renderer, head
 

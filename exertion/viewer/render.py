@@ -138,11 +138,13 @@ class HeadRenderer:
     def __init__(self, head: Head, width: int = 512, height: int = 512,
                  background=BACKGROUND, yfov: float = 0.42, samples: int = 0,
                  turn_deg: float = 0.0, stock_shader: bool = False, gpu_morph: bool = True,
-                 light_triangles: int | None = INTERACTIVE_TRIANGLES):
+                 light_triangles: int | None = INTERACTIVE_TRIANGLES, light_scale: float = 1.0):
         """``samples``: multisample anti-aliasing (pyrender always uses 4; on a
         software renderer that doubles the frame time, so interactive views use
         0 and still images 4). ``stock_shader``: pyrender's PBR shader instead
-        of exertion's cheaper one (for comparison)."""
+        of exertion's cheaper one (for comparison). ``light_scale``: the
+        light detail's image is this much smaller a side (the annotator
+        scales it up; a software renderer's time follows the pixels too)."""
         choose_gl_platform()
         try:
             import pyrender
@@ -150,6 +152,7 @@ class HeadRenderer:
             raise RenderError(f"cannot load pyrender/OpenGL ({e})") from None
         self.head = head
         self.width, self.height = width, height
+        self.light_scale = float(min(max(light_scale, 0.25), 1.0))
         self._pyrender = pyrender
         self.stock_shader = stock_shader
         self.scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=[0.22] * 3)
@@ -292,6 +295,9 @@ class HeadRenderer:
         for mesh in self._meshes[detail]:
             mesh.is_visible = True
         self.detail = detail
+        k = self.light_scale if detail == "light" else 1.0
+        self.renderer.viewport_width = max(16, round(self.width * k))
+        self.renderer.viewport_height = max(16, round(self.height * k))
         self._dirty = True
 
     def _frame(self, yfov: float, turn_deg: float = 0.0) -> None:
