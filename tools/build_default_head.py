@@ -34,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 from exertion.viewer.gltf_material import TextureImage  # noqa: E402
 from exertion.viewer.gltf_write import write_head  # noqa: E402
 from exertion.viewer.head import Head, Part, vertex_normals  # noqa: E402
+from exertion.viewer.procedural import smoothstep  # noqa: E402
 
 LINEAR, LINEAR_MIPMAP_NEAREST = 9729, 9985
 WHEEL = "anny==0.6.2"
@@ -181,11 +182,6 @@ def repack(uv: np.ndarray) -> np.ndarray:
     return out
 
 
-def smooth(e0, e1, x):
-    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
-    return t * t * (3 - 2 * t)
-
-
 def noise(size: int, scale: float, seed: int) -> np.ndarray:
     """Smooth value noise in texture space, mean 0, about -1..1."""
     rng = np.random.default_rng(seed)
@@ -205,9 +201,9 @@ def brow_mask(p: np.ndarray, eye: dict) -> np.ndarray:
         arc = centre[1] + 0.019 + 0.007 * np.sin(np.clip(t, 0, 1) * np.pi * 0.9) - 0.004 * t
         half = 0.0042 * (1.0 - 0.6 * np.clip(t, 0, 1))
         d = np.abs(p[..., 1] - arc)
-        along = smooth(-0.08, 0.05, t) * (1 - smooth(0.92, 1.05, t))
-        front = smooth(centre[2] - 0.03, centre[2] - 0.005, p[..., 2])
-        out = np.maximum(out, (1 - smooth(half * 0.6, half * 1.3, d)) * along * front)
+        along = smoothstep(-0.08, 0.05, t) * (1 - smoothstep(0.92, 1.05, t))
+        front = smoothstep(centre[2] - 0.03, centre[2] - 0.005, p[..., 2])
+        out = np.maximum(out, (1 - smoothstep(half * 0.6, half * 1.3, d)) * along * front)
     return np.nan_to_num(out)
 
 
@@ -217,9 +213,9 @@ def lash_mask(p: np.ndarray, eyes: dict) -> np.ndarray:
     out = np.zeros(p.shape[:2])
     for centre, radius in eyes.values():
         d = np.linalg.norm(p - centre, axis=-1)
-        rim = 1 - smooth(0.0012, 0.0026, np.abs(d - radius - 0.0006))
-        upper = smooth(centre[1] - 0.002, centre[1] + 0.002, p[..., 1])
-        front = smooth(centre[2] + 0.004, centre[2] + 0.008, p[..., 2])
+        rim = 1 - smoothstep(0.0012, 0.0026, np.abs(d - radius - 0.0006))
+        upper = smoothstep(centre[1] - 0.002, centre[1] + 0.002, p[..., 1])
+        front = smoothstep(centre[2] + 0.004, centre[2] + 0.008, p[..., 2])
         out = np.maximum(out, rim * upper * front)
     return np.nan_to_num(out)
 
@@ -233,16 +229,16 @@ def hair_mask(p: np.ndarray, eye_y: float) -> np.ndarray:
     line = np.interp(angle, [0.0, 0.5, 0.9, 1.2, 1.45, 1.75, 2.1, np.pi],
                      [front, front - 0.004, front - 0.028, eye_y + 0.03, eye_y + 0.025,
                       eye_y - 0.02, eye_y - 0.09, eye_y - 0.105])
-    return np.nan_to_num(smooth(line - 0.002, line + 0.008, y))
+    return np.nan_to_num(smoothstep(line - 0.002, line + 0.008, y))
 
 
 def beard_mask(p: np.ndarray, mouth: np.ndarray, eye_y: float) -> np.ndarray:
     """A shadow of stubble over the jaw, chin and upper lip."""
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
     cheek_line = eye_y - 0.045 - 0.012 * (np.abs(x) / 0.06)
-    below = 1 - smooth(cheek_line - 0.012, cheek_line, y)
-    chin = smooth(mouth[1] - 0.09, mouth[1] - 0.06, y)        # not down the neck
-    facing = smooth(-0.01, 0.04, z)
+    below = 1 - smoothstep(cheek_line - 0.012, cheek_line, y)
+    chin = smoothstep(mouth[1] - 0.09, mouth[1] - 0.06, y)        # not down the neck
+    facing = smoothstep(-0.01, 0.04, z)
     return np.nan_to_num(below * chin * facing)
 
 
@@ -297,7 +293,7 @@ def cavity(part: Part, srgb) -> np.ndarray:
     """Vertex colours darkening towards the back of the mouth: the renderer
     casts no shadows, and a lit tongue reads as one stuck out."""
     z = part.vertices[:, 2]
-    light = 0.12 + 0.88 * smooth(z.min(), z.max(), z) ** 1.5
+    light = 0.12 + 0.88 * smoothstep(z.min(), z.max(), z) ** 1.5
     rgb = linear(srgb)[None, :] * light[:, None]
     return np.concatenate([rgb, np.ones((len(z), 1))], axis=1).astype(np.float32)
 
@@ -307,7 +303,7 @@ def eye_colours(part: Part, centre: np.ndarray, forward=np.array([0.0, 0.0, 1.0]
     d = part.vertices - centre
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     cos = d @ forward
-    rgb = np.where(cos[:, None] > 0.89, IRIS * (0.6 + 0.4 * smooth(0.89, 0.93, cos))[:, None],
+    rgb = np.where(cos[:, None] > 0.89, IRIS * (0.6 + 0.4 * smoothstep(0.89, 0.93, cos))[:, None],
                    np.array([0.90, 0.88, 0.85]))
     rgb = np.where(cos[:, None] > 0.987, np.array([0.03, 0.03, 0.03]), rgb)
     return np.concatenate([linear(rgb), np.ones((len(rgb), 1))], axis=1).astype(np.float32)

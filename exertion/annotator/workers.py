@@ -113,9 +113,11 @@ class AvatarWorker(_LatestWorker):
         self._next_head = None
         self._head_lock = threading.Lock()
 
+    def _renderer(self, head) -> HeadRenderer:
+        return HeadRenderer(head, self.size, self.size, samples=0, light_scale=LIGHT_SCALE)
+
     def setup(self):
-        self.renderer = HeadRenderer(self.head, self.size, self.size, samples=0,
-                                     light_scale=LIGHT_SCALE)
+        self.renderer = self._renderer(self.head)
 
     def set_head(self, head) -> None:
         """Draw ``head`` from the next request on (its renderer is made on
@@ -128,7 +130,7 @@ class AvatarWorker(_LatestWorker):
             head, self._next_head = self._next_head, None
         if head is None:
             return
-        renderer = HeadRenderer(head, self.size, self.size, samples=0, light_scale=LIGHT_SCALE)
+        renderer = self._renderer(head)
         self.renderer.close()
         self.renderer, self.head = renderer, head
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
 from exertion.keyframes import KeySet
-from exertion.viewer.head import Head, vertex_normals
+from exertion.viewer.head import Head, corner_sums, vertex_normals
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 
@@ -87,11 +87,8 @@ def tangents(vertices, normals, uv, faces) -> np.ndarray:
     r = np.where(np.abs(det) > 1e-12, 1.0 / np.where(det == 0, 1, det), 0.0)[:, None]
     tri_t = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * r
     tri_b = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * r
-    tan = np.zeros_like(v)
-    bit = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(tan, f[:, k], tri_t)
-        np.add.at(bit, f[:, k], tri_b)
+    tan = corner_sums(f, tri_t, len(v))
+    bit = corner_sums(f, tri_b, len(v))
     n = np.asarray(normals, np.float64)
     tan -= n * np.sum(n * tan, axis=1, keepdims=True)             # Gram-Schmidt
     length = np.linalg.norm(tan, axis=1, keepdims=True)
@@ -120,6 +117,19 @@ def head_document(head: Head, keys: KeySet | None, name: str = "exertion") -> tu
     blob = _Blob()
     primitives, materials, images, textures, samplers = [], [], [], [], []
     image_of: dict[int, int] = {}
+
+    def texture_index(tex) -> int:
+        """The texture's index, its image and sampler written the first time."""
+        if id(tex) not in image_of:
+            images.append({"bufferView": blob.view(_png(tex.pixels)), "mimeType": "image/png"})
+            sampler = {"magFilter": tex.mag_filter or 9729, "minFilter": tex.min_filter or 9987,
+                       "wrapS": tex.wrap_s, "wrapT": tex.wrap_t}
+            if sampler not in samplers:
+                samplers.append(sampler)
+            textures.append({"source": len(images) - 1, "sampler": samplers.index(sampler)})
+            image_of[id(tex)] = len(textures) - 1
+        return image_of[id(tex)]
+
     for part in head.parts:
         n = len(part.vertices)
         attrs = {"POSITION": blob.accessor(part.vertices.astype(np.float32), "VEC3",
@@ -133,20 +143,6 @@ def head_document(head: Head, keys: KeySet | None, name: str = "exertion") -> tu
             attrs["COLOR_0"] = blob.accessor(part.colours[:, :3].astype(np.float32), "VEC3",
                                              ARRAY_BUFFER)
             pbr["baseColorFactor"] = [1.0, 1.0, 1.0, float(part.base_colour[3])]
-        def texture_index(tex) -> int:
-            if id(tex) not in image_of:
-                images.append({"bufferView": blob.view(_png(tex.pixels)),
-                               "mimeType": "image/png"})
-                sampler = {"magFilter": tex.mag_filter or 9729,
-                           "minFilter": tex.min_filter or 9987,
-                           "wrapS": tex.wrap_s, "wrapT": tex.wrap_t}
-                if sampler not in samplers:
-                    samplers.append(sampler)
-                textures.append({"source": len(images) - 1,
-                                 "sampler": samplers.index(sampler)})
-                image_of[id(tex)] = len(textures) - 1
-            return image_of[id(tex)]
-
         if part.uv is not None and (part.texture is not None or
                                     part.normal_texture is not None):
             attrs["TEXCOORD_0"] = blob.accessor(part.uv.astype(np.float32), "VEC2",

@@ -147,14 +147,21 @@ def merge_parts(parts: list[Part], name: str = "merged") -> Part:
                          else None))
 
 
+def corner_sums(faces: np.ndarray, per_face: np.ndarray, n: int) -> np.ndarray:
+    """Per vertex, the sum of ``per_face`` (m, k) over the faces it is a
+    corner of."""
+    out = np.zeros((n, per_face.shape[1]), per_face.dtype)
+    for i in range(3):
+        for axis in range(per_face.shape[1]):
+            out[:, axis] += np.bincount(faces[:, i], per_face[:, axis], minlength=n)
+    return out
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals (vectorised)."""
     v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
     fn = np.cross(v1 - v0, v2 - v0)
-    n = np.zeros_like(vertices)
-    for i in range(3):
-        for axis in range(3):
-            n[:, axis] += np.bincount(faces[:, i], fn[:, axis], minlength=len(vertices))
+    n = corner_sums(faces, fn, len(vertices))
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return n / np.maximum(length, 1e-12)
 

@@ -61,7 +61,7 @@ def _lip_lens(phi):
     return np.sqrt(np.clip(1 - (phi / (PH_MOUTH * 1.06)) ** 2, 0, 1))
 
 
-def _smooth(e0, e1, x):
+def smoothstep(e0, e1, x):
     t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
     return t * t * (3 - 2 * t)
 
@@ -135,9 +135,9 @@ class _Builder:
     # -- shape --------------------------------------------------------------
     def surface(self, phi, theta, radial_extra=0.0):
         ident = self.id
-        jaw = 1 - 0.2 * ident.jaw_width ** -1 * _smooth(-0.15, -1.25, theta)
-        kx = jaw * (1 + 0.04 * _smooth(-0.1, 0.7, theta) - 0.06 * _smooth(0.9, 1.5, theta))
-        kz = 1 - 0.12 * _smooth(-0.3, -1.3, theta)
+        jaw = 1 - 0.2 * ident.jaw_width ** -1 * smoothstep(-0.15, -1.25, theta)
+        kx = jaw * (1 + 0.04 * smoothstep(-0.1, 0.7, theta) - 0.06 * smoothstep(0.9, 1.5, theta))
+        kz = 1 - 0.12 * smoothstep(-0.3, -1.3, theta)
         cth = np.cos(theta)
         x = A * kx * cth * np.sin(phi)
         y = B * ident.face_length * np.sin(theta)
@@ -146,7 +146,7 @@ class _Builder:
         front = np.cos(phi).clip(0, 1)
         d = np.zeros_like(phi)
         nose = ident.nose
-        d += nose * 0.024 * _g(phi, 0.09 + 0.1 * _smooth(0.1, -0.3, theta)) * _g(theta + 0.18, 0.16)
+        d += nose * 0.024 * _g(phi, 0.09 + 0.1 * smoothstep(0.1, -0.3, theta)) * _g(theta + 0.18, 0.16)
         d += nose * 0.010 * _g(phi, 0.07) * _g(theta - 0.02, 0.18)                  # bridge
         d += nose * 0.008 * _g(np.abs(phi) - 0.12, 0.06) * _g(theta + 0.27, 0.05)   # alae
         eye_th = TH_EYE + 0.0
@@ -214,15 +214,15 @@ class _Builder:
     def jaw_weight(self):
         phi, th, lower = self.phi, self.theta, self.side < 0
         a = np.abs(phi)
-        mask = 1 - _smooth(0.95, 1.55, a)
-        mask *= 1 - _smooth(-1.38, -1.54, th)
+        mask = 1 - smoothstep(0.95, 1.55, a)
+        mask *= 1 - smoothstep(-1.38, -1.54, th)
         below = (th < TH_MOUTH) | ((th == TH_MOUTH) & lower)
         inside = a < PH_MOUTH
-        c = np.where(inside, 0.5 * _smooth(0.55 * PH_MOUTH, PH_MOUTH, a),
-                     0.5 * (1 - _smooth(PH_MOUTH, PH_MOUTH + 0.4, a)))
+        c = np.where(inside, 0.5 * smoothstep(0.55 * PH_MOUTH, PH_MOUTH, a),
+                     0.5 * (1 - smoothstep(PH_MOUTH, PH_MOUTH + 0.4, a)))
         c = np.where((th == TH_MOUTH) & (a == PH_MOUTH), 0.5, c)
         above_w = c * _g(th - TH_MOUTH, 0.09)
-        side_w = _smooth(TH_MOUTH + 0.25, TH_MOUTH - 0.05, th) * (1 - _smooth(0.3, 0.9, a)) * 0
+        side_w = smoothstep(TH_MOUTH + 0.25, TH_MOUTH - 0.05, th) * (1 - smoothstep(0.3, 0.9, a)) * 0
         return np.where(below, 1.0, above_w + side_w) * mask
 
     def jaw(self, P, amount, weights=None):
@@ -300,12 +300,12 @@ def build_head(ident: Identity | None = None, name: str = "default head") -> Hea
     lens = _lip_lens(ph)
     top = TH_MOUTH + 0.058 * lens
     bottom = TH_MOUTH - 0.072 * lens
-    lip = (_smooth(top + 0.012, top - 0.004, th) * _smooth(bottom - 0.012, bottom + 0.004, th)
+    lip = (smoothstep(top + 0.012, top - 0.004, th) * smoothstep(bottom - 0.012, bottom + 0.004, th)
            * np.clip(lens * 3, 0, 1))
     col[:, :3] = col[:, :3] * (1 - lip[:, None]) + np.asarray(ident.lips) * lip[:, None]
-    hair_line = ident.hair_line - 0.35 * _smooth(0.2, 1.6, np.abs(ph)) ** 1.5
-    hair = _smooth(hair_line - 0.03, hair_line + 0.03, th)
-    hair = np.maximum(hair, _smooth(1.9, 2.3, np.abs(ph)) * _smooth(-0.5, -0.2, th))
+    hair_line = ident.hair_line - 0.35 * smoothstep(0.2, 1.6, np.abs(ph)) ** 1.5
+    hair = smoothstep(hair_line - 0.03, hair_line + 0.03, th)
+    hair = np.maximum(hair, smoothstep(1.9, 2.3, np.abs(ph)) * smoothstep(-0.5, -0.2, th))
     col[:, :3] = col[:, :3] * (1 - hair[:, None]) + np.asarray(ident.hair) * hair[:, None]
     # cheeks a little warmer
     blush = 0.25 * (_g(ph - 0.5, 0.2) + _g(ph + 0.5, 0.2)) * _g(th + 0.15, 0.12)
