@@ -388,10 +388,11 @@ def test_the_avatar_is_drawn_light_while_poses_come_quickly_and_full_once_still(
         log = []
 
         def _show(self, img, asked):
-            self.log.append((self.renderer.detail, asked))
+            self.log.append((self.renderer.detail, asked, img.shape[:2]))
             super()._show(img, asked)
 
-    w = Recording(build_head(), 96)
+    # shown 64 px high: the light image is 0.75 of that (48), not of the 96 drawn
+    w = Recording(build_head(), 96, size_of=lambda: (120, 64))
     w.start()
     try:
         w.request(({"mouth_open": 0.0}, time.perf_counter()))
@@ -403,11 +404,13 @@ def test_the_avatar_is_drawn_light_while_poses_come_quickly_and_full_once_still(
         qtbot.waitUntil(lambda: bool(w.log) and w.log[-1][1] != w.log[-1][1], timeout=5000)
     finally:
         w.stop()
-    details = [d for d, _ in w.log[1:]]
+    details = [d for d, _, _ in w.log[1:]]
     assert details[0] == "full"                  # a first change after stillness
     assert "light" in details[1:-1]              # the burst
     assert details[-1] == "full"                 # the settled pose, redrawn (asked NaN)
-    assert sum(a != a for _, a in w.log) == 1
+    assert sum(a != a for _, a, _ in w.log) == 1
+    sizes = {d: {s for e, _, s in w.log if e == d} for d in ("full", "light")}
+    assert sizes == {"full": {(96, 96)}, "light": {(48, 48)}}
 
 
 def test_stepping_back_while_paused_prefetches_backwards(qtbot, window):

@@ -83,3 +83,32 @@ def test_written_back_it_reads_the_same(head, tmp_path):
                  for a in targets)
     dense = sum(a["count"] * 12 for a in targets)               # every delta stored
     assert stored < 0.6 * dense          # 0.45 for this head
+
+
+def test_its_light_mesh_keeps_the_shape_of_a_moving_face(head, monkeypatch):
+    """The light mesh (drawn while faders move) is simplified weighing normals
+    and how the targets move each vertex: in a strong pose it is closer to the
+    full mesh than a simplification by position alone."""
+    from exertion.viewer import lod, render
+
+    pose = {"mouth_open": 1.0, "mouth_stretch": 0.6, "eye_squint": 1.0, "brows": 0.8}
+    with HeadRenderer(head, 256, 256, light_triangles=None) as r:
+        full = r.render(pose).astype(int)
+
+    def light_image():
+        with HeadRenderer(head, 256, 256) as r:
+            r.set_detail("light")
+            sizes = [len(m.primitives[0].indices) for m in r._meshes["light"]]
+            return r.render(pose).astype(int), sizes
+
+    weighed, sizes = light_image()
+    assert sum(sizes) <= lod.INTERACTIVE_TRIANGLES * 1.02
+    assert sizes[1:] == [920]                    # eyes, teeth and tongue whole
+    plain = lod.light_faces
+    monkeypatch.setattr(render, "light_faces", lambda f, v, b, *_: plain(f, v, b))
+    by_position, _ = light_image()
+
+    def off(img):           # the share of pixels clearly unlike the full mesh's
+        return (np.abs(img - full).max(axis=2) > 24).mean()
+    assert off(weighed) < 0.6 * off(by_position), (off(weighed), off(by_position))
+    assert off(weighed) < 0.01

@@ -175,6 +175,22 @@ def test_the_light_mesh_keeps_original_vertices_and_follows_the_pose(head):
         assert small.shape == (96, 96, 3) and small.std() > 20
         r.set_detail("full")
         assert r.render().shape == (192, 192, 3)
+        r.set_light_scale(0.75)                 # takes effect when drawn light
+        assert r.render().shape == (192, 192, 3)
+        r.set_detail("light")
+        assert r.render().shape == (144, 144, 3)
+        r.set_light_scale(0.25)                 # and at once while light
+        assert r.render().shape == (48, 48, 3)
+
+
+def test_the_light_budget_keeps_small_parts_whole():
+    from exertion.viewer.lod import budgets
+
+    # the built-in head: skin, and eyes, teeth and tongue in one group
+    assert budgets([9388, 920], 5000) == [4080, 920]
+    assert budgets([9388, 920], 20000) == [9388, 920]          # within it: all whole
+    # small parts that would take most of the budget share it as the rest do
+    assert budgets([6000, 1900, 1900], 3000) == [1836, 581, 581]
 
 
 def test_an_unchanged_pose_is_not_drawn_again(renderer):

@@ -95,7 +95,7 @@ class FrameWorker(_LatestWorker):
 
 
 SETTLE_S = 0.15      # a pose held this long is drawn at full detail
-LIGHT_SCALE = 0.75   # while the pose moves: 0.56x the pixels (288² for 384²), scaled up
+LIGHT_SCALE = 0.75   # while the pose moves: 0.56x the pixels of what is shown, scaled up
 
 
 class AvatarWorker(_LatestWorker):
@@ -143,9 +143,20 @@ class AvatarWorker(_LatestWorker):
         self._swap_head()
         quick = now() - self._last_asked < SETTLE_S
         self._last_asked = now()
+        if quick:
+            self.renderer.set_light_scale(self._light_scale())
         self.renderer.set_detail("light" if quick else "full")
         self.idle_after = SETTLE_S if quick else None
         self._show(self.renderer.render(values), asked)
+
+    def _light_scale(self) -> float:
+        """LIGHT_SCALE of what the view shows: a view smaller than the
+        image (the full detail is drawn larger and shrunk, which smooths its
+        edges) gets a light image 0.75 of its own size, not the image's."""
+        if self.size_of is None:
+            return LIGHT_SCALE
+        shown = min(self.size_of())
+        return LIGHT_SCALE * min(1.0, shown / self.size)
 
     def idle(self):
         """The pose held still: draw it again at full detail."""

@@ -20,7 +20,7 @@ import numpy as np
 
 from exertion.errors import ExertionError
 from exertion.viewer.head import Head, look_key, merge_parts
-from exertion.viewer.lod import INTERACTIVE_TRIANGLES, budgets, light_faces
+from exertion.viewer.lod import INTERACTIVE_TRIANGLES, budgets, light_faces, motion_targets
 from exertion.viewer.morph import MorphBuffer, Uniforms
 
 BACKGROUND = (0.17, 0.18, 0.20)
@@ -93,6 +93,10 @@ def _samples(n: int):
             R.glRenderbufferStorageMultisample = original
 
 
+def _scale(k: float) -> float:
+    return float(min(max(k, 0.25), 1.0))
+
+
 class HeadRenderer:
     """Renders a head with channel values, offscreen.
 
@@ -152,7 +156,7 @@ class HeadRenderer:
             raise RenderError(f"cannot load pyrender/OpenGL ({e})") from None
         self.head = head
         self.width, self.height = width, height
-        self.light_scale = float(min(max(light_scale, 0.25), 1.0))
+        self.light_scale = _scale(light_scale)
         self._pyrender = pyrender
         self.stock_shader = stock_shader
         self.scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=[0.22] * 3)
@@ -166,8 +170,10 @@ class HeadRenderer:
         groups = [merge_parts(ps, f"look {i}") for i, ps in enumerate(looks.values())]
         # A lighter index buffer per group to draw while the pose changes
         # (lod.py); it shares the group's vertices and morph deltas.
+        driven = {t for entries in head.mapping.values() for t, _ in entries}
         light = ([None] * len(groups) if light_triangles is None else
-                 [light_faces(g.faces, g.vertices, b) for g, b in
+                 [light_faces(g.faces, g.vertices, b, g.deform_normals({}),
+                              motion_targets(g, driven)) for g, b in
                   zip(groups, budgets([len(g.faces) for g in groups], light_triangles))])
         self._meshes = {"full": [], "light": []}
         self._shares = {}                      # id(light primitive) -> id(its full one)
@@ -295,7 +301,19 @@ class HeadRenderer:
         for mesh in self._meshes[detail]:
             mesh.is_visible = True
         self.detail = detail
-        k = self.light_scale if detail == "light" else 1.0
+        self._viewport()
+
+    def set_light_scale(self, scale: float) -> None:
+        """The light detail's size a side, as a fraction of the image's (a
+        view showing the image smaller asks for less)."""
+        scale = _scale(scale)
+        if scale != self.light_scale:
+            self.light_scale = scale
+            if self.detail == "light":
+                self._viewport()
+
+    def _viewport(self) -> None:
+        k = self.light_scale if self.detail == "light" else 1.0
         self.renderer.viewport_width = max(16, round(self.width * k))
         self.renderer.viewport_height = max(16, round(self.height * k))
         self._dirty = True
