@@ -62,6 +62,23 @@ def test_a_textured_glb_shows_its_texture_colours_in_place(tmp_path):
     _quadrants_right(_render(head))
 
 
+def test_the_light_detail_is_lit_per_vertex_as_the_full_detail_per_pixel(tmp_path):
+    """While the pose moves the lights are summed per vertex (VERTEX_LIT):
+    a flat grey quad shades as it does lit per pixel, front and back (it is
+    double-sided: seen from behind, its normal is reversed as per pixel)."""
+    grey = image_bytes(np.full((2, 2, 3), 110, np.uint8))
+    head = load_gltf(textured_quad(tmp_path / "q.glb", image=grey, normal=[0.0, 0.0, 1.0]))
+    for turn in (0.0, 180.0):
+        with HeadRenderer(head, 96, 96, turn_deg=turn) as r:
+            full = r.render({}).astype(int)[30:66, 30:66]
+            r.set_detail("light")
+            light = r.render({}).astype(int)[30:66, 30:66]
+            defines = {d for key in r._programs._program_cache for d in key[1:]}
+        assert ("VERTEX_LIT", 1) in defines and ("TWO_SIDED", 1) in defines
+        assert light.mean() > 60, turn
+        assert np.abs(light - full).max() <= 3, (turn, np.abs(light - full).max())
+
+
 def test_a_normal_map_shades_as_the_normals_it_encodes(tmp_path):
     """A normal map tilting the quad's normals up and to the left, towards
     the key light (tangent space: +x along u, +y up the image), shades it as

@@ -322,3 +322,18 @@ def test_no_offscreen_opengl_is_one_line(tmp_path):
     assert r.returncode == 1 and len(lines) == 1 and "Traceback" not in r.stderr
     assert lines[0].startswith(("error: cannot load pyrender/OpenGL",
                                 "error: cannot open an offscreen OpenGL context"))
+
+
+def test_the_depth_map_is_read_back_only_when_asked(head):
+    """Images are read back without their depth map (it cost as much as the
+    image); render_with_depth draws the pose again when its depth was not read."""
+    with HeadRenderer(head, 96, 96) as r:
+        img = r.render({"mouth_open": 0.5}).copy()
+        assert r._last_depth is None
+        again, depth = r.render_with_depth()
+        assert np.array_equal(again, img)
+        assert depth.shape == (96, 96) and depth[48, 48] > 0 and depth[0, 0] == 0
+        # its depth: metres from the camera, as pyrender gives it
+        assert abs(depth[48, 48] - r.camera_distance) < 0.1
+        _, same = r.render_with_depth()
+        assert same is depth                       # nothing changed: not drawn again

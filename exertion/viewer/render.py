@@ -93,6 +93,65 @@ def _samples(n: int):
             R.glRenderbufferStorageMultisample = original
 
 
+def _programs():
+    """exertion's shaders, with two defines pyrender does not set: VERTEX_LIT
+    while the light detail is drawn (the lights summed per vertex, see
+    shaders/mesh.vert), and TWO_SIDED for a double-sided material's draws."""
+    from pyrender.shader_program import ShaderProgramCache
+
+    class Programs(ShaderProgramCache):
+        vertex_lit = False
+        two_sided = False
+
+        def get_program(self, vertex_shader, fragment_shader, geometry_shader=None,
+                        defines=None):
+            defines = dict(defines or {})
+            if self.vertex_lit and fragment_shader == "mesh.frag":
+                defines["VERTEX_LIT"] = 1
+                if self.two_sided:
+                    defines["TWO_SIDED"] = 1
+            program = super().get_program(vertex_shader, fragment_shader, geometry_shader,
+                                          defines)
+            if "set_uniform" not in vars(program):
+                program.set_uniform = _remembered_locations(program)
+            return program
+
+    return Programs(shader_dir=str(SHADERS))
+
+
+def _remembered_locations(program):
+    """pyrender's ``set_uniform`` asks GL for the uniform's location on every
+    call (some 40 a frame), and raises and swallows an error for each one
+    exertion's shaders do not have; this asks once per name."""
+    from OpenGL.GL import GL_TRUE, glGetUniformLocation, glUniform1f, glUniform1i, glUniform1ui
+
+    locations: dict[str, int] = {}
+    table = program._FUNC_MAP
+
+    def set_uniform(name, value, unsigned=False):
+        loc = locations.get(name)
+        if loc is None:
+            loc = locations[name] = glGetUniformLocation(program._program_id, name)
+        if loc == -1:
+            return
+        if isinstance(value, np.ndarray):
+            if value.ndim == 1:
+                if np.issubdtype(value.dtype, np.unsignedinteger) or unsigned:
+                    kind, value = "u", value.astype(np.uint32)
+                elif np.issubdtype(value.dtype, np.integer):
+                    kind, value = "i", value.astype(np.int32)
+                else:
+                    kind, value = "f", value.astype(np.float32)
+                table[(value.shape[0], kind)](loc, 1, value)
+            else:
+                table[value.shape[:2]](loc, 1, GL_TRUE, value)
+        elif isinstance(value, float):
+            glUniform1f(loc, value)
+        elif isinstance(value, (bool, int)):
+            (glUniform1ui if unsigned else glUniform1i)(loc, int(value))
+    return set_uniform
+
+
 def _scale(k: float) -> float:
     return float(min(max(k, 0.25), 1.0))
 
@@ -199,16 +258,16 @@ class HeadRenderer:
             raise RenderError(f"cannot open an offscreen OpenGL context ({e}); on Linux "
                               "install libegl1 libegl-mesa0 libgl1-mesa-dri and set "
                               "PYOPENGL_PLATFORM=egl") from None
-        from pyrender.shader_program import ShaderProgramCache
-
         _keep_display(self.renderer._platform)
+        self._programs = None
         if not stock_shader:
-            self.renderer._renderer._program_cache = ShaderProgramCache(shader_dir=str(SHADERS))
+            self._programs = self.renderer._renderer._program_cache = _programs()
         self._thread = threading.get_ident()
         self.samples = samples
         self._configured = False
         self._pending = None                    # weights waiting to be uploaded
         self._last = self._last_depth = None    # the last image and depth map
+        self._want_depth = False                # read the depth map back too
         self.gpu_morph = gpu_morph and not stock_shader
         self._morphs: dict[int, MorphBuffer] = {}   # id(primitive) -> its deltas on the GPU
         self._deformed: set[int] = set()            # primitives whose buffer holds a pose
@@ -275,14 +334,47 @@ class HeadRenderer:
             self._release_morphs()
             self.gpu_morph = False
         uniforms = Uniforms()
-        inner = self.renderer._renderer._bind_and_draw_primitive
-        morphs, cutoff, bump = self._morphs, self._cutoff, self._bump
+        r = self.renderer._renderer
+        self._pyrender_read = r._read_main_framebuffer
+        inner, choose = r._bind_and_draw_primitive, r._get_primitive_program
+        morphs, cutoff, bump, programs = self._morphs, self._cutoff, self._bump, self._programs
 
         def draw(primitive, pose, program, flags):
             uniforms.bind(program._program_id, morphs.get(id(primitive)),
                           cutoff.get(id(primitive), -1.0), bump.get(id(primitive), 1.0))
             inner(primitive=primitive, pose=pose, program=program, flags=flags)
-        self.renderer._renderer._bind_and_draw_primitive = draw
+
+        def program(primitive, flags, program_flags):
+            programs.two_sided = bool(primitive.material.doubleSided)
+            return choose(primitive, flags, program_flags)
+        r._bind_and_draw_primitive, r._get_primitive_program = draw, program
+        # pyrender asks GL for its texture-unit limit on every draw; it does not change
+        limits = {}
+        compute = r._compute_max_n_lights
+        r._compute_max_n_lights = lambda flags: limits.get(flags) or limits.setdefault(
+            flags, compute(flags))
+        r._read_main_framebuffer = self._read_framebuffer
+
+    def _read_framebuffer(self, scene, flags):
+        """pyrender's read-back, without the depth map unless it is wanted
+        (render_with_depth): reading and converting it cost as much as the
+        image. Returns (RGB image, depth or None)."""
+        from OpenGL.GL import (GL_COLOR_BUFFER_BIT, GL_DRAW_FRAMEBUFFER, GL_LINEAR,
+                               GL_READ_FRAMEBUFFER, GL_RGB, GL_UNSIGNED_BYTE,
+                               glBindFramebuffer, glBlitFramebuffer, glReadPixels)
+
+        r = self.renderer._renderer
+        if self._want_depth:
+            return self._pyrender_read(scene, flags)
+        width, height = r._main_fb_dims
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, r._main_fb_ms)
+        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, r._main_fb)
+        glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT,
+                          GL_LINEAR)
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, r._main_fb)
+        buf = glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE)
+        color = np.frombuffer(buf, np.uint8).reshape(height, width, 3)
+        return np.flip(color, axis=0), None
 
     def _release_morphs(self) -> None:
         for m in {id(m): m for m in self._morphs.values()}.values():
@@ -301,6 +393,8 @@ class HeadRenderer:
         for mesh in self._meshes[detail]:
             mesh.is_visible = True
         self.detail = detail
+        if self._programs is not None:
+            self._programs.vertex_lit = detail == "light"
         self._viewport()
 
     def set_light_scale(self, scale: float) -> None:
@@ -419,7 +513,13 @@ class HeadRenderer:
 
     def render_with_depth(self, channels=None, targets=None):
         """(RGB image, depth map); depth is 0 where nothing was drawn."""
-        self.render(channels, targets)
+        self._want_depth = True
+        try:
+            if self._last_depth is None:
+                self._dirty = True
+            self.render(channels, targets)
+        finally:
+            self._want_depth = False
         return self._last, self._last_depth
 
     def render(self, channels: dict[str, float] | None = None,

@@ -4,6 +4,7 @@
 // wrap (skin) and a Blinn-Phong highlight whose size follows roughness, for
 // up to MAX_DIRECTIONAL_LIGHTS directional lights; a tangent-space normal map
 // with its tangent frame from screen-space derivatives (no TANGENT needed).
+// With VERTEX_LIT the vertex shader has summed the lights (see mesh.vert).
 // Far cheaper per pixel than pyrender's PBR shader on a software renderer,
 // with the same inputs.
 struct DirectionalLight {
@@ -25,9 +26,18 @@ struct Material {
 };
 
 uniform Material material;
+#ifdef VERTEX_LIT
+in vec3 lit_diffuse;
+in vec3 lit_specular;
+#ifdef TWO_SIDED
+in vec3 lit_diffuse_back;
+in vec3 lit_specular_back;
+#endif
+#else
 uniform DirectionalLight directional_lights[MAX_DIRECTIONAL_LIGHTS];
 uniform int n_directional_lights;
 uniform vec3 cam_pos;
+#endif
 uniform vec3 ambient_light;
 uniform float alpha_cutoff;     // glTF MASK: less alpha is not drawn; negative: none
 uniform float normal_scale;     // glTF normalTexture.scale
@@ -45,6 +55,7 @@ const float INV_PI = 0.31830988618;
 
 void main()
 {
+#ifndef VERTEX_LIT
     vec3 n = normalize(frag_normal);
     vec3 v = normalize(cam_pos - frag_position);
     if (!gl_FrontFacing) n = -n;
@@ -67,6 +78,7 @@ void main()
     }
 #endif
 #endif
+#endif
     // vertex colour alpha carries the roughness of the part (see merge_parts)
     vec4 base = vec4(material.base_color_factor.rgb * color_multiplier.rgb,
                      material.base_color_factor.a);
@@ -77,6 +89,16 @@ void main()
 #endif
 #endif
     if (base.a < alpha_cutoff) discard;
+#ifdef VERTEX_LIT
+    vec3 diffuse = lit_diffuse, specular = lit_specular;
+#ifdef TWO_SIDED
+    if (!gl_FrontFacing) {
+        diffuse = lit_diffuse_back;
+        specular = lit_specular_back;
+    }
+#endif
+    vec3 color = base.rgb * (ambient_light + diffuse) + specular + material.emissive_factor;
+#else
     float rough = clamp(material.roughness_factor * color_multiplier.a, 0.05, 1.0);
     float shininess = 2.0 / (rough * rough * rough * rough) ;
     float ks = 0.06 * (1.0 - 0.7 * rough);
@@ -90,5 +112,6 @@ void main()
         float spec = nl > 0.0 ? pow(max(dot(n, h), 0.0), shininess) * (shininess + 8.0) / 8.0 : 0.0;
         color += radiance * (base.rgb * diffuse * INV_PI + ks * spec * INV_PI);
     }
+#endif
     frag_color = clamp(vec4(pow(color, vec3(1.0 / 2.2)), base.a), 0.0, 1.0);
 }

@@ -5,7 +5,10 @@
 // 4x4 inverse per vertex on software renderers; and morph targets are
 // blended here (exertion/viewer/morph.py): deltas in a texture buffer,
 // per target n position deltas then n normal deltas, only the active
-// targets' slots and weights set per pose.
+// targets' slots and weights set per pose. With VERTEX_LIT (the light
+// detail, drawn while the pose moves) the lights are summed here, per
+// vertex, and the fragment shader only colours: on a software renderer
+// that is a quarter of the frame; the sums are the fragment shader's own.
 layout(location = 0) in vec3 position;
 #ifdef NORMAL_LOC
 layout(location = NORMAL_LOC) in vec3 normal;
@@ -31,6 +34,42 @@ uniform int morph_count;
 uniform int morph_slot[MAX_MORPHS];
 uniform float morph_weight[MAX_MORPHS];
 
+#ifdef VERTEX_LIT
+struct DirectionalLight {
+    vec3 direction;
+    vec3 color;
+    float intensity;
+};
+uniform DirectionalLight directional_lights[MAX_DIRECTIONAL_LIGHTS];
+uniform int n_directional_lights;
+uniform vec3 cam_pos;
+out vec3 lit_diffuse;       // sum of radiance x wrapped Lambert / pi
+out vec3 lit_specular;      // sum of radiance x highlight x ks / pi
+#ifdef TWO_SIDED
+out vec3 lit_diffuse_back;  // the same for the back face (normal reversed)
+out vec3 lit_specular_back;
+#endif
+
+// as in mesh.frag's loop
+void light_vertex(vec3 n, vec3 v, float rough, out vec3 diffuse, out vec3 specular)
+{
+    float shininess = 2.0 / (rough * rough * rough * rough);
+    float ks = 0.06 * (1.0 - 0.7 * rough);
+    diffuse = vec3(0.0);
+    specular = vec3(0.0);
+    for (int i = 0; i < n_directional_lights; i++) {
+        vec3 l = -directional_lights[i].direction;
+        vec3 radiance = directional_lights[i].color * directional_lights[i].intensity
+                        * 0.31830988618;
+        float nl = dot(n, l);
+        diffuse += radiance * max((nl + 0.12) / 1.12, 0.0);
+        vec3 h = normalize(l + v);
+        float spec = nl > 0.0 ? pow(max(dot(n, h), 0.0), shininess) * (shininess + 8.0) / 8.0
+                              : 0.0;
+        specular += radiance * ks * spec;
+    }
+}
+#endif
 out vec3 frag_position;
 out vec3 frag_normal;
 out vec4 color_multiplier;
@@ -67,5 +106,14 @@ void main()
     color_multiplier = color_0;
 #else
     color_multiplier = vec4(1.0);
+#endif
+#ifdef VERTEX_LIT
+    // roughness: the vertex colour's alpha (exertion's materials have a factor of 1)
+    vec3 n = normalize(frag_normal), v = normalize(cam_pos - frag_position);
+    float rough = clamp(color_multiplier.a, 0.05, 1.0);
+    light_vertex(n, v, rough, lit_diffuse, lit_specular);
+#ifdef TWO_SIDED
+    light_vertex(-n, v, rough, lit_diffuse_back, lit_specular_back);
+#endif
 #endif
 }
