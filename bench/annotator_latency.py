@@ -45,7 +45,7 @@ def _open(folder, head_name, baseline):
     from PySide6.QtWidgets import QApplication
 
     from exertion.annotator import workers
-    from exertion.annotator.app import SETTLE_AFTER_MS, build_window, settle_memory
+    from exertion.annotator.app import build_window, settle_when_ready
     from exertion.viewer.render import HeadRenderer
 
     if baseline:
@@ -61,7 +61,7 @@ def _open(folder, head_name, baseline):
     w, _ = build_window(folder, "bench", head=head)
     w.resize(1366, 740)
     w.show()
-    QTimer.singleShot(SETTLE_AFTER_MS, settle_memory)      # as `exertion annotate` does
+    settle_when_ready(w)                                   # as `exertion annotate` does
     probe = {"last": time.perf_counter(), "gap": 0.0}
 
     def beat():
@@ -76,6 +76,17 @@ def _open(folder, head_name, baseline):
     return app, w, probe
 
 
+def _until_settled(app, timeout=30.0):
+    """As a user would: start once the window has opened (its workers set up,
+    the start-up's objects settled), then 2 s more."""
+    import gc
+
+    end = time.perf_counter() + timeout
+    while gc.get_freeze_count() == 0 and time.perf_counter() < end:
+        _pump(app, 0.05)
+    _pump(app, 2.0)
+
+
 def _pump(app, seconds):
     end = time.perf_counter() + seconds
     while time.perf_counter() < end:
@@ -85,7 +96,7 @@ def _pump(app, seconds):
 
 def changes(folder, head_name, baseline, seconds=10.0):
     app, w, probe = _open(folder, head_name, baseline)
-    _pump(app, 2.0)
+    _until_settled(app)
     w.seek(30.0)
     _pump(app, 0.5)
     w.latencies["avatar"].clear()
@@ -115,7 +126,7 @@ def session(folder, head_name, baseline, minutes=10.0):
     """A keying session by script: play with fader bursts, pause, step,
     seek, undo; the longest the UI thread was away, and where."""
     app, w, probe = _open(folder, head_name, baseline)
-    _pump(app, 2.0)
+    _until_settled(app)
     rng = np.random.default_rng(7)
     sliders = [s.slider for s in w.panel.sliders.values()]
     worst = {}
@@ -168,7 +179,7 @@ def session(folder, head_name, baseline, minutes=10.0):
 
 def seeks(folder, head_name, baseline):
     app, w, _ = _open(folder, head_name, baseline)
-    _pump(app, 1.5)
+    _until_settled(app)
     frames = random.Random(3).sample(range(w.video.frame_count), 40)
 
     def seek_to(f):

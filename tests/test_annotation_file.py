@@ -126,3 +126,23 @@ def test_keys_dragged_before_0_s_by_an_old_version_are_repaired_and_said(tmp_pat
            "1 dropped" in notes
     assert "mouth_open: 1 key before 0 s (dragged past the start) dropped: a key is at 0 s" \
         in notes
+
+
+@pytest.mark.parametrize("n", [0, 1, 1999, 2000, 2001, 9000])
+def test_the_file_text_made_in_pieces_is_what_one_json_call_makes(n):
+    """record_text makes the JSON TEXT_CHUNK numbers at a time (one call
+    over a long keying held the interpreter lock, and so the UI, for tens of
+    milliseconds); the text is exactly json.dumps's, and reads back."""
+    from exertion.annotation import Annotation
+    from exertion.io.annotation_file import TEXT_CHUNK, annotation_to_json, record_text
+    from exertion.track import Track
+
+    assert TEXT_CHUNK == 2000
+    rng = np.random.default_rng(n)
+    t, v = np.sort(rng.random(n) * 100), rng.random(n)
+    rec = annotation_to_json(Annotation("x", tracks={"brows": Track(t, v)}), 3, 7)
+    lists = {**rec, "channels": [{**c, "times": c["times"].tolist(),
+                                  "values": c["values"].tolist()} for c in rec["channels"]]}
+    text = record_text(rec)
+    assert text == json.dumps(lists, separators=(",", ":")) + "\n"
+    assert json.loads(text) == lists

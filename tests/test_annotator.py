@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import time
 
 import numpy as np
 import pytest
@@ -72,6 +73,32 @@ def test_keyboard_moves_the_playhead_and_keys_channels(qtbot, window):
     assert window.store.annotation.tracks["brows"].values.tolist() == [pytest.approx(0.05)]
     qtbot.keyClick(window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
     assert len(window.store.annotation.tracks["brows"]) == 0
+
+
+def test_playing_the_avatar_is_drawn_once_a_video_frame_and_follows_the_faders(qtbot, window):
+    """The pose changes on every 15 ms tick while playing; the avatar is asked
+    for once per video frame (at most AVATAR_PLAYING_HZ), not per tick, and
+    the values it is asked for follow a moved fader within a frame or two."""
+    from exertion.annotator.window import AVATAR_PLAYING_HZ
+
+    asked = []
+    inner = window.avatar.request
+    window.avatar.request = lambda req: (asked.append((window.transport.frame, req[0])),
+                                         inner(req))
+    window.seek(20.0)
+    window.act("play_pause")
+    slider = window.panel.sliders["mouth_stretch"].slider
+    t0 = time.perf_counter()
+    for i in range(20):
+        slider.setValue(100 + 40 * i)
+        qtbot.wait(25)
+    window.act("play_pause")
+    elapsed = time.perf_counter() - t0
+    frames = [f for f, _ in asked]
+    assert len(asked) >= 5
+    assert len(asked) <= len(set(frames)) + 2          # once a frame (and after the pause)
+    assert len(asked) <= AVATAR_PLAYING_HZ * elapsed + 3
+    assert asked[-1][1]["mouth_stretch"] == pytest.approx(slider.value() / 1000, abs=0.02)
 
 
 def test_play_advances_time_and_writes_keys_along_a_moved_slider(qtbot, window):

@@ -360,6 +360,37 @@ def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
     tl.viewport().removeEventFilter(spy)
 
 
+def test_memory_is_settled_once_the_workers_have_set_up(qtbot, monkeypatch):
+    """Not at a fixed time: the avatar worker's imports and first render make
+    many objects, and settled before them a full collection over them
+    stalled the UI; nor for a window already closed."""
+    from exertion.annotator import app
+
+    settled = []
+    monkeypatch.setattr(app, "settle_memory", lambda: settled.append(1))
+    monkeypatch.setattr(app, "SETTLE_AFTER_MS", 50)
+    monkeypatch.setattr(app, "SETTLE_POLL_MS", 20)
+
+    class Window:
+        closed = False
+        ready = False
+
+        def workers_ready(self):
+            return self.ready
+
+    w = Window()
+    app.settle_when_ready(w)
+    qtbot.wait(300)
+    assert settled == []                        # still setting up
+    w.ready = True
+    qtbot.waitUntil(lambda: settled == [1], timeout=2000)
+    gone = Window()
+    gone.ready, gone.closed = True, True
+    app.settle_when_ready(gone)
+    qtbot.wait(200)
+    assert settled == [1]
+
+
 def test_settling_hides_what_is_alive_from_the_collector_and_still_collects_new_garbage():
     import gc
     import weakref

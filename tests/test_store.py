@@ -170,3 +170,40 @@ def test_frame_rate_snaps_keys_through_the_store(session):
         store.editor.set_key("brows", 1.013, 0.5)
         assert store.annotation.tracks["brows"].times.tolist() == [1.0]
         assert np.isclose(store.annotation.tracks["brows"].value_at(0.5), 0.5)
+
+
+def test_a_background_save_writes_the_keys_as_they_were_and_builds_its_text_off_the_ui_thread(
+        session, monkeypatch):
+    """The UI thread only copies the arrays; the JSON is made on the saver's
+    thread (for a long keying it took tens of milliseconds), and edits made
+    while it runs are not in that file (they are journaled)."""
+    import threading
+
+    from exertion.io import store as store_module
+
+    made_on = []
+    started = threading.Event()
+    go = threading.Event()
+    real = store_module.record_text
+
+    def slow_text(record):
+        made_on.append(threading.current_thread().name)
+        started.set()
+        go.wait(5)
+        return real(record)
+    monkeypatch.setattr(store_module, "record_text", slow_text)
+    with AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9) as store:
+        store.editor.set_key("brows", 1.0, 0.1)
+        store.save_in_background()
+        assert started.wait(5)
+        store.editor.set_key("brows", 1.0, 0.9)       # the same key, changed mid-save
+        store.editor.set_key("brows", 2.0, 0.2)
+        go.set()
+        store.wait_for_save()
+        written = json.loads(session.annotation_path("alice").read_text())
+        brows = next(c for c in written["channels"] if c["id"] == "brows")
+        assert (brows["times"], brows["values"]) == ([1.0], [0.1])
+        assert made_on == ["autosave"]
+        assert store.dirty                            # the later edits are still to save
+    with AnnotationStore.open(session, "alice", frame_rate=30) as store:
+        assert _keys(store) == [(1.0, 0.9), (2.0, 0.2)]

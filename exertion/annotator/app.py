@@ -68,6 +68,30 @@ def configure_process() -> None:
 
 
 SETTLE_AFTER_MS = 2000
+SETTLE_POLL_MS = 250
+SETTLE_GIVE_UP_S = 20.0
+
+
+def settle_when_ready(window) -> None:
+    """``settle_memory`` once the window has been up SETTLE_AFTER_MS and its
+    workers have set up (the first avatar image and video frame shown): their
+    imports and first renders make many objects, and left in the collector's
+    sight a full collection over them, on whichever thread, stalled the UI
+    60-90 ms while keying. Settles anyway after SETTLE_GIVE_UP_S."""
+    import time
+
+    from PySide6.QtCore import QTimer
+
+    start = time.monotonic()
+
+    def check():
+        if window.closed:
+            return
+        if window.workers_ready() or time.monotonic() - start > SETTLE_GIVE_UP_S:
+            settle_memory()
+        else:
+            QTimer.singleShot(SETTLE_POLL_MS, check)
+    QTimer.singleShot(SETTLE_AFTER_MS, check)
 
 
 def settle_memory() -> None:
@@ -246,7 +270,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
                 continue
             new.open_session.connect(open_other)
             new.show()
-            QTimer.singleShot(SETTLE_AFTER_MS, settle_memory)
+            settle_when_ready(new)
             for m in msgs:
                 new.show_banner(m)
             if target != folder:
@@ -259,7 +283,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
 
     window.open_session.connect(open_other)
     window.show()
-    QTimer.singleShot(SETTLE_AFTER_MS, settle_memory)
+    settle_when_ready(window)
     for m in messages:
         print(m)
     if quit_after is not None:
@@ -272,8 +296,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
         deadline = time.monotonic() + quit_after
 
         def wait_for_pictures():
-            ready = window.video_view.shown and window.avatar_view.shown
-            if ready or time.monotonic() > deadline + 10:
+            if window.workers_ready() or time.monotonic() > deadline + 10:
                 QTimer.singleShot(int(max(0.0, deadline - time.monotonic()) * 1000), finish)
             else:
                 QTimer.singleShot(100, wait_for_pictures)

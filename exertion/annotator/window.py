@@ -39,6 +39,7 @@ IDLE_TICK_MS = 200               # ... while paused with nothing moving
 TRACKS_REDRAW_PLAYING_S = 0.25   # the timeline's curves redraw at most this often playing
 TRACKS_REDRAW_PAUSED_S = 0.08    # ... and paused
 STEP_FRAMES = 30                 # moves back up to this far are steps (prefetched backwards)
+AVATAR_PLAYING_HZ = 40           # playing, the avatar is drawn at most this often (once a frame)
 LATENCY_SAMPLES = 10_000         # change -> picture times kept for the benchmarks
 WINDOW_SIZE = (1280, 900)        # the first size, where the screen has room
 
@@ -118,6 +119,7 @@ class AnnotatorWindow(QMainWindow):
         self._travel = 1                # which way the playhead last moved (prefetch)
         self._key_clock = StampClock()  # key presses keyed when they arrived
         self._avatar_values = None
+        self._avatar_frame, self._avatar_asked = None, float("-inf")   # the last asked for
         self._tracks_dirty = True
         self._last_tracks_draw = 0.0
         # the latest change -> picture times (bench/annotator_latency.py reads them)
@@ -395,6 +397,15 @@ class AnnotatorWindow(QMainWindow):
         self.shutdown()
         super().closeEvent(ev)
 
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def workers_ready(self) -> bool:
+        """The first video frame and avatar image are on screen: the workers
+        have set up."""
+        return bool(self.video_view.shown and self.avatar_view.shown)
+
     def shutdown(self):
         if self._closed:
             return
@@ -519,8 +530,13 @@ class AnnotatorWindow(QMainWindow):
                 self.frames.request((cam.frame_for(tr.time), self._travel, now(),
                                      cam.sources[cam.current]))
         values = k.values()
-        if values != self._avatar_values or force:
+        # playing, the pose changes on every tick; the avatar is drawn once per
+        # video frame (at most AVATAR_PLAYING_HZ), with the values of that tick
+        playing_on = (tr.playing and (frame == self._avatar_frame or
+                                      now() - self._avatar_asked < 1 / AVATAR_PLAYING_HZ))
+        if (values != self._avatar_values and not playing_on) or force:
             self._avatar_values = values
+            self._avatar_frame, self._avatar_asked = frame, now()
             asked = self._pending_value_time or now()
             self._pending_value_time = None
             self.avatar.request((values, asked))

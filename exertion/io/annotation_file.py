@@ -34,6 +34,9 @@ def check_annotator_name(name: str) -> str:
 
 
 def annotation_to_json(a: Annotation, journal_generation: int = 0, journal_seq: int = 0) -> dict:
+    """The file's content; each track's times and values as numpy copies
+    (cheap to take while keying: ``record_text`` turns them into JSON later,
+    on the autosave thread)."""
     return {
         "schema": SCHEMA_NAME,
         "schema_version": ANNOTATION_SCHEMA,
@@ -47,16 +50,40 @@ def annotation_to_json(a: Annotation, journal_generation: int = 0, journal_seq: 
         "channels": [
             {"id": c.id, "label": c.label, "colour": c.colour,
              "interpolation": a.tracks[c.id].interpolation.value,
-             "times": a.tracks[c.id].times.tolist(),
-             "values": a.tracks[c.id].values.tolist()}
+             "times": a.tracks[c.id].times.copy(),
+             "values": a.tracks[c.id].values.copy()}
             for c in a.channels
         ],
     }
 
 
+TEXT_CHUNK = 2_000      # numbers made into JSON per call (see record_text)
+
+
+def record_text(record: dict) -> str:
+    """``annotation_to_json``'s record as the file's text: what ``json.dumps``
+    makes of it with lists, made in pieces of TEXT_CHUNK numbers. The JSON
+    encoder holds the interpreter lock for a whole call, so one call over a
+    long keying held the UI thread up for tens of milliseconds, whichever
+    thread made it."""
+    def dumps(o):
+        return json.dumps(o, separators=(",", ":"))
+
+    def numbers(a):
+        return ",".join(dumps(a[i:i + TEXT_CHUNK].tolist())[1:-1]
+                        for i in range(0, len(a), TEXT_CHUNK))
+
+    out = [dumps({k: v for k, v in record.items() if k != "channels"})[:-1], ',"channels":[']
+    for i, c in enumerate(record["channels"]):
+        meta = {k: v for k, v in c.items() if k not in ("times", "values")}
+        out.append(("," if i else "") + dumps(meta)[:-1])
+        out.append(f',"times":[{numbers(c["times"])}],"values":[{numbers(c["values"])}]}}')
+    out.append("]}\n")
+    return "".join(out)
+
+
 def annotation_text(a: Annotation, journal_generation: int = 0, journal_seq: int = 0) -> str:
-    return json.dumps(annotation_to_json(a, journal_generation, journal_seq),
-                      separators=(",", ":")) + "\n"
+    return record_text(annotation_to_json(a, journal_generation, journal_seq))
 
 
 def write_annotation(path: str | Path, a: Annotation, journal_generation: int = 0,

@@ -31,8 +31,8 @@ from exertion.annotation import Annotation
 from exertion.editor import Editor
 from exertion.edits import Change
 from exertion.errors import InputError, LockedError
-from exertion.io.annotation_file import (annotation_text, check_annotator_name,
-                                         read_annotation, write_annotation)
+from exertion.io.annotation_file import (annotation_to_json, check_annotator_name,
+                                         read_annotation, record_text, write_annotation)
 from exertion.io.atomic import atomic_write_text
 from exertion.io.atomic import remove_stale_temporaries
 from exertion.io.journal import JournalWriter, read_journal
@@ -193,13 +193,15 @@ class AnnotationStore:
     def save_in_background(self) -> None:
         generation = self.generation + 1
         seq = self.journal.begin_rotation()
-        text = annotation_text(self.annotation, generation, seq)
+        # copied here (arrays: fast), written out as JSON on the saver's thread:
+        # for a long keying that took tens of milliseconds on the UI thread
+        record = annotation_to_json(self.annotation, generation, seq)
         revision = self.editor.revision
         self._last_save = time.monotonic()
 
         def write():
             try:
-                atomic_write_text(self.path, text)
+                atomic_write_text(self.path, record_text(record))
                 self.journal.rotate(generation, self.annotator)
                 self.generation = generation
                 self.saved_revision = revision  # later edits stay dirty
