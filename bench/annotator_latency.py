@@ -14,6 +14,9 @@ real X window (Xvfb with Qt's xcb platform) where Xvfb is installed.
 3. Random seeks, warm (the same seeks made once before) and cold: seek ->
    frame on screen.
 
+Each starts once the window has opened as a user sees it (first frame and
+avatar image shown, start-up objects frozen), then 2 s more.
+
 Goals (issue 18): change -> avatar p95 <= 33 ms (aiming at 16.7 ms); the
 longest UI-thread gap <= 50 ms; warm seeks <= 16 ms.
 
