@@ -530,18 +530,18 @@ class AnnotatorWindow(QMainWindow):
                 self.frames.request((cam.frame_for(tr.time), self._travel, now(),
                                      cam.sources[cam.current]))
         values = k.values()
+        t = now()
         # playing, the pose changes on every tick; the avatar is drawn once per
         # video frame (at most AVATAR_PLAYING_HZ), with the values of that tick
         playing_on = (tr.playing and (frame == self._avatar_frame or
-                                      now() - self._avatar_asked < 1 / AVATAR_PLAYING_HZ))
+                                      t - self._avatar_asked < 1 / AVATAR_PLAYING_HZ))
         if (values != self._avatar_values and not playing_on) or force:
             self._avatar_values = values
-            self._avatar_frame, self._avatar_asked = frame, now()
-            asked = self._pending_value_time or now()
+            self._avatar_frame, self._avatar_asked = frame, t
+            asked = self._pending_value_time or t
             self._pending_value_time = None
             self.avatar.request((values, asked))
         self.timeline.set_playhead(tr.time)
-        t = now()
         throttle = TRACKS_REDRAW_PLAYING_S if tr.playing else TRACKS_REDRAW_PAUSED_S
         if self._tracks_dirty and t - self._last_tracks_draw > throttle:
             self.timeline.set_tracks(self.store.annotation.tracks)

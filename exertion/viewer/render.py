@@ -230,16 +230,16 @@ class HeadRenderer:
         # A lighter index buffer per group to draw while the pose changes
         # (lod.py); it shares the group's vertices and morph deltas.
         driven = {t for entries in head.mapping.values() for t, _ in entries}
+        rest_normals = [g.deform_normals({}) for g in groups]
         light = ([None] * len(groups) if light_triangles is None else
-                 [light_faces(g.faces, g.vertices, b, g.deform_normals({}),
-                              motion_targets(g, driven)) for g, b in
-                  zip(groups, budgets([len(g.faces) for g in groups], light_triangles))])
+                 [light_faces(g.faces, g.vertices, b, n, motion_targets(g, driven))
+                  for g, n, b in zip(groups, rest_normals, budgets(
+                      [len(g.faces) for g in groups], light_triangles))])
         self._meshes = {"full": [], "light": []}
         self._shares = {}                      # id(light primitive) -> id(its full one)
         self._cutoff = {}                      # id(primitive) -> its alpha cutoff (MASK)
         self._bump = {}                        # id(primitive) -> its normal map's scale
-        for part, light_f in zip(groups, light):
-            normals = part.deform_normals({})
+        for part, normals, light_f in zip(groups, rest_normals, light):
             colours = np.asarray(part.colours, np.float32)
             material, light_material = self._materials(part)
             full = self._add_mesh(part, part.faces, "full", normals, colours, material)
