@@ -89,7 +89,7 @@ def test_its_light_mesh_keeps_the_shape_of_a_moving_face(head, monkeypatch):
     """The light mesh (drawn while faders move) is simplified weighing normals
     and how the targets move each vertex: in a strong pose it is closer to the
     full mesh than a simplification by position alone."""
-    from exertion.viewer import lod, render
+    from exertion.viewer import lod
 
     pose = {"mouth_open": 1.0, "mouth_stretch": 0.6, "eye_squint": 1.0, "brows": 0.8}
     with HeadRenderer(head, 256, 256, light_triangles=None) as r:
@@ -98,14 +98,17 @@ def test_its_light_mesh_keeps_the_shape_of_a_moving_face(head, monkeypatch):
     def light_image():
         with HeadRenderer(head, 256, 256) as r:
             r.set_detail("light")
-            sizes = [len(m.primitives[0].indices) for m in r._meshes["light"]]
-            return r.render(pose).astype(int), sizes
+            (full_mesh,), (light_mesh,) = r._meshes["full"], r._meshes["light"]
+            faces = (full_mesh.primitives[0].indices, light_mesh.primitives[0].indices)
+            return r.render(pose).astype(int), faces
 
-    weighed, sizes = light_image()
-    assert sum(sizes) <= lod.INTERACTIVE_TRIANGLES * 1.02
-    assert sizes[1:] == [920]                    # eyes, teeth and tongue whole
+    weighed, (full_faces, light_faces) = light_image()     # one look: one draw call
+    assert len(light_faces) <= lod.INTERACTIVE_TRIANGLES * 1.02
+    small = sum(len(p.faces) for p in head.parts[1:])
+    assert small == 920
+    assert np.array_equal(light_faces[-small:], full_faces[-small:])  # eyes, teeth, tongue whole
     plain = lod.light_faces
-    monkeypatch.setattr(render, "light_faces", lambda f, v, b, *_: plain(f, v, b))
+    monkeypatch.setattr(lod, "light_faces", lambda f, v, b, *_: plain(f, v, b))
     by_position, _ = light_image()
 
     def off(img):           # the share of pixels clearly unlike the full mesh's

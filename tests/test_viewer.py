@@ -193,6 +193,22 @@ def test_the_light_budget_keeps_small_parts_whole():
     assert budgets([6000, 1900, 1900], 3000) == [1836, 581, 581]
 
 
+def test_parts_drawn_together_are_simplified_by_their_own_budgets(head):
+    """The built-in head draws skin, eyes, teeth and tongue in one call: the
+    small parts in that one index buffer stay whole, the skin is simplified."""
+    from exertion.viewer.head import merge_parts
+    from exertion.viewer.lod import light_parts
+
+    skin, eye = _skin(head), next(p for p in head.parts if p.name == "eye_L")
+    group = merge_parts([skin, eye])
+    counts = [len(skin.faces), len(eye.faces)]
+    light = light_parts(group.faces, counts, group.vertices, [counts[0] // 4, counts[1]])
+    assert len(light) < counts[0] // 4 * 1.05 + counts[1]
+    assert np.array_equal(light[-counts[1]:], group.faces[-counts[1]:])   # the eye whole
+    assert light[:-counts[1]].max() < len(skin.vertices)                  # the rest: skin
+    assert light_parts(group.faces, counts, group.vertices, counts) is None
+
+
 def test_an_unchanged_pose_is_not_drawn_again(renderer):
     renderer.render({"brows": 0.3})
     calls = []

@@ -309,6 +309,23 @@ def eye_colours(part: Part, centre: np.ndarray, forward=np.array([0.0, 0.0, 1.0]
     return np.concatenate([linear(rgb), np.ones((len(rgb), 1))], axis=1).astype(np.float32)
 
 
+def share_texture(skin: Part, parts: list[Part], uv=(0.97, 0.97), size=16) -> None:
+    """Eyes, teeth and tongue keep their vertex colours but sample a white
+    patch of the skin's texture (in a corner its islands leave empty), so
+    the whole head is one look: the renderer draws it in one call, where a
+    second call for them cost a sixth of a light frame."""
+    uv = np.asarray(uv, np.float32)
+    room = float(np.abs(skin.uv - uv).max(axis=1).min())
+    if room < 2 * size / TEXTURE:
+        raise SystemExit(f"the white patch at {uv} would cover the skin ({room:.3f} away)")
+    pixels = skin.texture.pixels
+    r, c = (int(x * TEXTURE) for x in (uv[1], uv[0]))         # glTF: v runs down the image
+    pixels[r - size // 2:r + size // 2, c - size // 2:c + size // 2] = 255
+    for p in parts:
+        p.uv = np.tile(uv, (len(p.vertices), 1))
+        p.texture = skin.texture
+
+
 def build(wheel: Path) -> Head:
     digest = hashlib.sha256(wheel.read_bytes()).hexdigest()
     if digest != WHEEL_SHA256:
@@ -365,6 +382,7 @@ def build(wheel: Path) -> Head:
     normals = obj.normals()
     for p, ids in zip(parts, ids_of):
         p.normals = normals[ids]
+    share_texture(skin, parts[1:])
     print(f"head top {skin.vertices[:, 1].max():.3f} m above the neck joint; "
           f"{sum(len(p.vertices) for p in parts)} vertices, "
           f"{sum(len(p.faces) for p in parts)} triangles, {len(targets)} targets")

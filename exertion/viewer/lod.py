@@ -51,6 +51,27 @@ def light_faces(faces: np.ndarray, vertices: np.ndarray, budget: int,
     return out[:n].reshape(-1, 3).copy()
 
 
+def light_parts(faces: np.ndarray, counts: list[int], vertices: np.ndarray,
+                part_budgets: list[int], normals: np.ndarray | None = None,
+                motion=()) -> np.ndarray | None:
+    """A merged group's light faces: its parts (``counts`` faces each, in
+    order) whose budget holds them are kept whole, whatever they are drawn
+    with; the others are simplified together, to the sum of their budgets
+    (the simplifier spends triangles where they matter across them). None
+    when nothing is simplified."""
+    bounds = np.cumsum([0, *counts])
+    parts = [faces[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    whole = [f for f, c, b in zip(parts, counts, part_budgets) if b >= c]
+    rest = [f for f, c, b in zip(parts, counts, part_budgets) if b < c]
+    if not rest:
+        return None
+    budget = sum(b for c, b in zip(counts, part_budgets) if b < c)
+    light = light_faces(np.concatenate(rest), vertices, budget, normals, motion)
+    if light is None:
+        return None
+    return np.concatenate([light, *whole]).astype(np.uint32)
+
+
 def _attributes(positions, normals, motion) -> np.ndarray | None:
     columns = []
     if normals is not None:

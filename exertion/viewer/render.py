@@ -20,7 +20,7 @@ import numpy as np
 
 from exertion.errors import ExertionError
 from exertion.viewer.head import Head, look_key, merge_parts
-from exertion.viewer.lod import INTERACTIVE_TRIANGLES, budgets, light_faces, motion_targets
+from exertion.viewer.lod import INTERACTIVE_TRIANGLES, budgets, light_parts, motion_targets
 from exertion.viewer.morph import MorphBuffer, Uniforms
 
 BACKGROUND = (0.17, 0.18, 0.20)
@@ -228,13 +228,17 @@ class HeadRenderer:
             looks.setdefault(look_key(p), []).append(p)
         groups = [merge_parts(ps, f"look {i}") for i, ps in enumerate(looks.values())]
         # A lighter index buffer per group to draw while the pose changes
-        # (lod.py); it shares the group's vertices and morph deltas.
+        # (lod.py); it shares the group's vertices and morph deltas. The
+        # budget is shared by part, however the parts merge for drawing.
         driven = {t for entries in head.mapping.values() for t, _ in entries}
         rest_normals = [g.deform_normals({}) for g in groups]
-        light = ([None] * len(groups) if light_triangles is None else
-                 [light_faces(g.faces, g.vertices, b, n, motion_targets(g, driven))
-                  for g, n, b in zip(groups, rest_normals, budgets(
-                      [len(g.faces) for g in groups], light_triangles))])
+        counts = [[len(p.faces) for p in ps] for ps in looks.values()]
+        light = [None] * len(groups)
+        if light_triangles is not None:
+            shares = iter(budgets([c for cs in counts for c in cs], light_triangles))
+            light = [light_parts(g.faces, cs, g.vertices, [next(shares) for _ in cs], n,
+                                 motion_targets(g, driven))
+                     for g, cs, n in zip(groups, counts, rest_normals)]
         self._meshes = {"full": [], "light": []}
         self._shares = {}                      # id(light primitive) -> id(its full one)
         self._cutoff = {}                      # id(primitive) -> its alpha cutoff (MASK)
