@@ -207,3 +207,60 @@ def test_a_background_save_writes_the_keys_as_they_were_and_builds_its_text_off_
         assert store.dirty                            # the later edits are still to save
     with AnnotationStore.open(session, "alice", frame_rate=30) as store:
         assert _keys(store) == [(1.0, 0.9), (2.0, 0.2)]
+
+
+def test_the_journal_is_flushed_to_disk_off_the_editing_thread(session, monkeypatch):
+    """An edit is written to the kernel at once; its fsync (tens of ms on a
+    busy disk) runs on the journal's own thread, never the caller's."""
+    import threading
+    import time
+
+    from exertion.io import journal
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(journal.os, "fsync",
+                        lambda fd: synced.append(threading.current_thread().name) or real(fd))
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9,
+                                 fsync_interval_s=0.0)
+    synced.clear()
+    for i in range(5):
+        store.editor.set_key("brows", 1.0 + i, 0.1)
+    deadline = time.monotonic() + 5
+    while not synced and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert synced and set(synced) == {"journal-fsync"}
+    assert [e.seq for e in read_journal(store.journal_path).entries] == [1, 2, 3, 4, 5]
+    store.close()
+    assert not any(t.name == "journal-fsync" for t in threading.enumerate())
+
+
+def test_a_rotation_writes_its_journal_without_holding_edits_up(session, monkeypatch):
+    """While the next journal is written and fsynced, edits go on; the ones
+    made meanwhile are in it once it is in place."""
+    import threading
+
+    from exertion.io import journal
+
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9)
+    store.editor.set_key("brows", 1.0, 0.1)
+    gen, seq = store.generation + 1, store.journal.begin_rotation()
+    store.editor.set_key("brows", 2.0, 0.2)
+    real = journal.write_temporary
+    done = []
+
+    def slow_disk(path, data):
+        edit = threading.Thread(target=lambda: (store.editor.set_key("brows", 3.0, 0.3),
+                                                done.append(1)))
+        edit.start()
+        edit.join(timeout=5)                 # the edit does not wait for the disk
+        return real(path, data)
+    monkeypatch.setattr(journal, "write_temporary", slow_disk)
+    store.journal.rotate(gen, "alice")
+    assert done == [1]
+    assert [e.seq for e in read_journal(store.journal_path).entries] == [seq + 1, seq + 2]
+    assert read_journal(store.journal_path).generation == gen
+    store.editor.set_key("brows", 4.0, 0.4)              # and on, in the new journal
+    assert [e.seq for e in read_journal(store.journal_path).entries][-1] == seq + 3
+    assert not list(store.journal_path.parent.glob(".*.tmp"))
+    store.close()

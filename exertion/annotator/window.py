@@ -562,7 +562,7 @@ class AnnotatorWindow(QMainWindow):
             mode.append(f"BLIND: {len(self.poses)} poses")
         self.mode_label.setText("   ".join(mode))
         dirty = self.store.dirty
-        self.status_save.setText(self.store.save_error or
+        self.status_save.setText(self.store.save_error or self.store.journal.sync_error or
                                  ("unsaved edits (safe in the journal)" if dirty else "saved"))
         name = self.session.title or self.session.folder.name
         self.setWindowTitle(f"{'* ' if dirty else ''}{name} — {self.store.annotator} — exertion")

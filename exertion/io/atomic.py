@@ -16,22 +16,38 @@ TMP_SUFFIX = ".tmp"
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     path = Path(path)
-    folder = path.parent
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=folder)
+    tmp = write_temporary(path, data)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        discard(tmp)
+        raise
+    fsync_folder(path.parent)
+
+
+def write_temporary(path: str | os.PathLike, data: bytes) -> Path:
+    """The first half of an atomic write: ``data`` in a durable temporary
+    beside ``path`` (with its permissions), for the caller to rename over
+    it (``os.replace``) and then ``fsync_folder``; or to ``discard``."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
     try:
         _set_mode(fd, path)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        discard(tmp)
         raise
-    fsync_folder(folder)
+    return Path(tmp)
+
+
+def discard(tmp: str | os.PathLike) -> None:
+    try:
+        os.unlink(tmp)
+    except FileNotFoundError:
+        pass
 
 
 def _set_mode(fd: int, path: Path) -> None:

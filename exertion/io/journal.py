@@ -9,7 +9,10 @@ lines after it are still read (the store validates each entry on replay).
 
 Durability: each entry reaches the kernel at once (survives a crash or
 kill of the program); it is fsynced when ``fsync_interval_s`` has passed
-since the last fsync (bounds what a power cut can take).
+since the last fsync (bounds what a power cut can take). The fsync runs on
+the journal's own thread: one took up to 18 ms on an idle disk here (more
+on a busy one), and the edit that asked for it came from the window's
+thread.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from exertion.edits import Change, change_from_json
-from exertion.io.atomic import atomic_write_bytes
+from exertion.io.atomic import atomic_write_bytes, discard, fsync_folder, write_temporary
 
 JOURNAL_VERSION = 1
 
@@ -109,6 +112,15 @@ def _parse(line: bytes):
         return None
 
 
+def _write_all(fd: int, data: bytes) -> None:
+    written = os.write(fd, data)
+    while written < len(data):
+        written += os.write(fd, data[written:])
+
+
+_APPEND = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
+
+
 class JournalWriter:
     def __init__(self, path: str | Path, fsync_interval_s: float = 0.25):
         self.path = Path(path)
@@ -119,6 +131,10 @@ class JournalWriter:
         self._last_sync = 0.0
         self._lock = threading.Lock()
         self._pending: list[bytes] | None = None  # lines since a background save began
+        self._sync_due = threading.Event()
+        self._syncer: threading.Thread | None = None
+        self._closing = False
+        self.sync_error: str | None = None        # the last fsync's failure, if any
 
     def start(self, generation: int, annotator: str) -> None:
         """Begin an empty journal continuing saved generation ``generation``."""
@@ -127,11 +143,15 @@ class JournalWriter:
         self._open(generation, 0)
 
     def _open(self, generation, seq):
-        flags = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
-        self._fd = os.open(self.path, flags)
+        self._fd = os.open(self.path, _APPEND)
         self.generation = generation
         self.seq = seq
         self._last_sync = time.monotonic()
+        self._closing = False
+        if self._syncer is None or not self._syncer.is_alive():
+            self._syncer = threading.Thread(target=self._sync_loop, name="journal-fsync",
+                                            daemon=True)
+            self._syncer.start()
 
     def append(self, op: str, changes: list[Change], gesture=None) -> None:
         entry = {"op": op, "changes": [c.to_json() for c in changes]}
@@ -142,18 +162,33 @@ class JournalWriter:
                 raise RuntimeError("journal is not open")
             self.seq += 1
             data = _line({"seq": self.seq, **entry})
-            written = os.write(self._fd, data)
-            while written < len(data):
-                written += os.write(self._fd, data[written:])
+            _write_all(self._fd, data)
             if self._pending is not None:
                 self._pending.append(data)
             now = time.monotonic()
-            sync = now - self._last_sync >= self.fsync_interval_s
-            if sync:
+            if now - self._last_sync >= self.fsync_interval_s:
                 self._last_sync = now
-                fd = self._fd
-        if sync:
-            os.fsync(fd)
+                self._sync_due.set()
+
+    def _sync_loop(self) -> None:
+        """fsync on request, on a duplicate of the descriptor: a rotation may
+        close the original meanwhile."""
+        while True:
+            self._sync_due.wait()
+            self._sync_due.clear()
+            with self._lock:
+                if self._closing:
+                    return
+                fd = os.dup(self._fd) if self._fd is not None else None
+            if fd is None:
+                continue
+            try:
+                os.fsync(fd)
+                self.sync_error = None
+            except OSError as e:
+                self.sync_error = f"the journal could not be flushed to disk ({e.strerror or e})"
+            finally:
+                os.close(fd)
 
     def begin_rotation(self) -> int:
         """A background save starts: keep the lines appended from now on, so
@@ -165,22 +200,45 @@ class JournalWriter:
 
     def rotate(self, generation: int, annotator: str) -> None:
         """The save of ``generation`` is durable: continue in a new journal of
-        that generation, holding the entries made while it was written."""
+        that generation, holding the entries made while it was written. The
+        new file is written and fsynced before the lock is taken, so edits
+        are not held up by the disk; what came meanwhile is appended to it
+        under the lock, as it is renamed into place."""
         with self._lock:
-            atomic_write_bytes(self.path, _header(annotator, generation)
-                               + b"".join(self._pending or []))
-            self._pending = None
-            if self._fd is not None:
-                os.close(self._fd)
-            flags = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
-            self._fd = os.open(self.path, flags)
-            self.generation = generation
-            self._last_sync = time.monotonic()
+            kept = len(self._pending or [])
+            data = _header(annotator, generation) + b"".join((self._pending or [])[:kept])
+        tmp = write_temporary(self.path, data)
+        try:
+            fd = os.open(tmp, _APPEND)
+        except BaseException:
+            discard(tmp)
+            raise
+        try:
+            with self._lock:
+                _write_all(fd, b"".join((self._pending or [])[kept:]))
+                os.replace(tmp, self.path)
+                old, self._fd = self._fd, fd
+                self._pending = None
+                self.generation = generation
+                self._sync_due.set()                 # the lines appended just now
+        except BaseException:
+            os.close(fd)
+            discard(tmp)
+            raise
+        if old is not None:
+            os.close(old)
+        fsync_folder(self.path.parent)
 
     def close(self) -> None:
-        if self._fd is not None:
+        with self._lock:
+            fd, self._fd = self._fd, None
+            self._closing = True
+            self._sync_due.set()
+        if self._syncer is not None:
+            self._syncer.join(timeout=5)
+            self._syncer = None
+        if fd is not None:
             try:
-                os.fsync(self._fd)
+                os.fsync(fd)
             finally:
-                os.close(self._fd)
-                self._fd = None
+                os.close(fd)
