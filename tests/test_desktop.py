@@ -411,3 +411,43 @@ def test_settling_hides_what_is_alive_from_the_collector_and_still_collects_new_
         assert gone() is None
     finally:
         gc.unfreeze()
+
+
+@pytest.mark.parametrize("antialias", [False, True])
+def test_a_wide_curve_drawn_as_thin_strokes_looks_like_qts_own(qtbot, antialias):
+    """Curves two pixels wide are drawn as one-pixel strokes side by side
+    (Qt fills a wider line's outline, 5-25 times as slow): the pixels they
+    cover are those Qt's own wide stroke covers (0.93-0.98 of them alike),
+    dashed ones nearly."""
+    import pyqtgraph as pg
+    from PySide6.QtCore import Qt
+
+    from exertion.annotator.timeline import _Curve
+
+    rng = np.random.default_rng(3)
+    x = np.linspace(0, 10, 300)
+    y = np.sin(x) + rng.normal(0, 0.1, len(x))
+    y[140:150] = np.nan                                  # a gap, as ghosts have
+
+    def drawn(cls, style):
+        w = pg.PlotWidget(background="#000")
+        qtbot.addWidget(w)
+        w.resize(600, 300)
+        w.getPlotItem().hideAxis("left")
+        w.getPlotItem().hideAxis("bottom")
+        w.setRange(xRange=(0, 10), yRange=(-1.5, 1.5), padding=0)
+        w.addItem(cls(x, y, pen=pg.mkPen("#fff", width=2, style=style), antialias=antialias,
+                      connect="finite"))
+        w.show()
+        img = w.grab().toImage()
+        a = np.array([[img.pixelColor(i, j).red() for i in range(0, img.width())]
+                      for j in range(0, img.height())])
+        return a > 100
+
+    # dashes fall a pixel or two apart along a jagged curve: 0.70-0.74
+    for style, alike in ((Qt.PenStyle.SolidLine, 0.9), (Qt.PenStyle.DashLine, 0.65)):
+        ours, qts = drawn(_Curve, style), drawn(pg.PlotCurveItem, style)
+        assert qts.sum() > 1000
+        overlap = (ours & qts).sum() / (ours | qts).sum()
+        assert overlap > alike, (style, overlap)
+        assert abs(int(ours.sum()) - int(qts.sum())) < 0.2 * qts.sum()

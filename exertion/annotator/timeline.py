@@ -14,7 +14,7 @@ import html
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QPainter
+from PySide6.QtGui import QColor, QPainter, QPen, QTransform
 from PySide6.QtWidgets import QGraphicsItem
 from exertion.interpolation import Interpolation
 from exertion.trainer.ghost import scaled
@@ -179,48 +179,94 @@ class _Keys(pg.ScatterPlotItem):
 
 
 class _Curve(pg.PlotCurveItem):
-    """A solid curve that strokes only the part the view repaints. Each move
-    of the playhead repaints a strip a few pixels wide, and stroking all
-    1,500 segments of each curve for it took the UI thread about a
-    millisecond per curve. Dashed pens (their pattern would restart at the
-    strip) and anything with gaps are drawn whole, as pyqtgraph does."""
+    """A curve drawn cheaply on a software rasteriser.
+
+    - A solid curve strokes only the part the view repaints: each move of
+      the playhead repaints a strip a few pixels wide, and stroking all
+      1,500 segments of each curve for it took the UI thread about a
+      millisecond per curve. Dashed ones are drawn whole (their pattern
+      would restart at the strip).
+    - A pen two or three pixels wide is drawn as one-pixel strokes side by
+      side (``_brush``): Qt draws a one-pixel line directly, and a wider one
+      as an outline it then fills, 5 times as long without antialiasing
+      and 25 times with it (a full timeline redraw of four curves of 1,000
+      keys spent 35 ms on them). The look is the same at these widths.
+    - Gaps (NaN, as ghosts and proposals have) are kept.
+    """
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
 
     def paint(self, p, opt, widget):
-        x, y, pen = self.xData, self.yData, self.opts["pen"]
-        if (x is None or len(x) < 2 or pen.style() != Qt.PenStyle.SolidLine
-                or self.opts["shadowPen"] is not None or self.opts["fillLevel"] is not None):
+        x, y, pen, m = self.xData, self.yData, self.opts["pen"], p.transform()
+        if (x is None or len(x) < 2 or not m.isAffine() or self.opts["shadowPen"] is not None
+                or self.opts["fillLevel"] is not None or self.opts["stepMode"]):
             return super().paint(p, opt, widget)
-        # from a point a few pixels outside the strip on each side, so that
-        # the pen's end caps fall outside it and the strip matches the whole
-        m = p.transform()
-        pad = 4.0 / max(abs(m.m11()), 1e-12) if m.isAffine() else 0.0
-        r = opt.exposedRect
-        a = max(int(np.searchsorted(x, r.left() - pad, side="right")) - 1, 0)
-        b = min(int(np.searchsorted(x, r.right() + pad, side="left")) + 1, len(x))
-        if b - a < 2:
-            return
+        a, b = 0, len(x)
+        if pen.style() == Qt.PenStyle.SolidLine:
+            # from a point a few pixels outside the strip on each side, so that
+            # the pen's end caps fall outside it and the strip matches the whole
+            pad = 4.0 / max(abs(m.m11()), 1e-12)
+            r = opt.exposedRect
+            a = max(int(np.searchsorted(x, r.left() - pad, side="right")) - 1, 0)
+            b = min(int(np.searchsorted(x, r.right() + pad, side="left")) + 1, len(x))
+            if b - a < 2:
+                return
         xs, ys = x[a:b], y[a:b]
-        if not (np.isfinite(xs).all() and np.isfinite(ys).all()):
-            return super().paint(p, opt, widget)
-        # stroked in device pixels: a wide pen stroked through the view's
-        # scaling costs several times as much
-        if m.isAffine():
-            xs, ys = (m.m11() * xs + m.m21() * ys + m.dx(),
-                      m.m12() * xs + m.m22() * ys + m.dy())
-            p.save()
-            p.resetTransform()
-        p.setRenderHint(QPainter.RenderHint.Antialiasing, self.opts["antialias"])
-        p.setPen(pen)
-        p.drawPolyline(pg.functions.arrayToQPolygonF(xs, ys))
-        if m.isAffine():
-            p.restore()
+        # in device pixels: a pen stroked through the view's scaling costs more
+        xs, ys = (m.m11() * xs + m.m21() * ys + m.dx(), m.m12() * xs + m.m22() * ys + m.dy())
+        if np.isfinite(xs).all() and np.isfinite(ys).all():
+            shape, draw = pg.functions.arrayToQPolygonF(xs, ys), p.drawPolyline
+        else:
+            shape, draw = pg.functions.arrayToQPath(xs, ys, connect="finite"), p.drawPath
+        p.save()
+        p.resetTransform()
+        aa = bool(self.opts["antialias"])
+        p.setRenderHint(QPainter.RenderHint.Antialiasing, aa)
+        width = pen.widthF()
+        offsets = _brush(width, aa)
+        if offsets is None:
+            p.setPen(pen)
+            draw(shape)
+        else:
+            thin = QPen(pen)
+            thin.setWidthF(1.0)
+            if pen.style() != Qt.PenStyle.SolidLine:
+                thin.setDashPattern(_thin_dashes(pen))
+            p.setPen(thin)
+            for dx, dy in offsets:
+                p.setTransform(QTransform.fromTranslate(dx, dy))
+                draw(shape)
+        p.restore()
 
 
-class _Proposal(pg.PlotCurveItem):
+def _thin_dashes(pen: QPen) -> list[float]:
+    """``pen``'s dash pattern for a one-pixel pen: its lengths are in pen
+    widths, and the wide pen's caps (but for flat ones) lengthen each dash
+    by a width, shortening each gap."""
+    width = pen.widthF()
+    cap = 0.0 if pen.capStyle() == Qt.PenCapStyle.FlatCap else width - 1.0
+    return [max(d * width + (cap if i % 2 == 0 else -cap), 0.5)
+            for i, d in enumerate(pen.dashPattern())]
+
+
+def _brush(width: float, antialias: bool):
+    """Where to put one-pixel strokes so that together they draw a line
+    ``width`` wide; None when one stroke of the pen itself does (one pixel
+    wide, or too wide for a few strokes). Without antialiasing a square of
+    them, as a square brush draws; with it four, a little apart."""
+    if width <= 1.0 or width > 3.5:
+        return None
+    if antialias:
+        r = (width - 1.0) / 2
+        return [(-r, 0.0), (r, 0.0), (0.0, -r), (0.0, r)]
+    k = int(round(width))
+    c = (k - 1) / 2                     # centred on the line, as Qt's stroke is
+    return [(i - c, j - c) for i in range(k) for j in range(k)]
+
+
+class _Proposal(_Curve):
     """A proposal layer's channel, dashed; dragging it up or down rescales
     its range (the top follows the hand; with Shift the whole range moves)."""
 
@@ -334,7 +380,7 @@ class Timeline(pg.PlotWidget):
         for ch in channels:
             c = QColor(ch.colour)
             c = c.lighter(135)
-            item = pg.PlotCurveItem(pen=pg.mkPen(c, width=2.4, style=Qt.PenStyle.DashLine))
+            item = _Curve(pen=pg.mkPen(c, width=2.4, style=Qt.PenStyle.DashLine))
             item.setZValue(20)      # over the keys: the point is to compare
             p.addItem(item)
             self.ghost_curves[ch.id] = item
