@@ -451,3 +451,65 @@ def test_a_wide_curve_drawn_as_thin_strokes_looks_like_qts_own(qtbot, antialias)
         overlap = (ours & qts).sum() / (ours | qts).sum()
         assert overlap > alike, (style, overlap)
         assert abs(int(ours.sum()) - int(qts.sum())) < 0.2 * qts.sum()
+
+
+def test_keys_added_past_the_last_repaint_only_a_strip(qtbot):
+    """Keying new ground adds keys past the last one; the markers' bounding
+    rect is the timeline's extent, so that repaints a strip around the new
+    key, not the whole timeline (up to 38 ms), and the strip matches a whole
+    repaint."""
+    from PySide6.QtCore import QEvent, QObject, QPointF
+    from PySide6.QtGui import QImage
+    from PySide6.QtWidgets import QApplication
+
+    from exertion.annotator.timeline import Timeline
+    from exertion.channels import DEFAULT_CHANNELS
+    from exertion.track import Track
+
+    rng = np.random.default_rng(1)
+    tl = Timeline(DEFAULT_CHANNELS, 120.0, 30.0)
+    qtbot.addWidget(tl)
+    tl.resize(900, 300)
+    tl.show()
+    tracks = {c.id: Track(np.sort(rng.uniform(0, 30, 40)), rng.uniform(0, 1, 40))
+              for c in DEFAULT_CHANNELS}
+    tl.set_tracks(tracks)
+    app = QApplication.instance()
+
+    def shown():
+        app.processEvents()
+        q = app.primaryScreen().grabWindow(tl.winId()).toImage()
+        q = q.convertToFormat(QImage.Format.Format_RGB32)
+        return np.array(q.constBits()).reshape(q.height(), q.width(), 4)[..., :3].copy()
+
+    class Paints(QObject):
+        widths, rects = [], []
+
+        def eventFilter(self, obj, ev):
+            if ev.type() == QEvent.Type.Paint:
+                self.rects.append(ev.region().boundingRect())
+                self.widths.append(self.rects[-1].width())
+            return False
+    qtbot.waitUntil(lambda: shown().std() > 0, timeout=5000)
+    paints = Paints()
+    tl.viewport().installEventFilter(paints)
+    vb = tl.getPlotItem().getViewBox()
+    first_key = vb.mapViewToDevice(QPointF(float(tracks["brows"].times[0]), 0.5)).x()
+    tracks["brows"]._insert(np.array([30.5]), np.array([0.9]))
+    tl.set_tracks(tracks)
+    for _ in range(5):
+        app.processEvents()
+    for t in (31.0, 31.5):                   # keying on past the last key, the fader held
+        paints.widths.clear()
+        paints.rects.clear()
+        tracks["brows"]._insert(np.array([t]), np.array([0.9]))
+        tl.set_tracks(tracks)
+        for _ in range(5):
+            app.processEvents()
+        assert paints.widths
+        lefts = [r.left() for r in paints.rects]
+        assert min(lefts) > first_key + 100, (t, paints.rects)   # not from the first key on
+    assert max(paints.widths) < 0.1 * tl.viewport().width(), paints.widths
+    keyed = shown()
+    tl.viewport().repaint()
+    assert (np.abs(keyed.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0

@@ -123,6 +123,13 @@ class _Keys(pg.ScatterPlotItem):
         self.channel = channel.id
         self._drag = None
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
+        self._extent = QRectF(-1.0, -0.1, timeline.duration + 2.0, 1.3)   # the view's limits
+
+    def boundingRect(self):
+        """The timeline's whole extent, whatever the keys: keying new ground
+        adds keys past the last one, and each grown bounding rect repainted
+        the whole timeline under the markers (up to 38 ms) where a strip does."""
+        return self._extent
 
     def paint(self, p, opt, widget):
         """Only the markers in the strip a repaint asks for (as `_Curve`
@@ -562,7 +569,7 @@ class Timeline(pg.PlotWidget):
             return
         before = (_bounds(item.xData, item.yData) if isinstance(item, pg.PlotCurveItem)
                   else _bounds(item.data["x"], item.data["y"]))
-        if span is None or before != _bounds(x, y):
+        if span is None or (before != _bounds(x, y) and not isinstance(item, _Keys)):
             set_data()
             return
         with _Quiet(item):
