@@ -281,24 +281,21 @@ def test_a_long_keying_draws_a_bounded_number_of_markers_and_keeps_its_peaks(qtb
     assert len(tl.keys["brows"].data) == 6 * 30 + 1
 
 
-def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
-    """The curves and key markers draw only the strip the playhead uncovers:
-    after a sweep of partial repaints the window's pixels are those of a full
-    repaint, and an edit sets only the edited channel's curve again."""
+def _shown_timeline(qtbot, tracks_of):
+    """A 120 s Timeline at 900x300 on screen, its tracks made by
+    ``tracks_of(channels)``; (timeline, tracks, shown) where ``shown()`` is
+    its pixels as the screen has them."""
     from PySide6.QtGui import QImage
     from PySide6.QtWidgets import QApplication
 
     from exertion.annotator.timeline import Timeline
     from exertion.channels import DEFAULT_CHANNELS
-    from exertion.track import Track
 
-    rng = np.random.default_rng(0)
     tl = Timeline(DEFAULT_CHANNELS, 120.0, 30.0)
     qtbot.addWidget(tl)
     tl.resize(900, 300)
     tl.show()
-    tracks = {c.id: Track(np.sort(rng.uniform(0, 120, 80)), rng.uniform(0, 1, 80))
-              for c in DEFAULT_CHANNELS}
+    tracks = tracks_of(DEFAULT_CHANNELS)
     tl.set_tracks(tracks)
     app = QApplication.instance()
 
@@ -309,6 +306,21 @@ def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
         return np.array(q.constBits()).reshape(q.height(), q.width(), 4)[..., :3].copy()
 
     qtbot.waitUntil(lambda: shown().std() > 0, timeout=5000)
+    return tl, tracks, shown
+
+
+def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
+    """The curves and key markers draw only the strip the playhead uncovers:
+    after a sweep of partial repaints the window's pixels are those of a full
+    repaint, and an edit sets only the edited channel's curve again."""
+    from PySide6.QtWidgets import QApplication
+
+    from exertion.track import Track
+
+    rng = np.random.default_rng(0)
+    tl, tracks, shown = _shown_timeline(qtbot, lambda channels: {
+        c.id: Track(np.sort(rng.uniform(0, 120, 80)), rng.uniform(0, 1, 80)) for c in channels})
+    app = QApplication.instance()
     for t in np.arange(5.0, 40.0, 0.07):
         tl.set_playhead(float(t))
         app.processEvents()
@@ -459,28 +471,14 @@ def test_keys_added_past_the_last_repaint_only_a_strip(qtbot):
     key, not the whole timeline (up to 38 ms), and the strip matches a whole
     repaint."""
     from PySide6.QtCore import QEvent, QObject, QPointF
-    from PySide6.QtGui import QImage
     from PySide6.QtWidgets import QApplication
 
-    from exertion.annotator.timeline import Timeline
-    from exertion.channels import DEFAULT_CHANNELS
     from exertion.track import Track
 
     rng = np.random.default_rng(1)
-    tl = Timeline(DEFAULT_CHANNELS, 120.0, 30.0)
-    qtbot.addWidget(tl)
-    tl.resize(900, 300)
-    tl.show()
-    tracks = {c.id: Track(np.sort(rng.uniform(0, 30, 40)), rng.uniform(0, 1, 40))
-              for c in DEFAULT_CHANNELS}
-    tl.set_tracks(tracks)
+    tl, tracks, shown = _shown_timeline(qtbot, lambda channels: {
+        c.id: Track(np.sort(rng.uniform(0, 30, 40)), rng.uniform(0, 1, 40)) for c in channels})
     app = QApplication.instance()
-
-    def shown():
-        app.processEvents()
-        q = app.primaryScreen().grabWindow(tl.winId()).toImage()
-        q = q.convertToFormat(QImage.Format.Format_RGB32)
-        return np.array(q.constBits()).reshape(q.height(), q.width(), 4)[..., :3].copy()
 
     class Paints(QObject):
         widths, rects = [], []
@@ -490,7 +488,6 @@ def test_keys_added_past_the_last_repaint_only_a_strip(qtbot):
                 self.rects.append(ev.region().boundingRect())
                 self.widths.append(self.rects[-1].width())
             return False
-    qtbot.waitUntil(lambda: shown().std() > 0, timeout=5000)
     paints = Paints()
     tl.viewport().installEventFilter(paints)
     vb = tl.getPlotItem().getViewBox()

@@ -231,8 +231,9 @@ def test_the_journal_is_flushed_to_disk_off_the_editing_thread(session, monkeypa
         time.sleep(0.01)
     assert synced and set(synced) == {"journal-fsync"}
     assert [e.seq for e in read_journal(store.journal_path).entries] == [1, 2, 3, 4, 5]
+    syncer = store.journal._syncer
     store.close()
-    assert not any(t.name == "journal-fsync" for t in threading.enumerate())
+    assert not syncer.is_alive()                     # it ends with the store
 
 
 def test_a_rotation_writes_its_journal_without_holding_edits_up(session, monkeypatch):
@@ -264,3 +265,14 @@ def test_a_rotation_writes_its_journal_without_holding_edits_up(session, monkeyp
     assert [e.seq for e in read_journal(store.journal_path).entries][-1] == seq + 3
     assert not list(store.journal_path.parent.glob(".*.tmp"))
     store.close()
+
+
+def test_a_rotation_after_the_journal_closed_leaves_it_closed(session):
+    store = AnnotationStore.open(session, "alice", frame_rate=30, autosave_s=1e9)
+    store.editor.set_key("brows", 1.0, 0.1)
+    gen, _ = store.generation + 1, store.journal.begin_rotation()
+    store.journal.close()
+    store.journal.rotate(gen, "alice")
+    assert store.journal._fd is None
+    assert not list(store.journal_path.parent.glob(".*.tmp"))
+    store.lock.release()

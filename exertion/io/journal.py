@@ -118,6 +118,10 @@ def _write_all(fd: int, data: bytes) -> None:
         written += os.write(fd, data[written:])
 
 
+class _Closed(Exception):
+    """The journal was closed while a rotation wrote its successor."""
+
+
 _APPEND = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
 
 
@@ -215,15 +219,19 @@ class JournalWriter:
             raise
         try:
             with self._lock:
+                if self._closing:                    # closed meanwhile: stay closed
+                    raise _Closed
                 _write_all(fd, b"".join((self._pending or [])[kept:]))
                 os.replace(tmp, self.path)
                 old, self._fd = self._fd, fd
                 self._pending = None
                 self.generation = generation
                 self._sync_due.set()                 # the lines appended just now
-        except BaseException:
+        except BaseException as e:
             os.close(fd)
             discard(tmp)
+            if isinstance(e, _Closed):
+                return
             raise
         if old is not None:
             os.close(old)
