@@ -567,9 +567,10 @@ class Timeline(pg.PlotWidget):
         costs a strip of the timeline, not all of it."""
         if span == ():
             return
-        before = (_bounds(item.xData, item.yData) if isinstance(item, pg.PlotCurveItem)
-                  else _bounds(item.data["x"], item.data["y"]))
-        if span is None or (before != _bounds(x, y) and not isinstance(item, _Keys)):
+        # markers keep the timeline's extent as their bounds (_Keys.boundingRect)
+        grows = (isinstance(item, pg.PlotCurveItem)
+                 and _bounds(item.xData, item.yData) != _bounds(x, y))
+        if span is None or grows:
             set_data()
             return
         with _Quiet(item):

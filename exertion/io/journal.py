@@ -118,10 +118,6 @@ def _write_all(fd: int, data: bytes) -> None:
         written += os.write(fd, data[written:])
 
 
-class _Closed(Exception):
-    """The journal was closed while a rotation wrote its successor."""
-
-
 _APPEND = os.O_WRONLY | os.O_APPEND | getattr(os, "O_BINARY", 0)
 
 
@@ -209,30 +205,30 @@ class JournalWriter:
         are not held up by the disk; what came meanwhile is appended to it
         under the lock, as it is renamed into place."""
         with self._lock:
-            kept = len(self._pending or [])
-            data = _header(annotator, generation) + b"".join((self._pending or [])[:kept])
-        tmp = write_temporary(self.path, data)
+            kept = list(self._pending or [])
+        tmp = write_temporary(self.path, _header(annotator, generation) + b"".join(kept))
         try:
             fd = os.open(tmp, _APPEND)
         except BaseException:
             discard(tmp)
             raise
+        moved = False
         try:
             with self._lock:
-                if self._closing:                    # closed meanwhile: stay closed
-                    raise _Closed
-                _write_all(fd, b"".join((self._pending or [])[kept:]))
-                os.replace(tmp, self.path)
-                old, self._fd = self._fd, fd
-                self._pending = None
-                self.generation = generation
-                self._sync_due.set()                 # the lines appended just now
-        except BaseException as e:
-            os.close(fd)
-            discard(tmp)
-            if isinstance(e, _Closed):
-                return
-            raise
+                if not self._closing:                # closed meanwhile: it stays closed
+                    _write_all(fd, b"".join((self._pending or [])[len(kept):]))
+                    os.replace(tmp, self.path)
+                    old, self._fd = self._fd, fd
+                    self._pending = None
+                    self.generation = generation
+                    self._sync_due.set()             # the lines appended just now
+                    moved = True
+        finally:
+            if not moved:
+                os.close(fd)
+                discard(tmp)
+        if not moved:
+            return
         if old is not None:
             os.close(old)
         fsync_folder(self.path.parent)

@@ -60,16 +60,19 @@ def light_parts(faces: np.ndarray, counts: list[int], vertices: np.ndarray,
     (the simplifier spends triangles where they matter across them). None
     when nothing is simplified."""
     bounds = np.cumsum([0, *counts])
-    parts = [faces[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
-    whole = [f for f, c, b in zip(parts, counts, part_budgets) if b >= c]
-    rest = [f for f, c, b in zip(parts, counts, part_budgets) if b < c]
+    whole, rest, budget = [], [], 0
+    for a, b, share in zip(bounds[:-1], bounds[1:], part_budgets):
+        if share >= b - a:
+            whole.append(faces[a:b])
+        else:
+            rest.append(faces[a:b])
+            budget += share
     if not rest:
         return None
-    budget = sum(b for c, b in zip(counts, part_budgets) if b < c)
     light = light_faces(np.concatenate(rest), vertices, budget, normals, motion)
     if light is None:
         return None
-    return np.concatenate([light, *whole]).astype(np.uint32)
+    return np.concatenate([light, *whole]).astype(np.uint32, copy=False)
 
 
 def _attributes(positions, normals, motion) -> np.ndarray | None:
