@@ -274,7 +274,7 @@ def test_blind_pose_mode_keys_only_at_the_poses(qtbot, tmp_path):
         w.panel.sliders["brows"].slider.setValue(300)  # between poses: refused
         assert len(w.store.annotation.tracks["brows"]) == 1
         w.timeline.set_tracks(w.store.annotation.tracks)
-        assert len(w.timeline.keys["brows"].data) == 1  # only this annotator's own keys
+        assert len(w.timeline.keys["brows"].x) == 1  # only this annotator's own keys
     finally:
         w.shutdown()
 

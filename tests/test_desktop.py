@@ -273,12 +273,12 @@ def test_a_long_keying_draws_a_bounded_number_of_markers_and_keeps_its_peaks(qtb
     tl.getPlotItem().setXRange(0, n / 30.0, padding=0)
     tl.set_tracks(tracks)
     for c in DEFAULT_CHANNELS:
-        assert len(tl.keys[c.id].data) <= MAX_MARKERS
+        assert len(tl.keys[c.id].x) <= MAX_MARKERS
         x, y = tl.curves[c.id].getData()
         assert len(x) <= 2000 and y.max() == 1.0     # the peak survives the envelope
     tl.getPlotItem().setXRange(1330, 1336, padding=0)   # zoomed in: every key, exactly
     tl.set_tracks(tracks)
-    assert len(tl.keys["brows"].data) == 6 * 30 + 1
+    assert len(tl.keys["brows"].x) == 6 * 30 + 1
 
 
 def _shown_timeline(qtbot, tracks_of):

@@ -14,10 +14,13 @@ import html
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QPainter, QPen, QTransform
+from PySide6.QtGui import QColor, QPainter, QPen, QPixmap, QTransform
 from PySide6.QtWidgets import QGraphicsItem
+import shiboken6
+
 from exertion.interpolation import Interpolation
 from exertion.trainer.ghost import scaled
+from exertion.transport import format_time
 
 
 MAX_MARKERS = 600       # key markers drawn per channel (decimated beyond)
@@ -113,17 +116,39 @@ def legend_html(channels) -> str:
     return " &nbsp;&nbsp; ".join(items)
 
 
-class _Keys(pg.ScatterPlotItem):
-    """A channel's keys; dragging a selected key drags the selection."""
+class _Keys(pg.GraphicsObject):
+    """A channel's key markers, drawn as one pre-rendered dot per key.
+
+    pyqtgraph's ScatterPlotItem keeps a Python record per point: setting a
+    channel of 600 markers cost about 2 ms of the UI thread, and an edit
+    while playing resets all four channels together. Here the keys are
+    two arrays; a repaint stamps the dot once per key in the strip it
+    asks for, in one call (QPainter.drawPixmapFragments).
+
+    Click to select (Shift adds); dragging a selected key drags the
+    selection; hovering names the key.
+    """
+
+    SIZE = 8.0                  # the dot's diameter, pixels
 
     def __init__(self, timeline, channel):
-        super().__init__(size=8, pen=pg.mkPen("#111", width=1),
-                         brush=pg.mkBrush(channel.colour), hoverable=True)
+        super().__init__()
         self.timeline = timeline
         self.channel = channel.id
+        self._label = channel.label
+        self._colour = QColor(channel.colour)
+        self._dot = None        # (device pixel ratio, pixmap)
         self._drag = None
+        self.x = np.zeros(0)
+        self.y = np.zeros(0)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
+        self.setAcceptHoverEvents(True)
         self._extent = QRectF(-1.0, -0.1, timeline.duration + 2.0, 1.3)   # the view's limits
+
+    def setData(self, x, y):
+        self.x = np.asarray(x, dtype=float)
+        self.y = np.asarray(y, dtype=float)
+        self.update()
 
     def boundingRect(self):
         """The timeline's whole extent, whatever the keys: keying new ground
@@ -131,33 +156,77 @@ class _Keys(pg.ScatterPlotItem):
         the whole timeline under the markers (up to 38 ms) where a strip does."""
         return self._extent
 
+    def _pixmap(self, dpr: float) -> QPixmap:
+        if self._dot is None or self._dot[0] != dpr:
+            side = int(np.ceil((self.SIZE + 2) * dpr))
+            pm = QPixmap(side, side)
+            pm.fill(Qt.GlobalColor.transparent)
+            q = QPainter(pm)
+            q.setRenderHint(QPainter.RenderHint.Antialiasing)
+            q.setPen(QPen(QColor("#111"), dpr))
+            q.setBrush(self._colour)
+            pad = (side - self.SIZE * dpr) / 2
+            q.drawEllipse(QRectF(pad, pad, self.SIZE * dpr, self.SIZE * dpr))
+            q.end()
+            self._dot = (dpr, pm)
+        return self._dot[1]
+
     def paint(self, p, opt, widget):
-        """Only the markers in the strip a repaint asks for (as `_Curve`
-        does): pyqtgraph's own drawing, over the keys near the strip."""
-        x, m = self.data["x"], p.transform()
-        if len(x) < 2 or not m.isAffine() or not self.opts["pxMode"]:
-            return super().paint(p, opt, widget)
-        pad = (self.opts["size"] + 4.0) / max(abs(m.m11()), 1e-12)
+        """Only the keys in the strip a repaint asks for (as `_Curve` does)."""
+        m = p.transform()
+        if not len(self.x) or not m.isAffine():
+            return
+        pad = (self.SIZE + 4.0) / max(abs(m.m11()), 1e-12)
         r = opt.exposedRect
-        a, b = np.searchsorted(x, [r.left() - pad, r.right() + pad])
+        a, b = np.searchsorted(self.x, [r.left() - pad, r.right() + pad])
         if b <= a:
             return
-        if b - a == len(x):
-            return super().paint(p, opt, widget)
-        whole = self.data
-        self.data = whole[a:b]
-        try:
-            super().paint(p, opt, widget)
-        finally:
-            self.data = whole
+        xs, ys = self.x[a:b], self.y[a:b]
+        dpr = widget.devicePixelRatioF() if widget is not None else p.device().devicePixelRatioF()
+        pm = self._pixmap(dpr)
+        frags = np.empty((b - a, 10))
+        frags[:, 0] = m.m11() * xs + m.m21() * ys + m.dx()     # the dot's centre, pixels
+        frags[:, 1] = m.m12() * xs + m.m22() * ys + m.dy()
+        frags[:, 2:6] = (0.0, 0.0, pm.width(), pm.height())   # all of the pixmap
+        frags[:, 6:10] = (1 / dpr, 1 / dpr, 0.0, 1.0)          # scale, rotation, opacity
+        np.clip(frags[:, :2], -2.0 ** 30, 2.0 ** 30, out=frags[:, :2])
+        p.save()
+        p.resetTransform()
+        first = shiboken6.wrapInstance(frags.ctypes.data, QPainter.PixmapFragment)
+        p.drawPixmapFragments(first, len(frags), pm)
+        p.restore()
+
+    def keys_at(self, pos) -> np.ndarray:
+        """The times of the keys under ``pos`` (item coordinates), nearest first."""
+        px, py = self.pixelWidth(), self.pixelHeight()
+        r = self.SIZE / 2 + 1
+        if not len(self.x) or not px or not py:
+            return np.zeros(0)
+        a, b = np.searchsorted(self.x, [pos.x() - r * px, pos.x() + r * px])
+        dx = (self.x[a:b] - pos.x()) / px
+        dy = (self.y[a:b] - pos.y()) / py
+        d = np.hypot(dx, dy)
+        near = np.flatnonzero(d <= r)
+        return self.x[a:b][near[np.argsort(d[near])]]
+
+    def hoverEvent(self, ev):
+        hit = np.zeros(0) if ev.isExit() else self.keys_at(ev.pos())
+        vb = self.getViewBox()
+        if vb is None:
+            return
+        if len(hit):
+            t = float(hit[0])
+            v = float(self.y[np.searchsorted(self.x, t)])
+            vb.setToolTip(f"{self._label} key: {v:.2f} at {format_time(t, self.timeline.fps)}")
+        elif vb.toolTip().startswith(f"{self._label} key:"):
+            vb.setToolTip("")
 
     def mouseClickEvent(self, ev):
-        pts = self.pointsAt(ev.pos())
-        if ev.button() != Qt.MouseButton.LeftButton or len(pts) == 0:
+        hit = self.keys_at(ev.pos())
+        if ev.button() != Qt.MouseButton.LeftButton or not len(hit):
             ev.ignore()
             return
-        t = float(pts[0].pos().x())
-        self.timeline.select_key(self.channel, t,
+        self.timeline.select_key(self.channel, float(hit[0]),
                                  add=bool(ev.modifiers() & Qt.KeyboardModifier.ShiftModifier))
         ev.accept()
 
@@ -166,11 +235,11 @@ class _Keys(pg.ScatterPlotItem):
             ev.ignore()
             return
         if ev.isStart():
-            pts = self.pointsAt(ev.buttonDownPos())
-            if len(pts) == 0:
+            hit = self.keys_at(ev.buttonDownPos())
+            if not len(hit):
                 ev.ignore()
                 return
-            t = float(pts[0].pos().x())
+            t = float(hit[0])
             if (self.channel, t) not in self.timeline.selection:
                 self.timeline.select_key(self.channel, t)
             self._drag = ev.buttonDownPos()
@@ -557,7 +626,7 @@ class Timeline(pg.PlotWidget):
                     if same_view and curve.opts["pen"] == pen else None)
             self._set_part(curve, span, lambda: curve.setData(*xy, pen=pen), *xy)
             k = self.keys[cid]
-            old = k.data["x"], k.data["y"]
+            old = k.x, k.y
             span = changed_points(*old, shown_t, shown_v) if same_view else None
             self._set_part(k, span, lambda: k.setData(shown_t, shown_v), shown_t, shown_v)
 
