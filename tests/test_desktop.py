@@ -510,3 +510,49 @@ def test_keys_added_past_the_last_repaint_only_a_strip(qtbot):
     keyed = shown()
     tl.viewport().repaint()
     assert (np.abs(keyed.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
+
+
+def test_key_markers_are_drawn_at_their_keys_and_found_under_the_pointer(qtbot):
+    """Each key is a dot of its channel's colour where the key is on screen;
+    the pointer over a key finds it (nearest first) and its tooltip names it;
+    between keys it finds none."""
+    from PySide6.QtCore import QPointF
+    from PySide6.QtGui import QColor
+
+    from exertion.track import Track
+
+    times = np.array([10.0, 10.4, 30.0, 60.0, 90.0])
+    values = np.array([0.2, 0.2, 0.5, 0.8, 0.35])
+    tl, tracks, shown = _shown_timeline(qtbot, lambda channels: {
+        "brows": Track(times, values)})
+    tl.getPlotItem().setXRange(0, 120, padding=0)
+    qtbot.wait(100)                                  # the axes settle: the view's place is known
+    tl.viewport().repaint()
+    img = shown()
+    vb = tl.getPlotItem().getViewBox()
+    keys = tl.keys["brows"]
+    colour = QColor(next(c for c in tl.channels if c.id == "brows").colour)
+    want = np.array([colour.blue(), colour.green(), colour.red()])     # shown() is BGR
+    for t, v in zip(times, values):
+        p = tl.mapFromScene(vb.mapViewToScene(QPointF(t, v)))
+        assert np.abs(img[p.y(), p.x()].astype(int) - want).max() <= 12, (t, img[p.y(), p.x()])
+        assert keys.keys_at(QPointF(t, v))[0] == t
+    # between two keys under 3 px apart, nearer the second: both, the second first
+    assert 0.4 / keys.pixelWidth() < 3
+    assert list(keys.keys_at(QPointF(10.25, 0.2))) == [10.4, 10.0]
+    assert len(keys.keys_at(QPointF(45.0, 0.6))) == 0
+    assert len(keys.keys_at(QPointF(30.0, 0.9))) == 0        # right time, wrong value
+
+    class Hover:
+        def __init__(self, pos, exit=False):
+            self._pos, self._exit = pos, exit
+
+        def pos(self):
+            return self._pos
+
+        def isExit(self):
+            return self._exit
+    keys.hoverEvent(Hover(QPointF(60.0, 0.8)))
+    assert vb.toolTip() == "Brows key: 0.80 at 01:00.000  frame 1800"
+    keys.hoverEvent(Hover(QPointF(45.0, 0.6)))
+    assert vb.toolTip() == ""
