@@ -440,6 +440,51 @@ def test_the_avatar_is_drawn_light_while_poses_come_quickly_and_full_once_still(
     assert sizes == {"full": {(96, 96)}, "light": {(48, 48)}}
 
 
+def test_a_burst_of_changes_is_drawn_light_on_a_machine_that_draws_slowly(qtbot):
+    """Whether a change is quick follows when the changes were made: with
+    each image taking longer than the settling time to draw (a loaded
+    machine), a burst is still drawn light, then the settled pose at full
+    detail (judged by when the thread got to them, every image was full and
+    the settled redraw never came)."""
+    import time
+
+    from exertion.annotator.workers import SETTLE_S, AvatarWorker
+    from exertion.viewer.procedural import build_head
+
+    class Slow(AvatarWorker):
+        log = []
+
+        def setup(self):
+            super().setup()
+            render = self.renderer.render
+
+            def slowly(*a, **kw):
+                time.sleep(SETTLE_S * 1.5)
+                return render(*a, **kw)
+            self.renderer.render = slowly
+
+        def _show(self, img, asked):
+            self.log.append((self.renderer.detail, asked))
+            super()._show(img, asked)
+
+    w = Slow(build_head(), 64)
+    w.start()
+    try:
+        w.request(({"mouth_open": 0.0}, time.perf_counter()))
+        qtbot.waitUntil(lambda: len(w.log) == 1, timeout=10000)    # set up, first image
+        time.sleep(SETTLE_S * 2)
+        for v in np.linspace(0.1, 0.9, 10):
+            w.request(({"mouth_open": float(v)}, time.perf_counter()))
+            time.sleep(SETTLE_S / 3)
+        qtbot.waitUntil(lambda: bool(w.log) and w.log[-1][1] != w.log[-1][1], timeout=10000)
+    finally:
+        w.stop()
+    details = [d for d, _ in w.log[1:]]
+    assert details[0] == "full"                   # the first change, after stillness
+    assert set(details[1:-1]) == {"light"}        # the rest of the burst
+    assert details[-1] == "full" and w.log[-1][1] != w.log[-1][1]
+
+
 def test_stepping_back_while_paused_prefetches_backwards(qtbot, window):
     """The prefetcher decodes the way the playhead travels, stepping too
     (stepping back used to hint forwards when paused)."""

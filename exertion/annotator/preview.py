@@ -9,6 +9,8 @@ frame by frame, to an H.264 file (PyAV): for papers and reviews.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QPointF, Qt, QTimer
@@ -221,7 +223,7 @@ class PreviewWindow(QMainWindow):
             self.slider.setValue(i)
             self.slider.blockSignals(False)
         if self.avatar is not None:
-            self.avatar.request((self.values_at(i), 0.0))
+            self.avatar.request((self.values_at(i), time.perf_counter()))
 
     def figure_dt(self) -> float:
         t = self.pred.time_s
@@ -236,8 +238,6 @@ class PreviewWindow(QMainWindow):
         self.timer.start() if self.playing else self.timer.stop()
 
     def _tick(self):
-        import time
-
         now = time.perf_counter()
         dt = 0.0 if self._last is None else now - self._last
         self._last = now

@@ -138,11 +138,19 @@ class AvatarWorker(_LatestWorker):
         if self.renderer is not None:
             self.renderer.close()
 
-    def work(self, req):
+    def request(self, req) -> None:
+        """``req`` is (channel values, when they changed). A change soon after
+        the one before is quick, by when the changes were made, not when this
+        thread gets to them: on a loaded machine that draws slowly, a burst
+        of changes must not pass for stillness."""
         values, asked = req
+        quick = asked - self._last_asked < SETTLE_S
+        self._last_asked = asked
+        super().request((values, asked, quick))
+
+    def work(self, req):
+        values, asked, quick = req
         self._swap_head()
-        quick = now() - self._last_asked < SETTLE_S
-        self._last_asked = now()
         if quick:
             self.renderer.set_light_scale(self._light_scale())
         self.renderer.set_detail("light" if quick else "full")
