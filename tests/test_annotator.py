@@ -403,12 +403,33 @@ def test_the_annotator_opens_in_a_real_x_window_that_fits_a_laptop_screen(tmp_pa
             x.kill()
 
 
+def _still_burst_settle(qtbot, worker, n):
+    """Start ``worker`` (an AvatarWorker logging (detail, asked, ...) per
+    image): a first image, stillness, ``n`` changes 50 ms apart, then wait
+    for the settled redraw (asked NaN)."""
+    import time
+
+    from exertion.annotator.workers import SETTLE_S
+
+    w = worker
+    w.start()
+    try:
+        w.request(({"mouth_open": 0.0}, time.perf_counter()))
+        qtbot.waitUntil(lambda: len(w.log) == 1, timeout=10000)    # set up, first image
+        time.sleep(SETTLE_S * 2)
+        for v in np.linspace(0.1, 0.9, n):
+            w.request(({"mouth_open": float(v)}, time.perf_counter()))
+            time.sleep(SETTLE_S / 3)
+        qtbot.waitUntil(lambda: bool(w.log) and w.log[-1][1] != w.log[-1][1], timeout=10000)
+    finally:
+        w.stop()
+
+
 def test_the_avatar_is_drawn_light_while_poses_come_quickly_and_full_once_still(qtbot):
     """Fader moves in quick succession are drawn from the lighter mesh; once
     the pose holds still it is drawn again at full detail, unasked."""
-    import time
 
-    from exertion.annotator.workers import SETTLE_S, AvatarWorker
+    from exertion.annotator.workers import AvatarWorker
     from exertion.viewer.procedural import build_head
 
     class Recording(AvatarWorker):
@@ -420,17 +441,7 @@ def test_the_avatar_is_drawn_light_while_poses_come_quickly_and_full_once_still(
 
     # shown 64 px high: the light image is 0.75 of that (48), not of the 96 drawn
     w = Recording(build_head(), 96, size_of=lambda: (120, 64))
-    w.start()
-    try:
-        w.request(({"mouth_open": 0.0}, time.perf_counter()))
-        qtbot.waitUntil(lambda: len(w.log) == 1, timeout=10000)    # set up, first image
-        time.sleep(SETTLE_S * 2)
-        for v in np.linspace(0.1, 0.9, 6):
-            w.request(({"mouth_open": float(v)}, time.perf_counter()))
-            time.sleep(SETTLE_S / 3)
-        qtbot.waitUntil(lambda: bool(w.log) and w.log[-1][1] != w.log[-1][1], timeout=5000)
-    finally:
-        w.stop()
+    _still_burst_settle(qtbot, w, 6)
     details = [d for d, _, _ in w.log[1:]]
     assert details[0] == "full"                  # a first change after stillness
     assert "light" in details[1:-1]              # the burst
@@ -468,17 +479,7 @@ def test_a_burst_of_changes_is_drawn_light_on_a_machine_that_draws_slowly(qtbot)
             super()._show(img, asked)
 
     w = Slow(build_head(), 64)
-    w.start()
-    try:
-        w.request(({"mouth_open": 0.0}, time.perf_counter()))
-        qtbot.waitUntil(lambda: len(w.log) == 1, timeout=10000)    # set up, first image
-        time.sleep(SETTLE_S * 2)
-        for v in np.linspace(0.1, 0.9, 10):
-            w.request(({"mouth_open": float(v)}, time.perf_counter()))
-            time.sleep(SETTLE_S / 3)
-        qtbot.waitUntil(lambda: bool(w.log) and w.log[-1][1] != w.log[-1][1], timeout=10000)
-    finally:
-        w.stop()
+    _still_burst_settle(qtbot, w, 10)
     details = [d for d, _ in w.log[1:]]
     assert details[0] == "full"                   # the first change, after stillness
     assert set(details[1:-1]) == {"light"}        # the rest of the burst
