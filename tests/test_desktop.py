@@ -543,16 +543,12 @@ def test_key_markers_are_drawn_at_their_keys_and_found_under_the_pointer(qtbot):
     assert len(keys.keys_at(QPointF(45.0, 0.6))) == 0
     assert len(keys.keys_at(QPointF(30.0, 0.9))) == 0        # right time, wrong value
 
-    class Hover:
-        def __init__(self, pos, exit=False):
-            self._pos, self._exit = pos, exit
+    from PySide6.QtTest import QTest
 
-        def pos(self):
-            return self._pos
-
-        def isExit(self):
-            return self._exit
-    keys.hoverEvent(Hover(QPointF(60.0, 0.8)))
+    def hover(t, v):                  # the real pointer, through pyqtgraph's scene
+        QTest.mouseMove(tl.viewport(), tl.mapFromScene(vb.mapViewToScene(QPointF(t, v))))
+        qtbot.wait(20)
+    hover(60.0, 0.8)
     assert vb.toolTip() == "Brows key: 0.80 at 01:00.000  frame 1800"
-    keys.hoverEvent(Hover(QPointF(45.0, 0.6)))
+    hover(45.0, 0.6)
     assert vb.toolTip() == ""

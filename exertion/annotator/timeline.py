@@ -142,7 +142,6 @@ class _Keys(pg.GraphicsObject):
         self.x = np.zeros(0)
         self.y = np.zeros(0)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
-        self.setAcceptHoverEvents(True)
         self._extent = QRectF(-1.0, -0.1, timeline.duration + 2.0, 1.3)   # the view's limits
 
     def setData(self, x, y):
