@@ -100,6 +100,11 @@ def _nothing(*args, **kwargs):
     return None
 
 
+def _device_xy(m, x, y):
+    """Points mapped by the affine QTransform ``m`` (to device pixels), in numpy."""
+    return m.m11() * x + m.m21() * y + m.dx(), m.m12() * x + m.m22() * y + m.dy()
+
+
 def _bounds(x, y):
     if x is None or not len(x):
         return None
@@ -184,8 +189,7 @@ class _Keys(pg.GraphicsObject):
         dpr = widget.devicePixelRatioF() if widget is not None else p.device().devicePixelRatioF()
         pm = self._pixmap(dpr)
         frags = np.empty((b - a, 10))
-        frags[:, 0] = m.m11() * xs + m.m21() * ys + m.dx()     # the dot's centre, pixels
-        frags[:, 1] = m.m12() * xs + m.m22() * ys + m.dy()
+        frags[:, 0], frags[:, 1] = _device_xy(m, xs, ys)       # the dot's centre, pixels
         frags[:, 2:6] = (0.0, 0.0, pm.width(), pm.height())   # all of the pixmap
         frags[:, 6:10] = (1 / dpr, 1 / dpr, 0.0, 1.0)          # scale, rotation, opacity
         np.clip(frags[:, :2], -2.0 ** 30, 2.0 ** 30, out=frags[:, :2])
@@ -290,7 +294,7 @@ class _Curve(pg.PlotCurveItem):
                 return
         xs, ys = x[a:b], y[a:b]
         # in device pixels: a pen stroked through the view's scaling costs more
-        xs, ys = (m.m11() * xs + m.m21() * ys + m.dx(), m.m12() * xs + m.m22() * ys + m.dy())
+        xs, ys = _device_xy(m, xs, ys)
         if np.isfinite(xs).all() and np.isfinite(ys).all():
             shape, draw = pg.functions.arrayToQPolygonF(xs, ys), p.drawPolyline
         else:
