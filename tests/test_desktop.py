@@ -465,6 +465,38 @@ def test_a_wide_curve_drawn_as_thin_strokes_looks_like_qts_own(qtbot, antialias)
         assert abs(int(ours.sum()) - int(qts.sum())) < 0.2 * qts.sum()
 
 
+def test_a_jump_of_the_playhead_draws_its_two_places_not_the_span_between(qtbot,
+                                                                          monkeypatch):
+    """A seek exposes the playhead's old and new places, two strips far
+    apart: the curves and markers draw just those (the bounding rect of both
+    is most of the timeline), and the pixels are those of a whole repaint."""
+    from exertion.annotator import timeline as T
+    from exertion.track import Track
+
+    rng = np.random.default_rng(3)
+    tl, tracks, shown = _shown_timeline(qtbot, lambda channels: {
+        c.id: Track(np.sort(rng.uniform(0, 120, 1500)), rng.uniform(0, 1, 1500))
+        for c in channels})
+    tl.getPlotItem().setXRange(0, 120, padding=0)
+    tl.set_playhead(10.0)
+    qtbot.wait(100)                              # the axes settle: the view's place is known
+    shown()
+    drawn = []
+    inner = T._device_xy
+    monkeypatch.setattr(T, "_device_xy",
+                        lambda m, x, y: drawn.append(np.array(x)) or inner(m, x, y))
+    tl.set_playhead(100.0)
+    jumped = shown()
+    assert len(drawn) >= 8                       # four curves and four channels' markers
+    x = np.concatenate(drawn)
+    near = 3.0                                   # s: about 22 px, pens, dots and padding
+    assert ((np.abs(x - 10.0) <= near) | (np.abs(x - 100.0) <= near)).all()
+    assert (np.abs(x - 10.0) < 0.5).any() and (np.abs(x - 100.0) < 0.5).any()
+    monkeypatch.undo()
+    tl.viewport().repaint()
+    assert (np.abs(jumped.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
+
+
 def test_keys_added_past_the_last_repaint_only_a_strip(qtbot):
     """Keying new ground adds keys past the last one; the markers' bounding
     rect is the timeline's extent, so that repaints a strip around the new

@@ -105,6 +105,31 @@ def _device_xy(m, x, y):
     return m.m11() * x + m.m21() * y + m.dx(), m.m12() * x + m.m22() * y + m.dy()
 
 
+def _strips(m, opt, widget, pad: float) -> list[tuple[float, float]]:
+    """The x ranges (item coordinates, ``pad`` wider on each side) a repaint
+    asks an item for, ``m`` the painter's transform: one per part of the
+    exposed region. A seek exposes two narrow strips far apart, the
+    playhead's old and new places, and the bounding rect of both (all that
+    ``opt.exposedRect`` says) is most of the timeline: drawing all of it
+    took a seek 12 ms of the UI thread."""
+    r = opt.exposedRect
+    lo, hi = r.left() - pad, r.right() + pad
+    view = widget.parentWidget() if widget is not None else None
+    region = getattr(view, "exposed", None)
+    if region is None or m.m21() or not m.m11():
+        return [(lo, hi)]
+    # device x -> item x, one pixel more on each side for antialiasing
+    spans = sorted(sorted(((q.left() - 1 - m.dx()) / m.m11() - pad,
+                           (q.right() + 2 - m.dx()) / m.m11() + pad)) for q in region)
+    merged = []
+    for a, b in spans:
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    return [(max(a, lo), min(b, hi)) for a, b in merged if b > lo and a < hi] or [(lo, hi)]
+
+
 def _bounds(x, y):
     if x is None or not len(x):
         return None
@@ -176,19 +201,19 @@ class _Keys(pg.GraphicsObject):
         return self._dot[1]
 
     def paint(self, p, opt, widget):
-        """Only the keys in the strip a repaint asks for (as `_Curve` does)."""
+        """Only the keys in the strips a repaint asks for (as `_Curve` does)."""
         m = p.transform()
         if not len(self.x) or not m.isAffine():
             return
         pad = (self.SIZE + 4.0) / max(abs(m.m11()), 1e-12)
-        r = opt.exposedRect
-        a, b = np.searchsorted(self.x, [r.left() - pad, r.right() + pad])
-        if b <= a:
+        ends = np.searchsorted(self.x, _strips(m, opt, widget, pad)).reshape(-1, 2)
+        if not (ends[:, 1] > ends[:, 0]).any():
             return
-        xs, ys = self.x[a:b], self.y[a:b]
+        at = np.concatenate([np.arange(a, b) for a, b in ends])
+        xs, ys = self.x[at], self.y[at]
         dpr = widget.devicePixelRatioF() if widget is not None else p.device().devicePixelRatioF()
         pm = self._pixmap(dpr)
-        frags = np.empty((b - a, 10))
+        frags = np.empty((len(at), 10))
         frags[:, 0], frags[:, 1] = _device_xy(m, xs, ys)       # the dot's centre, pixels
         frags[:, 2:6] = (0.0, 0.0, pm.width(), pm.height())   # all of the pixmap
         frags[:, 6:10] = (1 / dpr, 1 / dpr, 0.0, 1.0)          # scale, rotation, opacity
@@ -260,11 +285,11 @@ class _Keys(pg.GraphicsObject):
 class _Curve(pg.PlotCurveItem):
     """A curve drawn cheaply on a software rasteriser.
 
-    - A solid curve strokes only the part the view repaints: each move of
-      the playhead repaints a strip a few pixels wide, and stroking all
-      1,500 segments of each curve for it took the UI thread about a
-      millisecond per curve. Dashed ones are drawn whole (their pattern
-      would restart at the strip).
+    - A solid curve strokes only the parts the view repaints: each move of
+      the playhead repaints a strip a few pixels wide (a seek two, far
+      apart), and stroking all 1,500 segments of each curve for it took
+      the UI thread about a millisecond per curve. Dashed ones are drawn
+      whole (their pattern would restart at the strip).
     - A pen two or three pixels wide is drawn as one-pixel strokes side by
       side (``_brush``): Qt draws a one-pixel line directly, and a wider one
       as an outline it then fills, 5 times as long without antialiasing
@@ -282,42 +307,49 @@ class _Curve(pg.PlotCurveItem):
         if (x is None or len(x) < 2 or not m.isAffine() or self.opts["shadowPen"] is not None
                 or self.opts["fillLevel"] is not None or self.opts["stepMode"]):
             return super().paint(p, opt, widget)
-        a, b = 0, len(x)
+        parts = [(0, len(x))]
         if pen.style() == Qt.PenStyle.SolidLine:
-            # from a point a few pixels outside the strip on each side, so that
-            # the pen's end caps fall outside it and the strip matches the whole
+            # from a point a few pixels outside each strip on each side, so
+            # that the pen's end caps fall outside it and the strip matches
+            # the whole
             pad = 4.0 / max(abs(m.m11()), 1e-12)
-            r = opt.exposedRect
-            a = max(int(np.searchsorted(x, r.left() - pad, side="right")) - 1, 0)
-            b = min(int(np.searchsorted(x, r.right() + pad, side="left")) + 1, len(x))
-            if b - a < 2:
+            parts = []
+            for lo, hi in _strips(m, opt, widget, pad):
+                a = max(int(np.searchsorted(x, lo, side="right")) - 1, 0)
+                b = min(int(np.searchsorted(x, hi, side="left")) + 1, len(x))
+                if b - a >= 2:
+                    parts.append((a, b))
+            if not parts:
                 return
-        xs, ys = x[a:b], y[a:b]
-        # in device pixels: a pen stroked through the view's scaling costs more
-        xs, ys = _device_xy(m, xs, ys)
-        if np.isfinite(xs).all() and np.isfinite(ys).all():
-            shape, draw = pg.functions.arrayToQPolygonF(xs, ys), p.drawPolyline
-        else:
-            shape, draw = pg.functions.arrayToQPath(xs, ys, connect="finite"), p.drawPath
+        shapes = [self._shape(m, x[a:b], y[a:b]) for a, b in parts]
         p.save()
         p.resetTransform()
         aa = bool(self.opts["antialias"])
         p.setRenderHint(QPainter.RenderHint.Antialiasing, aa)
-        width = pen.widthF()
-        offsets = _brush(width, aa)
+        offsets = _brush(pen.widthF(), aa)
         if offsets is None:
             p.setPen(pen)
-            draw(shape)
+            offsets = [(0.0, 0.0)]
         else:
             thin = QPen(pen)
             thin.setWidthF(1.0)
             if pen.style() != Qt.PenStyle.SolidLine:
                 thin.setDashPattern(_thin_dashes(pen))
             p.setPen(thin)
-            for dx, dy in offsets:
-                p.setTransform(QTransform.fromTranslate(dx, dy))
-                draw(shape)
+        for dx, dy in offsets:
+            p.setTransform(QTransform.fromTranslate(dx, dy))
+            for draw, shape in shapes:
+                draw(p, shape)
         p.restore()
+
+    @staticmethod
+    def _shape(m, xs, ys):
+        """(draw, shape) of these points in device pixels: a pen stroked
+        through the view's scaling costs more. Gaps (NaN) make a path."""
+        xs, ys = _device_xy(m, xs, ys)
+        if np.isfinite(xs).all() and np.isfinite(ys).all():
+            return QPainter.drawPolyline, pg.functions.arrayToQPolygonF(xs, ys)
+        return QPainter.drawPath, pg.functions.arrayToQPath(xs, ys, connect="finite")
 
 
 def _thin_dashes(pen: QPen) -> list[float]:
@@ -410,6 +442,7 @@ class Timeline(pg.PlotWidget):
         self.duration = duration
         self.fps = fps
         self.selection: set[tuple[str, float]] = set()
+        self.exposed = None         # the region being painted, in paintEvent
         p = self.getPlotItem()
         p.showGrid(x=True, y=True, alpha=0.15)
         p.setLabel("bottom", "time", units="s")
@@ -469,6 +502,15 @@ class Timeline(pg.PlotWidget):
             item = _Proposal(self, ch)
             p.addItem(item)
             self.proposal_curves[ch.id] = item
+
+    def paintEvent(self, ev):
+        """Keeps the exposed region while the scene paints: items draw only
+        its parts (``_strips``)."""
+        self.exposed = ev.region()
+        try:
+            super().paintEvent(ev)
+        finally:
+            self.exposed = None
 
     def _sync_views(self):
         self.hr_view.setGeometry(self.getPlotItem().getViewBox().sceneBoundingRect())
