@@ -1,3 +1,4 @@
 from exertion.cli import main
 
-main()
+if __name__ == "__main__":      # not when multiprocessing imports it in a child
+    main()

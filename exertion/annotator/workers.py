@@ -8,7 +8,9 @@ queued to the UI thread, with the time the request was made.
 
 The avatar is drawn from its lighter mesh while poses come in quick
 succession (faders moving, playback) and at full detail once the pose has
-held still for ``SETTLE_S``.
+held still for ``SETTLE_S``. Its renderer runs in a child process
+(``viewer.remote``): in this one, its Python held the interpreter lock the
+UI thread needs between its Qt calls.
 """
 
 from __future__ import annotations
@@ -19,9 +21,16 @@ import time
 from PySide6.QtCore import QObject, Signal
 
 from exertion.annotator.images import fit, to_qimage
+from exertion.errors import ExertionError
 from exertion.latest import IDLE, Latest
 from exertion.priority import background_thread
-from exertion.viewer.render import HeadRenderer
+from exertion.viewer.remote import RemoteRenderer
+from exertion.viewer.render import HeadRenderer, RenderError
+
+
+def _say(e: Exception) -> str:
+    """One line: the project's errors are written for the user as they are."""
+    return str(e) if isinstance(e, ExertionError) else f"{type(e).__name__}: {e}"
 
 
 class _LatestWorker(QObject):
@@ -50,14 +59,14 @@ class _LatestWorker(QObject):
         try:
             self.setup()
         except Exception as e:  # reported, never a silent dead thread
-            self.failed.emit(f"{type(e).__name__}: {e}")
+            self.failed.emit(_say(e))
             return
         try:
             while (req := self._box.take(self.idle_after)) is not None:
                 try:
                     self.idle() if req is IDLE else self.work(req)
                 except Exception as e:
-                    self.failed.emit(f"{type(e).__name__}: {e}")
+                    self.failed.emit(_say(e))
         finally:
             self.teardown()
 
@@ -96,32 +105,42 @@ class FrameWorker(_LatestWorker):
 
 SETTLE_S = 0.15      # a pose held this long is drawn at full detail
 LIGHT_SCALE = 0.75   # while the pose moves: 0.56x the pixels of what is shown, scaled up
+RESTARTS = 3         # a renderer process that stopped is started again this often
 
 
 class AvatarWorker(_LatestWorker):
-    """Renders the avatar for the requested channel values."""
+    """Renders the avatar for the requested channel values: in a child
+    process (``in_process=False``, the default) or on this worker's thread."""
 
     ready = Signal(object, float)  # RGB image, request time (NaN: a settled pose redrawn)
+    options: dict = {}             # more HeadRenderer options (the bench's baseline)
+    in_process = False             # the renderer on this thread (the bench's baseline)
 
-    def __init__(self, head, size: int = 512, size_of=None):
+    def __init__(self, head, size: int = 512, size_of=None, in_process: bool | None = None):
         super().__init__("avatar-worker")
         self.head = head
         self.size = size
         self.size_of = size_of
+        if in_process is not None:
+            self.in_process = in_process
         self.renderer = None
         self._last_asked = float("-inf")
+        self._pose = None                      # the values last drawn
+        self._restarts = RESTARTS
         self._next_head = None
         self._head_lock = threading.Lock()
 
-    def _renderer(self, head) -> HeadRenderer:
-        return HeadRenderer(head, self.size, self.size, samples=0, light_scale=LIGHT_SCALE)
+    def _renderer(self, head):
+        make = HeadRenderer if self.in_process else RemoteRenderer
+        return make(head, self.size, self.size, samples=0, light_scale=LIGHT_SCALE,
+                    **self.options)
 
     def setup(self):
         self.renderer = self._renderer(self.head)
 
     def set_head(self, head) -> None:
         """Draw ``head`` from the next request on (its renderer is made on
-        this worker's thread, which owns the GL context)."""
+        this worker's thread, or in its process)."""
         with self._head_lock:
             self._next_head = head
 
@@ -130,13 +149,26 @@ class AvatarWorker(_LatestWorker):
             head, self._next_head = self._next_head, None
         if head is None:
             return
-        renderer = self._renderer(head)
-        self.renderer.close()
-        self.renderer, self.head = renderer, head
+        if isinstance(self.renderer, RemoteRenderer) and self.renderer.alive:
+            self.renderer.set_head(head)            # the same process builds it
+        else:
+            renderer = self._renderer(head)
+            self.renderer.close()
+            self.renderer = renderer
+        self.head = head
 
     def teardown(self):
         if self.renderer is not None:
             self.renderer.close()
+
+    def stop(self) -> None:
+        """As the other workers; a renderer process that hangs (the thread
+        still waiting on it) is ended."""
+        self._box.stop()
+        self._thread.join(timeout=5)
+        if self._thread.is_alive() and isinstance(self.renderer, RemoteRenderer):
+            self.renderer.kill()
+            self._thread.join(timeout=5)
 
     def request(self, req) -> None:
         """``req`` is (channel values, when they changed). A change soon after
@@ -148,14 +180,25 @@ class AvatarWorker(_LatestWorker):
         self._last_asked = asked
         super().request((values, asked, quick))
 
+    def _revive(self) -> None:
+        """A renderer process that stopped (a crash in the GL driver, killed
+        for memory) is started again: the failed image was reported once."""
+        r = self.renderer
+        if isinstance(r, RemoteRenderer) and not r.alive and self._restarts > 0:
+            self._restarts -= 1
+            r.close()
+            self.renderer = self._renderer(self.head)
+
     def work(self, req):
         values, asked, quick = req
+        self._revive()
         self._swap_head()
         if quick:
             self.renderer.set_light_scale(self._light_scale())
         self.renderer.set_detail("light" if quick else "full")
         self.idle_after = SETTLE_S if quick else None
-        self._show(self.renderer.render(values), asked)
+        self._pose = values
+        self._show(self._render(values), asked)
 
     def _light_scale(self) -> float:
         """LIGHT_SCALE of what the view shows: a view smaller than the
@@ -169,8 +212,18 @@ class AvatarWorker(_LatestWorker):
     def idle(self):
         """The pose held still: draw it again at full detail."""
         self.idle_after = None
+        self._revive()
         self.renderer.set_detail("full")
-        self._show(self.renderer.render(), float("nan"))   # not an answer to a change
+        self._show(self._render(self._pose), float("nan"))   # not an answer to a change
+
+    def _render(self, values):
+        try:
+            return self.renderer.render(values)
+        except RenderError as e:
+            r = self.renderer
+            if isinstance(r, RemoteRenderer) and not r.alive and self._restarts > 0:
+                raise RenderError(f"{e}; it is started again for the next pose") from None
+            raise
 
     def _show(self, img, asked):
         if self.size_of is not None:
