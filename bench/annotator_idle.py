@@ -1,4 +1,5 @@
-"""The annotator paused and idle: CPU use of the whole process over 10 s,
+"""The annotator paused and idle: CPU use of the whole process (and its
+avatar renderer's process) over 10 s,
 offscreen and, where Xvfb is installed, in a real X window (Qt's xcb
 platform). Baseline in the same run: the same window ticking every 15 ms
 as it did whether or not anything moved.
@@ -21,6 +22,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from xvfb import displays  # noqa: E402
 
 
+def cpu_s(pid: int | None) -> float:
+    """CPU seconds a process has used so far (Linux /proc; 0 elsewhere)."""
+    if pid is None:
+        return 0.0
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def child(folder: str, mode: str, seconds: float) -> None:
     from PySide6.QtCore import QTimer
     from PySide6.QtWidgets import QApplication
@@ -38,10 +50,14 @@ def child(folder: str, mode: str, seconds: float) -> None:
     while time.time() < end:
         app.processEvents()
         time.sleep(0.005)
-    c0, w0 = time.process_time(), time.time()
-    QTimer.singleShot(int(seconds * 1000), app.quit)
-    app.exec()
-    print(100 * (time.process_time() - c0) / (time.time() - w0))
+    renderer = getattr(w.avatar.renderer, "pid", None)       # its own process
+
+    def used():
+        return time.process_time() + cpu_s(renderer), time.time()
+    start, end = used(), []
+    QTimer.singleShot(int(seconds * 1000), lambda: (end.extend(used()), app.quit()))
+    app.exec()                          # (quitting stops the renderer: measured before)
+    print(100 * (end[0] - start[0]) / (end[1] - start[1]))
     w.shutdown()
 
 

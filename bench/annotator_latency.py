@@ -10,7 +10,10 @@ real X window (Xvfb with Qt's xcb platform) where Xvfb is installed.
    buffer uploaded per pose, one full-detail mesh).
 2. A scripted keying session (--minutes, default 10) with the ICT head:
    playing with fader bursts, pausing, stepping frames back and forth,
-   seeking, undoing, for the longest UI-thread gap.
+   seeking, undoing, for the longest UI-thread gap and the number of gaps
+   over 35 ms. Baseline in the same run (--baseline-minutes, default 3):
+   the avatar rendered in the window's process, on its worker thread, as
+   it was before its renderer got a process of its own.
 3. Random seeks, warm (the same seeks made once before) and cold: seek ->
    frame on screen.
 
@@ -49,12 +52,8 @@ def _open(folder, head_name, baseline):
 
     from exertion.annotator import workers
     from exertion.annotator.app import build_window, settle_when_ready
-    from exertion.viewer.render import HeadRenderer
-
     if baseline:
-        def before(*a, **kw):
-            return HeadRenderer(*a, gpu_morph=False, light_triangles=None, **kw)
-        workers.HeadRenderer = before
+        workers.AvatarWorker.options = {"gpu_morph": False, "light_triangles": None}
     head = None
     if head_name == "ict":
         from exertion.viewer.gltf import load_gltf
@@ -65,11 +64,12 @@ def _open(folder, head_name, baseline):
     w.resize(1366, 740)
     w.show()
     settle_when_ready(w)                                   # as `exertion annotate` does
-    probe = {"last": time.perf_counter(), "gap": 0.0}
+    probe = {"last": time.perf_counter(), "gap": 0.0, "over": 0}
 
     def beat():
         t = time.perf_counter()
         probe["gap"] = max(probe["gap"], t - probe["last"])
+        probe["over"] += t - probe["last"] > 0.035
         probe["last"] = t
     timer = QTimer()
     timer.setInterval(5)
@@ -128,8 +128,12 @@ def changes(folder, head_name, baseline, seconds=10.0):
 def session(folder, head_name, baseline, minutes=10.0):
     """A keying session by script: play with fader bursts, pause, step,
     seek, undo; the longest the UI thread was away, and where."""
-    app, w, probe = _open(folder, head_name, baseline)
+    from exertion.annotator import workers
+
+    workers.AvatarWorker.in_process = baseline
+    app, w, probe = _open(folder, head_name, False)
     _until_settled(app)
+    probe["over"] = 0
     rng = np.random.default_rng(7)
     sliders = [s.slider for s in w.panel.sliders.values()]
     worst = {}
@@ -175,6 +179,7 @@ def session(folder, head_name, baseline, minutes=10.0):
                          ("faders paused", paused_faders), ("seek", seek), ("undo", undo)):
             phase(name, fn)
     out = {"minutes": minutes, "worst": worst, "gap": max(worst.values()),
+           "over35": probe["over"],
            "keys": sum(len(t) for t in w.store.annotation.tracks.values())}
     w.shutdown()
     return out
@@ -228,6 +233,8 @@ def verdict(ok):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=10.0, help="the scripted session's length")
+    ap.add_argument("--baseline-minutes", type=float, default=3.0,
+                    help="the session's length with the avatar rendered in the window's process")
     args = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
     tmp = Path(tempfile.mkdtemp(prefix="exertion-latency-"))
@@ -257,8 +264,14 @@ def measure_all(args, tmp, base_env, displays, heads):
     for dname, env in displays:
         s = run("session", head, False, env, tmp, args.minutes)
         parts = ", ".join(f"{k} {v:.0f}" for k, v in s["worst"].items())
-        print(f"  {dname:11s} longest {s['gap']:.0f} ms ({parts} ms); {s['keys']} keys "
+        print(f"  {dname:11s} longest {s['gap']:.0f} ms ({parts} ms); "
+              f"{s['over35'] / args.minutes:.1f} gaps over 35 ms a minute; {s['keys']} keys "
               f"written; goal <= 50 ms {verdict(s['gap'] <= 50)}")
+        if args.baseline_minutes > 0:
+            b = run("session", head, True, env, tmp, args.baseline_minutes)
+            print(f"  {'':11s} before (avatar in the window's process), "
+                  f"{args.baseline_minutes:g} min: longest {b['gap']:.0f} ms; "
+                  f"{b['over35'] / args.baseline_minutes:.1f} gaps over 35 ms a minute")
     s = run("seeks", "default", False, base_env, tmp)
     print(f"\n3. random seeks (40), offscreen: cold p50 {s['cold50']:.1f} / p95 "
           f"{s['cold95']:.1f} ms; warm p50 {s['warm50']:.1f} / p95 {s['warm95']:.1f} ms "
