@@ -110,8 +110,8 @@ def _strips(m, opt, widget, pad: float) -> list[tuple[float, float]]:
     asks an item for, ``m`` the painter's transform: one per part of the
     exposed region. A seek exposes two narrow strips far apart, the
     playhead's old and new places, and the bounding rect of both (all that
-    ``opt.exposedRect`` says) is most of the timeline: drawing all of it
-    took a seek 12 ms of the UI thread."""
+    ``opt.exposedRect`` says) is most of the timeline: the curves drew
+    across all of it, about 6 ms of a seek's 10 ms repaint."""
     r = opt.exposedRect
     lo, hi = r.left() - pad, r.right() + pad
     view = widget.parentWidget() if widget is not None else None
