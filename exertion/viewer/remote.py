@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exertion.priority import background_thread
 from exertion.viewer.render import RenderError
 
 
@@ -121,10 +122,7 @@ def _serve(inbox, outbox) -> None:
 
 def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        os.nice(5)
-    except (AttributeError, OSError):
-        pass
+    background_thread()             # before Mesa starts its threads: they inherit it
     inbox = os.fdopen(os.dup(sys.stdin.fileno()), "rb")
     outbox = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())   # stray prints: not into the replies
