@@ -544,6 +544,47 @@ def test_keys_added_past_the_last_repaint_only_a_strip(qtbot):
     assert (np.abs(keyed.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
 
 
+def test_a_scroll_paints_the_timeline_once_and_as_drawn_afresh(qtbot):
+    """Scrolling (the playhead leaving the view while playing, a seek, a
+    pan) paints the timeline once, not once more straight after for
+    pyqtgraph's lazy move of the view's contents; the axes, drawn from
+    pixmaps kept between paints, look as drawn directly."""
+    from PySide6.QtCore import QEvent, QObject
+    from PySide6.QtWidgets import QApplication, QGraphicsItem
+
+    from exertion.track import Track
+
+    rng = np.random.default_rng(5)
+    tl, tracks, shown = _shown_timeline(qtbot, lambda channels: {
+        c.id: Track(np.sort(rng.uniform(0, 120, 300)), rng.uniform(0, 1, 300))
+        for c in channels})
+    app = QApplication.instance()
+    tl.getPlotItem().setXRange(0, 40, padding=0)
+    qtbot.wait(100)
+
+    class Paints(QObject):
+        n = 0
+
+        def eventFilter(self, obj, ev):
+            if ev.type() == QEvent.Type.Paint:
+                self.n += 1
+            return False
+    paints = Paints()
+    tl.viewport().installEventFilter(paints)
+    for x0 in (50.0, 20.0, 70.0):
+        paints.n = 0
+        tl.set_playhead(x0 + 5)
+        tl.getPlotItem().setXRange(x0, x0 + 40, padding=0)
+        qtbot.wait(60)
+        assert paints.n == 1, (x0, paints.n)
+    scrolled = shown()
+    for axis in ("left", "bottom", "right"):
+        tl.getPlotItem().getAxis(axis).setCacheMode(QGraphicsItem.CacheMode.NoCache)
+    tl.viewport().repaint()
+    app.processEvents()
+    assert (np.abs(scrolled.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
+
+
 def test_key_markers_are_drawn_at_their_keys_and_found_under_the_pointer(qtbot):
     """Each key is a dot of its channel's colour where the key is on screen;
     the pointer over a key finds it (nearest first) and its tooltip names it;

@@ -430,6 +430,14 @@ def rescale(lo: float, hi: float, y0: float, y: float, shift: bool) -> tuple[flo
     return lo, float(np.clip(top, lo + 0.01, 1.0))
 
 
+def _move_contents_now(view, *_):
+    """pyqtgraph moves a view's contents to a new range lazily, as the next
+    paint starts, and the move marks the whole view for a second paint
+    straight after: each scroll or jump of the timeline was painted twice
+    (16 ms, then 7 ms here). Moved when the range changes, it is one."""
+    view.updateMatrix()
+
+
 class Timeline(pg.PlotWidget):
     seek_requested = Signal(float)
     move_requested = Signal(str, object, float, float)  # channel, times, dt, dv
@@ -486,6 +494,13 @@ class Timeline(pg.PlotWidget):
             float(np.clip(line.value(), 0, duration))))
         self.scene().sigMouseClicked.connect(self._clicked)
         p.getViewBox().sigXRangeChanged.connect(lambda *_: self._redraw_curves())
+        for view in (p.getViewBox(), self.hr_view):
+            view.sigRangeChanged.connect(_move_contents_now)
+        for axis in ("left", "bottom", "right"):
+            # an axis (and its grid) is drawn from a pixmap kept between
+            # paints: the playhead's strips and a scroll, which leaves the
+            # intensity and heart-rate axes as they were, only copy it
+            p.getAxis(axis).setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)
         self._preview = None
         self._ghost = None          # a trainer.ghost.Ghost: the model's normalised prediction
         self.ghost_curves = {}
