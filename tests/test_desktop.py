@@ -119,6 +119,23 @@ def test_view_zoom_keeps_the_playhead_in_view(qtbot, session_dir, config):
         w.shutdown()
 
 
+def test_a_session_opens_on_its_first_minute_with_its_heart_rate_shown(qtbot, session_dir,
+                                                                       config):
+    """The heart-rate log's own span (the whole recording) does not become
+    the timeline's zoom: it opens on the first minute, with the heart-rate
+    axis fitted to the log's beats per minute."""
+    w, _ = _open(qtbot, session_dir)
+    try:
+        assert w.transport.duration > 120
+        assert w.timeline.hr_curve.xData is not None and len(w.timeline.hr_curve.xData) > 10
+        assert w.timeline.getPlotItem().getViewBox().viewRange()[0] == pytest.approx([0, 60])
+        lo, hi = w.timeline.hr_view.viewRange()[1]
+        bpm = w.timeline.hr_curve.yData
+        assert lo < bpm.min() < bpm.max() < hi and hi - lo < bpm.max() - bpm.min() + 20
+    finally:
+        w.shutdown()
+
+
 def test_banners_close(qtbot, session_dir, config):
     w, _ = _open(qtbot, session_dir)
     try:

@@ -477,6 +477,9 @@ class Timeline(pg.PlotWidget):
         p.addItem(self.selected_item)
         # heart rate on its own axis
         self.hr_view = pg.ViewBox()
+        # its time axis is the timeline's (linked below); left to auto-range,
+        # the heart-rate log's span became the timeline's zoom
+        self.hr_view.enableAutoRange(x=False)
         p.showAxis("right")
         p.scene().addItem(self.hr_view)
         p.getAxis("right").linkToView(self.hr_view)
