@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import threading
 
-NICE = 5
+NICE = 10
 
 
 def background_thread(nice: int = NICE) -> bool:

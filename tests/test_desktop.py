@@ -514,6 +514,29 @@ def test_a_jump_of_the_playhead_draws_its_two_places_not_the_span_between(qtbot,
     assert (np.abs(jumped.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
 
 
+def test_the_view_follows_the_playhead_on_its_own_turn_of_the_event_loop(qtbot):
+    """A playhead moved out of view (playing on, a seek) is followed a few
+    ms later, apart from the seek and the rest of the window's repaint,
+    with the playhead a fifth into the view; back in view by then, the view
+    stays."""
+    from exertion.annotator.timeline import FOLLOW_MS
+    from exertion.track import Track
+
+    tl, tracks, shown = _shown_timeline(qtbot, lambda channels: {
+        "brows": Track(np.array([10.0, 90.0]), np.array([0.2, 0.8]))})
+    vb = tl.getPlotItem().getViewBox()
+    tl.getPlotItem().setXRange(0, 40, padding=0)
+    tl.set_playhead(70.0)
+    assert vb.viewRange()[0] == pytest.approx([0, 40])      # not in the same stretch
+    qtbot.waitUntil(lambda: vb.viewRange()[0] != pytest.approx([0, 40]),
+                    timeout=FOLLOW_MS + 1000)
+    assert vb.viewRange()[0] == pytest.approx([62, 102])
+    tl.set_playhead(110.0)                                    # out, and back before it follows
+    tl.set_playhead(80.0)
+    qtbot.wait(FOLLOW_MS + 60)
+    assert vb.viewRange()[0] == pytest.approx([62, 102])
+
+
 def test_keys_added_past_the_last_repaint_only_a_strip(qtbot):
     """Keying new ground adds keys past the last one; the markers' bounding
     rect is the timeline's extent, so that repaints a strip around the new
