@@ -735,8 +735,9 @@ class Timeline(pg.PlotWidget):
         the scroll (every curve set again and the whole timeline repainted,
         the costliest thing the window draws) then runs on its own, not in
         one stretch with the seek or tick that moved the playhead and the
-        rest of the window's repaint, and input is served in between (a
-        seek's longest UI gap under Xvfb: 51 ms before, 44 after)."""
+        rest of the window's repaint, and input is served in between (the
+        bench's seeks under Xvfb for 2 minutes, longest UI gap: 54 ms
+        before, 44 ms after, with the workers at nice 10)."""
         if not shiboken6.isValid(self):
             return
         self._follow = False
