@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import threading
 
-NICE = 10
+NICE = 10   # at 5, a seek's UI work under Xvfb still waited ~10-20 ms of its 50 for a core
 
 
 def background_thread(nice: int = NICE) -> bool:
