@@ -452,7 +452,8 @@ class Timeline(pg.PlotWidget):
         self.fps = fps
         self.selection: set[tuple[str, float]] = set()
         self.exposed = None         # the region being painted, in paintEvent
-        self._follow = False        # the view is to follow the playhead (FOLLOW_MS)
+        self._follow = QTimer(self, singleShot=True, interval=FOLLOW_MS)
+        self._follow.timeout.connect(self._follow_playhead)
         p = self.getPlotItem()
         p.showGrid(x=True, y=True, alpha=0.15)
         p.setLabel("bottom", "time", units="s")
@@ -726,9 +727,8 @@ class Timeline(pg.PlotWidget):
             self.playhead.blockSignals(True)
             self.playhead.setValue(t)
             self.playhead.blockSignals(False)
-        if not (x0 <= t <= x1) and not self._follow:  # keep the playhead in view
-            self._follow = True
-            QTimer.singleShot(FOLLOW_MS, self._follow_playhead)
+        if not (x0 <= t <= x1) and not self._follow.isActive():  # keep it in view
+            self._follow.start()
 
     def _follow_playhead(self):
         """The view moves to the playhead FOLLOW_MS after it left the view:
@@ -738,9 +738,6 @@ class Timeline(pg.PlotWidget):
         rest of the window's repaint, and input is served in between (the
         bench's seeks under Xvfb for 2 minutes, longest UI gap: 54 ms
         before, 44 ms after, with the workers at nice 10)."""
-        if not shiboken6.isValid(self):
-            return
-        self._follow = False
         t = self.playhead.value()
         vb = self.getPlotItem().getViewBox()
         x0, x1 = vb.viewRange()[0]
