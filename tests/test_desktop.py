@@ -358,7 +358,8 @@ def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
     after = {c: tl.curves[c].getData()[0] for c in tl.curves}
     assert [c for c in after if after[c] is not before[c]] == ["brows"]
     # and repaints only between the new key's neighbours, pixel for pixel as
-    # a whole repaint draws it; a key beyond the curve's range repaints all
+    # a whole repaint draws it, also a new highest value (the curves' bounds
+    # are the timeline's, whatever their data)
     from PySide6.QtCore import QEvent, QObject
 
     class Regions(QObject):
@@ -373,7 +374,7 @@ def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
     tl.viewport().installEventFilter(spy)
     shown()
     for channel, t, v in (("mouth_open", 33.3, 0.4), ("eye_squint", 12.1, 0.05),
-                          ("mouth_open", 33.9, 0.6)):
+                          ("mouth_open", 33.9, 0.6), ("brows", 20.0, 1.0)):
         spy.seen.clear()
         tracks[channel]._insert(np.array([t]), np.array([v]))
         tl.set_tracks(tracks)
@@ -381,12 +382,60 @@ def test_the_playhead_repaints_a_strip_that_matches_a_whole_repaint(qtbot):
         assert spy.seen and max(spy.seen) < 0.25 * tl.viewport().width(), spy.seen
         tl.viewport().repaint()
         assert (np.abs(partial.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
-    spy.seen.clear()
-    tracks["brows"]._insert(np.array([20.0]), np.array([1.0]))        # a new highest value
-    tl.set_tracks(tracks)
-    shown()
-    assert max(spy.seen) > 0.9 * tl.viewport().width()
     tl.viewport().removeEventFilter(spy)
+
+
+def test_exercises_are_shaded_and_named_and_time_stays_in_seconds(qtbot):
+    """Each exercise is a band over the whole height with its name (and
+    load) at its top left; scrolled across, a band's partial repaints are
+    its whole repaint, pixel for pixel. The time axis says seconds at any
+    zoom (pyqtgraph's SI prefix made 45 minutes "time (ks)")."""
+    import pyqtgraph as pg
+
+    from exertion.annotator.timeline import Timeline
+    from exertion.channels import DEFAULT_CHANNELS
+    from exertion.session import Exercise
+
+    tl, _, shown = _shown_timeline(qtbot, lambda channels: {})
+    bare = shown()
+    tl.set_exercises([Exercise(10.0, 30.0, "treadmill walk", "cardio"),
+                      Exercise(40.0, 50.0, "squat", "strength", load_kg=40.0, where="barbell")])
+    img = shown()
+    vb = tl.getPlotItem().getViewBox()
+
+    def px(t, v):
+        p = tl.mapFromScene(vb.mapViewToScene(pg.Point(t, v)))
+        return p.y(), p.x()
+
+    for t in (12.1, 28.3, 42.1):                            # shaded top to bottom
+        for v in (0.05, 0.5, 0.9):
+            y, x = px(t, v)
+            assert np.abs(img[y, x].astype(int) - bare[y, x]).sum() > 20, (t, v)
+    for t in (7.3, 36.1, 57.7):                             # and nowhere else
+        y, x = px(t, 0.5)
+        assert (img[y, x] == bare[y, x]).all(), t
+    # the names: light text just inside each band's top left, the second a row lower
+    for t0, t1, v in ((10.0, 20.0, 1.05), (40.0, 50.0, 0.99)):
+        (y0, x0), (_, x1) = px(t0, v), px(t1, v)
+        patch = img[y0:y0 + 22, x0:x1].astype(int).sum(axis=2)
+        assert (patch > 3 * 150).sum() > 40, (t0, (patch > 450).sum())
+    assert tl.bands.bands[1][3] == "squat · 40 kg barbell"
+    # scroll across, strip by strip, then repaint the whole
+    for x in np.arange(0.0, 30.0, 0.5):
+        vb.setXRange(x, x + 60.0, padding=0)
+        shown()
+    swept = shown()
+    tl.viewport().repaint()
+    assert (np.abs(swept.astype(int) - shown().astype(int)).sum(axis=2) > 0).sum() == 0
+    long = Timeline(DEFAULT_CHANNELS, 2700.0, 30.0)         # 45 minutes, zoomed out
+    qtbot.addWidget(long)
+    long.resize(900, 300)
+    long.show()
+    long.getPlotItem().getViewBox().setXRange(0.0, 2700.0, padding=0)
+    qtbot.wait(10)
+    axis = long.getPlotItem().getAxis("bottom")
+    assert "time (s)" in axis.labelString()
+    assert axis.tickStrings([0.0, 1000.0], axis.autoSIPrefixScale * axis.scale, 1000.0) == ["0", "1000"]
 
 
 def test_memory_is_settled_once_the_workers_have_set_up(qtbot, monkeypatch):
@@ -455,7 +504,7 @@ def test_a_wide_curve_drawn_as_thin_strokes_looks_like_qts_own(qtbot, antialias)
 
     rng = np.random.default_rng(3)
     x = np.linspace(0, 10, 300)
-    y = np.sin(x) + rng.normal(0, 0.1, len(x))
+    y = 0.5 + 0.33 * (np.sin(x) + rng.normal(0, 0.1, len(x)))     # intensities
     y[140:150] = np.nan                                  # a gap, as ghosts have
 
     def drawn(cls, style):
@@ -464,7 +513,7 @@ def test_a_wide_curve_drawn_as_thin_strokes_looks_like_qts_own(qtbot, antialias)
         w.resize(600, 300)
         w.getPlotItem().hideAxis("left")
         w.getPlotItem().hideAxis("bottom")
-        w.setRange(xRange=(0, 10), yRange=(-1.5, 1.5), padding=0)
+        w.setRange(xRange=(0, 10), yRange=(0.0, 1.0), padding=0)
         w.addItem(cls(x, y, pen=pg.mkPen("#fff", width=2, style=style), antialias=antialias,
                       connect="finite"))
         w.show()
@@ -475,7 +524,8 @@ def test_a_wide_curve_drawn_as_thin_strokes_looks_like_qts_own(qtbot, antialias)
 
     # dashes fall a pixel or two apart along a jagged curve: 0.70-0.74
     for style, alike in ((Qt.PenStyle.SolidLine, 0.9), (Qt.PenStyle.DashLine, 0.65)):
-        ours, qts = drawn(_Curve, style), drawn(pg.PlotCurveItem, style)
+        ours = drawn(lambda *a, **k: _Curve(10.0, *a, **k), style)
+        qts = drawn(pg.PlotCurveItem, style)
         assert qts.sum() > 1000
         overlap = (ours & qts).sum() / (ours | qts).sum()
         assert overlap > alike, (style, overlap)

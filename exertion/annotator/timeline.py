@@ -13,8 +13,8 @@ import html
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import QRectF, Qt, QTimer, Signal
-from PySide6.QtGui import QColor, QPainter, QPen, QPixmap, QTransform
+from PySide6.QtCore import QPointF, QRectF, Qt, QTimer, Signal
+from PySide6.QtGui import QColor, QFontMetricsF, QPainter, QPen, QPixmap, QTransform
 from PySide6.QtWidgets import QGraphicsItem
 import shiboken6
 
@@ -131,10 +131,9 @@ def _strips(m, opt, widget, pad: float) -> list[tuple[float, float]]:
     return [(max(a, lo), min(b, hi)) for a, b in merged if b > lo and a < hi] or [(lo, hi)]
 
 
-def _bounds(x, y):
-    if x is None or not len(x):
-        return None
-    return float(np.min(x)), float(np.max(x)), float(np.min(y)), float(np.max(y))
+def _extent(duration: float) -> QRectF:
+    """The view's limits: the bounds of items that span the timeline."""
+    return QRectF(-1.0, -0.1, duration + 2.0, 1.3)
 
 
 def legend_html(channels) -> str:
@@ -173,7 +172,7 @@ class _Keys(pg.GraphicsObject):
         self.x = np.zeros(0)
         self.y = np.zeros(0)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
-        self._extent = QRectF(-1.0, -0.1, timeline.duration + 2.0, 1.3)   # the view's limits
+        self._extent = _extent(timeline.duration)
 
     def setData(self, x, y):
         self.x = np.asarray(x, dtype=float)
@@ -283,6 +282,52 @@ class _Keys(pg.GraphicsObject):
         ev.accept()
 
 
+class _Bands(pg.GraphicsObject):
+    """The exercises as shaded bands, each named at its top left: one item.
+
+    pyqtgraph's LinearRegionItem (with its two edge lines) and a TextItem
+    per exercise each worked out their place in Python whenever the view
+    moved, and a scroll's repaint spent about 2.5 ms on three exercises.
+    Here a band is a rectangle filled where the repaint asks, and a name
+    is text drawn at a fixed size.
+    """
+
+    MARGIN = 4.0        # pixels from a band's corner to its name (a TextItem's margin)
+    TEXT = QColor("#c8ccd2")
+
+    def __init__(self, duration: float):
+        super().__init__()
+        self._extent = _extent(duration)
+        self.bands = []             # (start, end, colour, name, y of the name)
+        self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
+        self.setZValue(-10)
+
+    def set_bands(self, bands):
+        self.bands = list(bands)
+        self.update()
+
+    def boundingRect(self):
+        return self._extent
+
+    def paint(self, p, opt, widget):
+        m = p.transform()
+        if not self.bands or not m.isAffine():
+            return
+        r = opt.exposedRect
+        for x0, x1, colour, _, _ in self.bands:
+            band = QRectF(x0, r.top(), x1 - x0, r.height()).intersected(r)
+            if not band.isEmpty():
+                p.fillRect(band, colour)
+        p.save()
+        p.resetTransform()
+        p.setPen(self.TEXT)
+        down = self.MARGIN + QFontMetricsF(p.font()).ascent()
+        for x0, _, _, name, y in self.bands:
+            at = m.map(QPointF(x0, y))
+            p.drawText(QPointF(at.x() + self.MARGIN, at.y() + down), name)
+        p.restore()
+
+
 class _Curve(pg.PlotCurveItem):
     """A curve drawn cheaply on a software rasteriser.
 
@@ -297,11 +342,19 @@ class _Curve(pg.PlotCurveItem):
       and 25 times with it (a full timeline redraw of four curves of 1,000
       keys spent 35 ms on them). The look is the same at these widths.
     - Gaps (NaN, as ghosts and proposals have) are kept.
+    - Its bounds are the timeline's whole extent, whatever the data (as
+      `_Keys`): pyqtgraph works a curve's bounds out in Python from its data
+      and the view's pixel size, anew after every scroll and asked some ten
+      times a repaint (about 1 ms of a scroll for four curves).
     """
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, duration: float, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        self._extent = _extent(duration)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemUsesExtendedStyleOption)
+
+    def boundingRect(self):
+        return self._extent
 
     def paint(self, p, opt, widget):
         x, y, pen, m = self.xData, self.yData, self.opts["pen"], p.transform()
@@ -384,7 +437,7 @@ class _Proposal(_Curve):
 
     def __init__(self, timeline, channel):
         c = QColor(channel.colour).lighter(150)
-        super().__init__(pen=pg.mkPen(c, width=1.6, style=Qt.PenStyle.DashDotLine))
+        super().__init__(timeline.duration, pen=pg.mkPen(c, width=1.6, style=Qt.PenStyle.DashDotLine))
         self.setClickable(True, width=10)
         self.setZValue(15)
         self.timeline = timeline
@@ -457,12 +510,22 @@ class Timeline(pg.PlotWidget):
         p = self.getPlotItem()
         p.showGrid(x=True, y=True, alpha=0.15)
         p.setLabel("bottom", "time", units="s")
+        # seconds at any zoom: pyqtgraph's SI prefix made a 45-minute
+        # session "time (ks)", and re-set the label (also the hidden top
+        # axis's) on every scroll
+        for axis in ("bottom", "top"):
+            p.getAxis(axis).enableAutoSIPrefix(False)
+        # two levels of time ticks, not three: the third's grid lines (each
+        # second in a minute's view) were 6/255 off the background, and
+        # working them out in Python cost a scroll about 2.5 ms
+        p.getAxis("bottom").setStyle(maxTickLevel=1)
         p.setLabel("left", "intensity")
         p.setYRange(-0.02, 1.05, padding=0)
         p.setXRange(0, min(duration, 60), padding=0)
         p.getViewBox().setLimits(xMin=-1, xMax=duration + 1, yMin=-0.1, yMax=1.2)
         p.getViewBox().setMouseEnabled(x=True, y=False)
-        self.spans = []
+        self.bands = _Bands(duration)
+        p.addItem(self.bands)
         self.curves = {}
         self.keys = {}
         self._tracks = {}
@@ -470,7 +533,7 @@ class Timeline(pg.PlotWidget):
         self._pens = {ch.id: (pg.mkPen(ch.colour, width=2), pg.mkPen(ch.colour, width=1))
                       for ch in channels}
         for ch in channels:
-            self.curves[ch.id] = _Curve(pen=self._pens[ch.id][0])
+            self.curves[ch.id] = _Curve(duration, pen=self._pens[ch.id][0])
             p.addItem(self.curves[ch.id])
             k = _Keys(self, ch)
             p.addItem(k)
@@ -513,7 +576,7 @@ class Timeline(pg.PlotWidget):
         for ch in channels:
             c = QColor(ch.colour)
             c = c.lighter(135)
-            item = _Curve(pen=pg.mkPen(c, width=2.4, style=Qt.PenStyle.DashLine))
+            item = _Curve(duration, pen=pg.mkPen(c, width=2.4, style=Qt.PenStyle.DashLine))
             item.setZValue(20)      # over the keys: the point is to compare
             p.addItem(item)
             self.ghost_curves[ch.id] = item
@@ -538,23 +601,14 @@ class Timeline(pg.PlotWidget):
 
     # -- content -------------------------------------------------------------
     def set_exercises(self, exercises):
-        p = self.getPlotItem()
-        for item in self.spans:
-            p.removeItem(item)
-        self.spans = []
+        bands = []
         for i, e in enumerate(exercises):
             colour = QColor(("#4a6fa5", "#5a86c5")[i % 2] if e.kind == "cardio"
                             else ("#a5744a", "#c58a5a")[i % 2])
             colour.setAlpha(70)
-            region = pg.LinearRegionItem((e.start_s, e.end_s), movable=False,
-                                         brush=pg.mkBrush(colour), pen=pg.mkPen(None))
-            region.setZValue(-10)
-            p.addItem(region)
             load = f" · {e.load_kg:g} kg {e.where or ''}".rstrip() if e.load_kg else ""
-            text = pg.TextItem(f"{e.name}{load}", color="#c8ccd2", anchor=(0, 0))
-            text.setPos(e.start_s, 1.05 - 0.06 * (i % 2))
-            p.addItem(text)
-            self.spans += [region, text]
+            bands.append((e.start_s, e.end_s, colour, f"{e.name}{load}", 1.05 - 0.06 * (i % 2)))
+        self.bands.set_bands(bands)
 
     def set_heart_rate(self, times_video, bpm, label: str = ""):
         self.hr_curve.setData(np.asarray(times_video), np.asarray(bpm))
@@ -690,22 +744,19 @@ class Timeline(pg.PlotWidget):
             same_view = was is not None and was[3:] == drawn[3:]
             span = (changed_span(curve.xData, curve.yData, *xy)
                     if same_view and curve.opts["pen"] == pen else None)
-            self._set_part(curve, span, lambda: curve.setData(*xy, pen=pen), *xy)
+            self._set_part(curve, span, lambda: curve.setData(*xy, pen=pen))
             k = self.keys[cid]
             old = k.x, k.y
             span = changed_points(*old, shown_t, shown_v) if same_view else None
-            self._set_part(k, span, lambda: k.setData(shown_t, shown_v), shown_t, shown_v)
+            self._set_part(k, span, lambda: k.setData(shown_t, shown_v))
 
-    def _set_part(self, item, span, set_data, x, y):
-        """``set_data()``; where only ``span`` (x) of the item changed and its
-        bounds stay, only that part is repainted: while keying, an edit then
-        costs a strip of the timeline, not all of it."""
+    def _set_part(self, item, span, set_data):
+        """``set_data()``; where only ``span`` (x) of the item changed, only
+        that part is repainted (its bounds, the timeline's extent, stay):
+        while keying, an edit then costs a strip of the timeline, not all of it."""
         if span == ():
             return
-        # markers keep the timeline's extent as their bounds (_Keys.boundingRect)
-        grows = (isinstance(item, pg.PlotCurveItem)
-                 and _bounds(item.xData, item.yData) != _bounds(x, y))
-        if span is None or grows:
+        if span is None:
             set_data()
             return
         with _Quiet(item):
