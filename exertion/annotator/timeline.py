@@ -131,9 +131,15 @@ def _strips(m, opt, widget, pad: float) -> list[tuple[float, float]]:
     return [(max(a, lo), min(b, hi)) for a, b in merged if b > lo and a < hi] or [(lo, hi)]
 
 
+def _limits(duration: float) -> dict:
+    """How far the view may pan: a second beyond each end, a little beyond 0-1."""
+    return {"xMin": -1.0, "xMax": duration + 1.0, "yMin": -0.1, "yMax": 1.2}
+
+
 def _extent(duration: float) -> QRectF:
-    """The view's limits: the bounds of items that span the timeline."""
-    return QRectF(-1.0, -0.1, duration + 2.0, 1.3)
+    """The view's limits as a rect: the bounds of items that span the timeline."""
+    lim = _limits(duration)
+    return QRectF(QPointF(lim["xMin"], lim["yMin"]), QPointF(lim["xMax"], lim["yMax"]))
 
 
 def legend_html(channels) -> str:
@@ -522,7 +528,7 @@ class Timeline(pg.PlotWidget):
         p.setLabel("left", "intensity")
         p.setYRange(-0.02, 1.05, padding=0)
         p.setXRange(0, min(duration, 60), padding=0)
-        p.getViewBox().setLimits(xMin=-1, xMax=duration + 1, yMin=-0.1, yMax=1.2)
+        p.getViewBox().setLimits(**_limits(duration))
         p.getViewBox().setMouseEnabled(x=True, y=False)
         self.bands = _Bands(duration)
         p.addItem(self.bands)
