@@ -276,21 +276,78 @@ def test_real_jack_port_named_like_a_nanokontrol2_is_found_and_keys(qtbot, jack,
             assert "nanoKONTROL2" in devices.midi.port_name
             w.seek(7.0)
             out.send(cc(2, 1))
+            out.send(cc(2, 80))       # eye_squint: picked up at 0, then 0.63
             tr = w.store.annotation.tracks["eye_squint"]
-            # python-rtmidi's JACK output now and then delivers the previous
-            # message's bytes in place of the next one (about 1 run in 4, on the
-            # sending side, already before exertion 0.1's device work): the
-            # fader's next position is sent again until it lands, as a moving
-            # fader sends positions anyway
-            deadline = time.monotonic() + 10
-            while time.monotonic() < deadline:
-                out.send(cc(2, 80))   # eye_squint
-                qtbot.wait(100)
-                if len(tr) == 1 and abs(tr.values[0] - 80 / 127) < 1e-9:
-                    break
-            # the key on this frame holds the last value
-            assert len(tr) == 1 and abs(tr.values[0] - 80 / 127) < 1e-9
+            qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 80 / 127) < 1e-9,
+                            timeout=5000)
             assert tr.times.tolist() == [7.0]
+        finally:
+            w.shutdown()
+    finally:
+        out.close()
+
+
+@pytest.fixture
+def busy_cores():
+    """Two processes at normal priority keeping both cores busy (a compile, a
+    browser), for as long as the test runs."""
+    import subprocess
+    import sys
+
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    yield
+    for p in procs:
+        p.kill()
+        p.wait()
+
+
+def test_every_fader_burst_ends_where_the_hand_stopped_on_busy_cores(qtbot, jack, tmp_path,
+                                                                     busy_cores):
+    """100 bursts of 5 control changes 20 ms apart through a real JACK port,
+    with both cores busy: the last value of each burst is the key on its
+    frame and the value the slider shows. (rtmidi's callback on JACK's cycle
+    used to wait for the interpreter; JACK then dropped whole cycles.)"""
+    import random
+
+    pytest.importorskip("PySide6")
+    from exertion.annotator.app import build_window
+    from exertion.devices.manager import Devices
+
+    out = jack.open_output("nanoKONTROL2 MIDI 1", virtual=True)
+    try:
+        d = tmp_path / "cardio"
+        shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+        devices = Devices(MidiSystem(jack), FakeHid(present=False), poll_s=0.1)
+        devices.start()
+        w, _ = build_window(d, "bursts", avatar_size=128, devices=devices)
+        qtbot.addWidget(w)
+        w.show()
+        try:
+            assert _wait(lambda: devices.midi.status.ok, 15), devices.midi.status
+            tr = w.store.annotation.tracks["mouth_stretch"]
+            rng = random.Random(7)
+            w.seek(1.0)
+            out.send(cc(0, 0))                      # picks up at 0
+            qtbot.waitUntil(lambda: len(tr) == 1, timeout=5000)
+            wrong, last = [], 0
+            for burst in range(100):
+                t = 2.0 + burst * 0.5
+                w.seek(t)                           # past the last key: the value held there
+                values = [rng.randint(0, 127) for _ in range(5)]
+                for v in values:
+                    out.send(cc(0, v))
+                    time.sleep(0.02)
+                    qtbot.wait(0)
+                qtbot.waitUntil(lambda: tr.has_key(t), timeout=5000)
+                qtbot.wait(60)
+                keyed = tr.value_at(t)
+                shown = w.panel.sliders["mouth_stretch"].value()
+                if abs(keyed - values[-1] / 127) > 1e-9 or abs(shown - values[-1] / 127) > 1e-3:
+                    wrong.append((burst, values, round(keyed * 127, 2), round(shown * 127, 2)))
+                last = values[-1]
+            assert not wrong, f"{len(wrong)} of 100 bursts ended elsewhere: {wrong[:5]}"
+            assert devices.midi.received == 1 + 500
+            assert last is not None
         finally:
             w.shutdown()
     finally:

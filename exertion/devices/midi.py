@@ -10,12 +10,17 @@ from __future__ import annotations
 
 import os
 import queue
+import threading
 import time
 
 from exertion.devices.clock import ArrivalClock
 from exertion.devices.events import Button, ChannelValue, Control, Transport
 from exertion.devices.polled import PolledDevice
 from exertion.devices.profile import Profile, builtin_profiles, user_profile_dir
+
+READ_BUSY_S = 0.001     # rtmidi's queue is read this often while a control moves
+READ_IDLE_S = 0.005     # ... and this often after BUSY_FOR_S without a message
+BUSY_FOR_S = 2.0
 
 
 class MidiSystem:
@@ -37,13 +42,13 @@ class MidiSystem:
     def _rtmidi_listers(self):
         if self._listers is None:
             self._listers = False
-            name = getattr(self.mido, "name", None)
-            if name is None and hasattr(self.mido, "backend"):
-                name = getattr(self.mido.backend, "name", None)
-            if name and name.startswith("mido.backends.rtmidi"):
+            backend = getattr(self.mido, "backend", self.mido)    # mido itself, or a Backend
+            name = getattr(backend, "name", None) or ""
+            if name.startswith("mido.backends.rtmidi"):
                 import rtmidi
 
-                api = name.partition("/")[2]
+                # mido keeps the API apart ("UNIX_JACK"); older ones only in the name
+                api = getattr(backend, "api", None) or name.partition("/")[2]
                 api_id = getattr(rtmidi, f"API_{api}", rtmidi.API_UNSPECIFIED) if api else \
                     rtmidi.API_UNSPECIFIED
                 self._listers = (rtmidi.MidiIn(api_id), rtmidi.MidiOut(api_id))
@@ -103,8 +108,11 @@ class MidiSurface(PolledDevice):
         self.port_name: str | None = None
         self._in = None
         self._out = None
+        self._reader: threading.Thread | None = None
+        self._port_lock = threading.Lock()
         self.received = 0
         self.learning = False     # MIDI learn: every control change goes out raw
+        self.monitor: queue.SimpleQueue | None = None   # (arrival, message) of every message
 
     # -- ports -------------------------------------------------------------------
     def system(self) -> MidiSystem | None:
@@ -143,8 +151,8 @@ class MidiSurface(PolledDevice):
             except (OSError, SystemError, IOError) as e:
                 self.set_status(f"cannot open MIDI port {name}: {e}")
                 return
-            self._stamp_at_arrival(self._in)
             self.profile, self.port_name = prof, name
+            self._stamp_at_arrival(self._in)
             self._out = None
             if prof.leds:
                 outs = [n for n in quiet_alsa(system.output_names) if prof.matches(n)]
@@ -172,43 +180,76 @@ class MidiSurface(PolledDevice):
         return None
 
     def close(self):
-        for port in (self._in, self._out):
+        with self._port_lock:          # never while the reader is in rtmidi
+            ports, self._in, self._out = (self._in, self._out), None, None
+        for port in ports:
             if port is not None:
                 try:
                     port.close()
                 except Exception:
                     pass
-        self._in = self._out = None
+        reader, self._reader = self._reader, None
+        if reader is not None and reader is not threading.current_thread():
+            reader.join(timeout=1.0)
 
     # -- messages -------------------------------------------------------------------
     def _stamp_at_arrival(self, port) -> None:
-        """With python-rtmidi under mido, take the messages from rtmidi itself,
-        with its own time between messages, so that each event carries when it
-        arrived (ArrivalClock), not when Python's callback got to run."""
+        """With python-rtmidi under mido, read the messages from rtmidi's own
+        queue on a thread of ours, each with rtmidi's time since the previous
+        one, so that every event carries when it arrived (ArrivalClock), not
+        when Python got to it.
+
+        Not a callback: rtmidi calls it on the MIDI system's thread (JACK's
+        process cycle), which would then wait for the interpreter lock while
+        the window draws; JACK drops a cycle its client does not finish, with
+        every message in it ("RtMidiIn Client was not finished"), so a fast
+        fader move lost its last values. rtmidi's queue keeps them however
+        late Python reads."""
         rt = getattr(port, "_rt", None)
-        if rt is None or not hasattr(rt, "set_callback"):
+        if rt is None or not hasattr(rt, "get_message"):
             return
+        try:
+            rt.cancel_callback()
+        except Exception:           # an rtmidi we do not know: mido's callback stays
+            return
+        reader = threading.Thread(target=self._read, args=(rt, port), name="midi-in",
+                                  daemon=True)
+        self._reader = reader
+        reader.start()
+
+    def _read(self, rt, port) -> None:
+        """The reader thread: every message in rtmidi's queue, in order, until
+        the port closes or the device stops; it checks often while a control
+        moves, less often when all is still."""
         import mido
 
         clock = ArrivalClock()
-
-        def raw(msg_data, _data=None):
-            data, delta = msg_data
-            seen = time.perf_counter()
-            try:
-                msg = mido.Message.from_bytes(data)
-            except (ValueError, TypeError):
-                return
-            self._message(msg, clock.arrival(float(delta), seen))
-        try:
-            rt.cancel_callback()
-            rt.set_callback(raw)
-        except Exception:           # an rtmidi we do not know: mido's callback stays
-            port.callback = self._message
+        parser = mido.Parser()
+        last = float("-inf")
+        while not self.stopping and self._in is port:
+            with self._port_lock:
+                if self._in is not port:
+                    break
+                try:
+                    got = rt.get_message()
+                except Exception:       # the port went away under us
+                    break
+            if got is None:
+                seen = time.perf_counter()
+                time.sleep(READ_BUSY_S if seen - last < BUSY_FOR_S else READ_IDLE_S)
+                continue
+            data, delta = got
+            last = seen = time.perf_counter()
+            arrived = clock.arrival(float(delta), seen)
+            parser.feed(data)
+            for msg in parser:
+                self._message(msg, arrived)
 
     def _message(self, msg, arrived: float | None = None) -> None:
         now = time.perf_counter() if arrived is None else arrived
         self.received += 1
+        if self.monitor is not None:
+            self.monitor.put((now, msg))
         if msg.type != "control_change" or self.profile is None:
             return
         if self.learning:
