@@ -16,12 +16,19 @@ real X window (Xvfb with Qt's xcb platform) where Xvfb is installed.
    it was before its renderer got a process of its own.
 3. Random seeks, warm (the same seeks made once before) and cold: seek ->
    frame on screen.
+4. Outside in, in a real X window (Xvfb with openbox as the desktop's
+   window manager): ``xdotool key Up`` / ``Down`` -> the avatar's new
+   picture painted (the clock starts before xdotool is launched), idle and
+   with one other process keeping a core busy at normal priority (a
+   browser tab, a compile). Baseline in the same run: the renderer process
+   and workers at nice 10, as they were.
 
 Each starts once the window has opened as a user sees it (first frame and
 avatar image shown, start-up objects frozen), then 2 s more.
 
 Goals (issue 18): change -> avatar p95 <= 33 ms (aiming at 16.7 ms); the
-longest UI-thread gap <= 50 ms; warm seeks <= 16 ms.
+longest UI-thread gap <= 50 ms; warm seeks <= 16 ms. Issue 32: press ->
+avatar p95 <= 50 ms idle, <= 80 ms with a core busy.
 
     python bench/annotator_latency.py [--minutes 10]
 """
@@ -211,6 +218,56 @@ def seeks(folder, head_name, baseline):
             "warm50": float(np.percentile(warm, 50)), "warm95": float(np.percentile(warm, 95))}
 
 
+def presses(folder, head_name, baseline, count=60.0):
+    """Key presses through the X server (xdotool, as a person's keyboard),
+    each answered by the avatar's next picture painted: press -> paint."""
+    import threading
+
+    from PySide6.QtCore import QEvent, QObject
+
+    from exertion.annotator import workers
+    from exertion.priority import NICE
+    if baseline:                          # as it was: the renderer and workers below the window
+        workers.AvatarWorker.render_nice = NICE
+        workers._LatestWorker.nice = NICE
+    app, w, probe = _open(folder, head_name, False)
+    _until_settled(app)
+    w.seek(30.0)
+    _pump(app, 1.0)
+    painted = []                          # monotonic times of paints showing a new picture
+
+    class Paints(QObject):
+        seen = w.avatar_view.shown
+
+        def eventFilter(self, obj, ev):
+            if ev.type() == QEvent.Type.Paint and w.avatar_view.shown != self.seen:
+                self.seen = w.avatar_view.shown
+                painted.append(time.monotonic())
+            return False
+    paints = Paints()
+    w.avatar_view.installEventFilter(paints)
+    pressed = []
+
+    def press():
+        for i in range(int(count)):
+            time.sleep(0.35 + 0.1 * random.random())
+            pressed.append(time.monotonic())
+            subprocess.run(["xdotool", "key", "Up" if i % 2 == 0 else "Down"], check=True)
+    presser = threading.Thread(target=press, daemon=True)
+    presser.start()
+    while presser.is_alive():
+        _pump(app, 0.05)
+    _pump(app, 1.0)
+    lat = []
+    for t0 in pressed:
+        after = [t for t in painted if t > t0]
+        lat.append((after[0] - t0) * 1000 if after else 5000.0)
+    keys = len(w.store.annotation.tracks["mouth_stretch"])
+    w.shutdown()
+    return {"n": len(lat), "p50": float(np.percentile(lat, 50)),
+            "p95": float(np.percentile(lat, 95)), "keys": keys}
+
+
 # -- the parent: every combination, in child processes -------------------------
 def run(kind, head, baseline, env, tmp, *extra):
     """One measurement in a child process, on a fresh copy of the sample."""
@@ -235,6 +292,7 @@ def main():
     ap.add_argument("--minutes", type=float, default=10.0, help="the scripted session's length")
     ap.add_argument("--baseline-minutes", type=float, default=3.0,
                     help="the session's length with the avatar rendered in the window's process")
+    ap.add_argument("--sections", default="1234", help="which sections to run, e.g. 24")
     args = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
     tmp = Path(tempfile.mkdtemp(prefix="exertion-latency-"))
@@ -246,6 +304,23 @@ def main():
 
 
 def measure_all(args, tmp, base_env, displays, heads):
+    if "1" in args.sections:
+        slider_changes(tmp, displays, heads)
+    if "2" in args.sections:
+        keying_session(args, tmp, displays, heads)
+    if "3" in args.sections:
+        random_seeks(tmp, base_env)
+    xs = [env for name, env in displays if name.startswith("Xvfb")]
+    if "4" not in args.sections:
+        pass
+    elif not xs or not shutil.which("openbox") or not shutil.which("xdotool"):
+        print("\n4. (press -> avatar needs Xvfb, openbox and xdotool: skipped)")
+    else:
+        press_to_avatar(xs[0], tmp, heads[-1])
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}")
+
+
+def slider_changes(tmp, displays, heads):
     print("\n1. slider changes at 60 Hz for 10 s: change -> avatar on screen p50 / p95, "
           "avatar images/s, longest UI gap")
     for dname, env in displays:
@@ -258,6 +333,9 @@ def measure_all(args, tmp, base_env, displays, heads):
                   f"{was['gap']:3.0f} ms | p95 {was['p95'] / now['p95']:.2f}x better; "
                   f"goal p95 <= 33 ms {verdict(now['p95'] <= 33)}, 16.7 ms "
                   f"{verdict(now['p95'] <= 16.7)}")
+
+
+def keying_session(args, tmp, displays, heads):
     head = heads[-1]
     print(f"\n2. a scripted keying session of {args.minutes:g} min ({head} head): "
           "the longest UI-thread gap per activity")
@@ -272,18 +350,54 @@ def measure_all(args, tmp, base_env, displays, heads):
             print(f"  {'':11s} before (avatar in the window's process), "
                   f"{args.baseline_minutes:g} min: longest {b['gap']:.0f} ms; "
                   f"{b['over35'] / args.baseline_minutes:.1f} gaps over 35 ms a minute")
+
+
+def random_seeks(tmp, base_env):
     s = run("seeks", "default", False, base_env, tmp)
     print(f"\n3. random seeks (40), offscreen: cold p50 {s['cold50']:.1f} / p95 "
           f"{s['cold95']:.1f} ms; warm p50 {s['warm50']:.1f} / p95 {s['warm95']:.1f} ms "
           f"(cold/warm p95 {s['cold95'] / s['warm95']:.1f}x); goal <= 16 ms warm "
           f"{verdict(s['warm95'] <= 16)}")
-    print(f"\nload average after: {os.getloadavg()[0]:.2f}")
+
+
+def press_to_avatar(env, tmp, head):
+    """Section 4: press -> avatar, idle and beside a busy process, now and
+    as it was (renderer at nice 10)."""
+    print(f"\n4. xdotool key press -> the avatar's new picture painted, Xvfb with openbox "
+          f"({head} head), 60 presses")
+    wm = subprocess.Popen(["openbox"], env=env, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL)
+    time.sleep(1)
+    try:
+        got = {}
+        for busy in (0, 1, 2):
+            for baseline in (False, True):
+                # ordinary programs at normal priority, each keeping a core busy
+                hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+                        for _ in range(busy)]
+                try:
+                    got[busy, baseline] = run("presses", head, baseline, env, tmp, 60)
+                finally:
+                    for hog in hogs:
+                        hog.kill()
+                        hog.wait()
+        for busy, goal in ((0, 50), (1, 80), (2, None)):
+            now, was = got[busy, False], got[busy, True]
+            what = ("idle", "one core busy", "both cores busy")[busy].ljust(15)
+            print(f"  {what} now p50 {now['p50']:5.1f} / p95 {now['p95']:5.1f} ms "
+                  f"({now['keys']} keys) | renderer at nice 10 (before) p50 {was['p50']:5.1f} / "
+                  f"p95 {was['p95']:5.1f} ms | p95 {was['p95'] / now['p95']:.2f}x better; "
+                  + (f"goal p95 <= {goal} ms {verdict(now['p95'] <= goal)}" if goal
+                     else "(no goal: for comparison)"))
+    finally:
+        wm.terminate()
+        wm.wait(timeout=5)
 
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--child":
         kind, head, baseline, folder, *extra = sys.argv[2:]
-        fn = {"changes": changes, "session": session, "seeks": seeks}[kind]
+        fn = {"changes": changes, "session": session, "seeks": seeks, "presses": presses}[kind]
         result = fn(folder, head, baseline == "1", *map(float, extra))
         print(json.dumps(result))
     else:

@@ -13,6 +13,7 @@ from exertion.errors import InputError
 from exertion.io.audio import read_audio
 from exertion.io.session_file import save_sync
 from exertion.io.sync import detect_beep
+from exertion.priority import background_thread
 from exertion.session import Sync
 
 
@@ -113,6 +114,7 @@ class SyncPanel(QWidget):
         self.state.setText("listening for the beep…")
 
         def work():
+            background_thread()          # the window stays quick while it listens
             try:
                 r, why = detect_beep(read_audio(self.session.video)), ""
             except InputError as e:

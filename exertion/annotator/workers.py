@@ -38,6 +38,7 @@ class _LatestWorker(QObject):
 
     failed = Signal(str)
     idle_after: float | None = None     # call ``idle()`` after this long with nothing asked
+    nice = 0                            # feedback runs at the window's priority (priority.py)
 
     def __init__(self, name: str):
         super().__init__()
@@ -55,7 +56,8 @@ class _LatestWorker(QObject):
         self._thread.join(timeout=5)
 
     def _run(self):
-        background_thread()         # before the GL context and decoder start their threads
+        if self.nice:
+            background_thread(self.nice)    # before the GL context, decoder start threads
         try:
             self.setup()
         except Exception as e:  # reported, never a silent dead thread
@@ -115,6 +117,7 @@ class AvatarWorker(_LatestWorker):
     ready = Signal(object, float)  # RGB image, request time (NaN: a settled pose redrawn)
     options: dict = {}             # more HeadRenderer options (the bench's baseline)
     in_process = False             # the renderer on this thread (the bench's baseline)
+    render_nice = 0                # the renderer process's nice (a bench's baseline lowers it)
 
     def __init__(self, head, size: int = 512, size_of=None, in_process: bool | None = None):
         super().__init__("avatar-worker")
@@ -131,9 +134,11 @@ class AvatarWorker(_LatestWorker):
         self._head_lock = threading.Lock()
 
     def _renderer(self, head):
-        make = HeadRenderer if self.in_process else RemoteRenderer
-        return make(head, self.size, self.size, samples=0, light_scale=LIGHT_SCALE,
-                    **self.options)
+        if self.in_process:
+            return HeadRenderer(head, self.size, self.size, samples=0, light_scale=LIGHT_SCALE,
+                                **self.options)
+        return RemoteRenderer(head, self.size, self.size, nice=self.render_nice, samples=0,
+                              light_scale=LIGHT_SCALE, **self.options)
 
     def setup(self):
         self.renderer = self._renderer(self.head)

@@ -37,6 +37,7 @@ from exertion.io.atomic import atomic_write_text
 from exertion.io.atomic import remove_stale_temporaries
 from exertion.io.journal import JournalWriter, read_journal
 from exertion.io.lock import AnnotatorLock
+from exertion.priority import background_thread
 from exertion.proposal import is_proposal_file
 from exertion.session import Session
 
@@ -200,6 +201,7 @@ class AnnotationStore:
         self._last_save = time.monotonic()
 
         def write():
+            background_thread()         # nobody waits for it (exertion/priority.py)
             try:
                 atomic_write_text(self.path, record_text(record))
                 self.journal.rotate(generation, self.annotator)

@@ -15,8 +15,9 @@ the ``exertion`` command, its whole command line, 3 s). Requests and
 replies are framed pickles over the child's stdin and stdout, between this
 process and its own child only (never a file). The child ends when its
 parent does (its stdin closes, also when the parent is killed), ignores
-Ctrl+C (the parent handles it) and runs at a lower priority, as the worker
-threads do. Its stray prints go to stderr.
+Ctrl+C (the parent handles it) and runs at the window's priority: it is the
+feedback the annotator waits for (exertion/priority.py). Its stray prints go
+to stderr.
 """
 
 from __future__ import annotations
@@ -122,7 +123,11 @@ def _serve(inbox, outbox) -> None:
 
 def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    background_thread()             # before Mesa starts its threads: they inherit it
+    # the avatar is the feedback the annotator waits for: the renderer keeps
+    # the window's priority (exertion/priority.py) unless told otherwise
+    nice = int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 0
+    if nice:
+        background_thread(nice)     # before Mesa starts its threads: they inherit it
     inbox = os.fdopen(os.dup(sys.stdin.fileno()), "rb")
     outbox = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())   # stray prints: not into the replies
@@ -138,7 +143,7 @@ class RemoteRenderer:
     Used by one thread at a time.
     """
 
-    def __init__(self, head, width: int = 512, height: int = 512, **options):
+    def __init__(self, head, width: int = 512, height: int = 512, nice: int = 0, **options):
         self.width, self.height = width, height
         self.head = head
         self.detail = "full"
@@ -148,7 +153,8 @@ class RemoteRenderer:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             [root, *filter(None, [os.environ.get("PYTHONPATH")])]))
         try:
-            self._proc = subprocess.Popen([sys.executable, "-m", "exertion.viewer.remote"],
+            self._proc = subprocess.Popen([sys.executable, "-m", "exertion.viewer.remote",
+                                           str(int(nice))],
                                           stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                           env=env)
         except OSError as e:
