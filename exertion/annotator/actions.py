@@ -123,7 +123,7 @@ class ViewActions:
     def zoom(self, factor: float | None):
         vb = self.w.timeline.getPlotItem().getViewBox()
         if factor is None:
-            vb.setXRange(0, self.w.transport.duration, padding=0)
+            self.w.timeline.reset_view()
             return
         x0, x1 = vb.viewRange()[0]
         half = max((x1 - x0) * factor / 2, 0.5)

@@ -140,9 +140,28 @@ def normalise(key: str) -> str:
     return "+".join(mods + [last])
 
 
-def help_rows(table: dict[str, str]) -> list[tuple[str, str]]:
-    by_action: dict[str, list[str]] = {}
+def help_rows(table: dict[str, str], channels: int | None = None) -> list[tuple[str, str]]:
+    """(keys, what they do) for the help, each key once in Qt's spelling
+    ("Delete" and "Del" are one key); with ``channels``, only the channel
+    actions a session of that many channels has."""
+    by_action: dict[str, dict[str, None]] = {}
     for key, action in table.items():
-        by_action.setdefault(action, []).append(key)
-    return [(", ".join(sorted(by_action.get(a, []))), desc) for a, (_, desc) in DEFAULTS.items()
-            if a in by_action]
+        by_action.setdefault(action, {})[canonical(key) or key] = None
+    rows = []
+    for a, (_, desc) in DEFAULTS.items():
+        if a not in by_action:
+            continue
+        n = _channel_number(a)
+        if channels is not None and n is not None and n > channels:
+            continue
+        rows.append((", ".join(sorted(by_action[a])), desc))
+    return rows
+
+
+def _channel_number(action: str) -> int | None:
+    """1 for channel_1 and ch1_up; None for other actions."""
+    if action.startswith("channel_") and action[8:].isdigit():
+        return int(action[8:])
+    if action.startswith("ch") and action[2:3].isdigit():
+        return int(action[2])
+    return None

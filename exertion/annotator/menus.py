@@ -1,14 +1,17 @@
 """The window's menu bar: every action is there to find, with its key.
 
-Menu entries run the same named actions as the keys (``Actions``); the keys
-stay in the user's bindings (no Qt shortcut is set here, so a remapped key
-and its menu entry never disagree), and each entry shows the key bound now.
+Menu entries run the same named actions as the keys (``Actions``), and each
+entry shows the key bound now (from the user's bindings, so a remapped key
+and its menu entry never disagree). Commands whose key has Ctrl, Alt or an F
+key (save, quit, undo, zoom...) are also the entry's Qt shortcut: they work
+from a field too, where plain keys are the field's (``keyboard.py``).
 Undo and Redo name the step they would take back.
 """
 
 from __future__ import annotations
 
-from PySide6.QtGui import QAction
+from PySide6.QtCore import Qt
+from PySide6.QtGui import QAction, QKeySequence
 
 from exertion._version import __version__
 from exertion.annotator.settings import recent_sessions
@@ -62,12 +65,29 @@ def build_menus(window) -> dict[str, QAction]:
     return out
 
 
+def is_command_key(key: str) -> bool:
+    """A key with Ctrl, Alt or Meta, or an F key: never typed into a field,
+    so it may act from anywhere in the window."""
+    parts = key.split("+") if key != "+" else ["+"]
+    mods = {p.lower() for p in parts[:-1]}
+    last = parts[-1]
+    return bool(mods & {"ctrl", "alt", "meta"}) or (
+        last[:1] == "F" and last[1:].isdigit())
+
+
 def label_keys(bindings: dict[str, str], actions: dict[str, QAction]) -> None:
-    """Each entry's text with the key bound to it now (after a tab, as menus show keys)."""
+    """Each entry's text with the key bound to it now (after a tab, as menus
+    show keys); command keys are its shortcuts too."""
     for name, act in actions.items():
         base = act.text().split("\t")[0]
         key = key_for(bindings, name)
         act.setText(f"{base}\t{key}" if key else base)
+        if name == "open_recent":
+            continue
+        keys = {QKeySequence(k).toString(): k for k, a in sorted(bindings.items())
+                if a == name and is_command_key(k)}       # "Del" and "Delete" are one key
+        act.setShortcuts([QKeySequence(k) for k in keys])
+        act.setShortcutContext(Qt.ShortcutContext.WindowShortcut)
 
 
 def name_undo_steps(window, actions: dict[str, QAction]) -> None:

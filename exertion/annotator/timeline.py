@@ -503,6 +503,9 @@ class Timeline(pg.PlotWidget):
     move_requested = Signal(str, object, float, float)  # channel, times, dt, dv
     selection_changed = Signal()
     rescale_requested = Signal(str, float, float)        # channel, lo, hi
+    # a right click: where (global pixels), the time there, and the keys
+    # under the pointer as (channel, time), nearest first
+    menu_requested = Signal(object, float, list)
 
     def __init__(self, channels, duration: float, fps: float):
         super().__init__(background="#1b1d21")
@@ -530,6 +533,11 @@ class Timeline(pg.PlotWidget):
         p.setXRange(0, min(duration, 60), padding=0)
         p.getViewBox().setLimits(**_limits(duration))
         p.getViewBox().setMouseEnabled(x=True, y=False)
+        # exertion's own right-click menu (key actions), not pyqtgraph's
+        # generic one (View All, Mouse Mode, Export...), and no auto-range
+        # button: the intensity axis is always 0-1
+        p.setMenuEnabled(False)
+        p.hideButtons()
         self.bands = _Bands(duration)
         p.addItem(self.bands)
         self.curves = {}
@@ -803,10 +811,37 @@ class Timeline(pg.PlotWidget):
             vb.setXRange(t - 0.2 * w, t + 0.8 * w, padding=0)
 
     # -- interaction ------------------------------------------------------------
+    def reset_view(self):
+        """The whole video on the time axis and 0-1 on the intensity axis."""
+        p = self.getPlotItem()
+        p.setYRange(-0.02, 1.05, padding=0)
+        p.setXRange(0, self.duration, padding=0)
+
+    def keys_under(self, scene_pos) -> list[tuple[str, float]]:
+        """The keys under a point of the scene, (channel, time), nearest first."""
+        hits = []
+        for cid, item in self.keys.items():
+            if not item.isVisible():
+                continue
+            pos = item.mapFromScene(scene_pos)
+            for t in item.keys_at(pos):
+                px, py = item.pixelWidth() or 1, item.pixelHeight() or 1
+                i = int(np.searchsorted(item.x, t))
+                d = np.hypot((t - pos.x()) / px, (item.y[i] - pos.y()) / py)
+                hits.append((d, cid, float(t)))
+        return [(c, t) for _, c, t in sorted(hits)]
+
     def _clicked(self, ev):
+        vb = self.getPlotItem().getViewBox()
+        if ev.button() == Qt.MouseButton.RightButton and not ev.isAccepted():
+            if vb.sceneBoundingRect().contains(ev.scenePos()):
+                t = float(np.clip(vb.mapSceneToView(ev.scenePos()).x(), 0, self.duration))
+                ev.accept()
+                self.menu_requested.emit(ev.screenPos().toPoint(), t,
+                                         self.keys_under(ev.scenePos()))
+            return
         if ev.isAccepted() or ev.button() != Qt.MouseButton.LeftButton:
             return
-        vb = self.getPlotItem().getViewBox()
         if not vb.sceneBoundingRect().contains(ev.scenePos()):
             return
         t = vb.mapSceneToView(ev.scenePos()).x()

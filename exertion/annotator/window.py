@@ -10,7 +10,7 @@ from __future__ import annotations
 import html
 from collections import deque
 
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import (QDoubleSpinBox, QFrame, QHBoxLayout, QLabel, QMainWindow,
                                QPushButton, QSpinBox, QSplitter, QTextBrowser, QVBoxLayout,
@@ -21,9 +21,11 @@ from exertion.annotator.bindings import help_rows, normalise
 from exertion.annotator.controls import ChannelPanel
 from exertion.annotator.device_input import DeviceInput
 from exertion.annotator.images import ImageView
+from exertion.annotator.keyboard import KeyingSurface, close_keys, focus_ring_css
 from exertion.annotator.menus import build_menus
 from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline, legend_html
+from exertion.annotator.timeline_menu import show_menu
 from exertion.annotator.workers import AvatarWorker, FrameWorker, now
 from exertion.controller import Controller
 from exertion.devices.clock import StampClock
@@ -42,21 +44,6 @@ STEP_FRAMES = 30                 # moves back up to this far are steps (prefetch
 AVATAR_PLAYING_HZ = 40           # playing, the avatar is drawn at most this often (once a frame)
 LATENCY_SAMPLES = 10_000         # change -> picture times kept for the benchmarks
 WINDOW_SIZE = (1280, 900)        # the first size, where the screen has room
-
-
-class _Keys(QObject):
-    """Application-wide key handling, so that keys work whatever has focus."""
-
-    def __init__(self, window):
-        super().__init__(window)
-        self.window = window
-
-    def eventFilter(self, obj, ev):
-        if ev.type() == QEvent.Type.KeyPress and self.window.isActiveWindow():
-            return self.window.handle_key(ev, True)
-        if ev.type() == QEvent.Type.KeyRelease and self.window.isActiveWindow():
-            return self.window.handle_key(ev, False)
-        return False
 
 
 class Banner(QFrame):
@@ -149,6 +136,9 @@ class AnnotatorWindow(QMainWindow):
         self.timeline.seek_requested.connect(self.seek)
         self.timeline.move_requested.connect(self._move_keys)
         self.timeline.rescale_requested.connect(self._rescale_proposal)
+        self.timeline.menu_requested.connect(
+            lambda where, t, under: show_menu(self, where, t, under))
+        self.last_menu = None
         self.proposals = None           # a ProposalLayer, and the file it came from
         self.proposals_path = None
         self.panel = ChannelPanel(session.channels)
@@ -161,6 +151,7 @@ class AnnotatorWindow(QMainWindow):
         self.help.setHtml(self._help_html())
         self.help.setWindowTitle("exertion: keys")
         self.help.resize(520, 640)
+        close_keys(self.help)
 
         self.time_label = QLabel()
         self.time_label.setStyleSheet("font-family: monospace; font-size: 15px;")
@@ -279,7 +270,7 @@ class AnnotatorWindow(QMainWindow):
         self.view_actions = ViewActions(self)
         self.menu_actions = build_menus(self)
         self.device_input = DeviceInput(self, devices)
-        self._keys_filter = _Keys(self)
+        self._setup_keyboard()
         self.timer = QTimer(self)
         self.timer.setInterval(TICK_MS)
         self.timer.timeout.connect(self._tick)
@@ -387,11 +378,29 @@ class AnnotatorWindow(QMainWindow):
         return f
 
     # -- lifecycle -----------------------------------------------------------------
+    def _setup_keyboard(self) -> None:
+        """Keys go where the person looks (``keyboard.py``): the keying
+        surface starts with them; fields keep theirs until Esc or Enter."""
+        self.jump_box.setAccessibleName("the jump box")
+        self.delay_box.setAccessibleName("the reaction delay")
+        self.sync_panel.offset.setAccessibleName("the heart-rate sync offset")
+        self.camera_nudge.offset.setAccessibleName("the camera offset")
+        self.keyboard = KeyingSurface(self, self.handle_key)
+        for view in (self.video_view, self.avatar_view):
+            view.setStyleSheet(view.styleSheet() + focus_ring_css("ImageView"))
+        self.timeline.setStyleSheet(focus_ring_css("Timeline"))
+        self.timeline.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        self.keyboard.add(self.timeline, home=True)
+        self.keyboard.add(self.video_view, self.avatar_view, self.panel, self.legend)
+        self.keyboard.add_fields()
+        self.status_keys = QLabel(self.keyboard.where())
+        self.statusBar().addPermanentWidget(self.status_keys)
+        self.keyboard.focus_moved.connect(self.status_keys.setText)
+
     def showEvent(self, ev):
         super().showEvent(ev)
-        from PySide6.QtWidgets import QApplication
-
-        QApplication.instance().installEventFilter(self._keys_filter)
+        if self.focusWidget() is None:
+            self.keyboard.focus()
 
     def closeEvent(self, ev):
         self.shutdown()
@@ -410,10 +419,7 @@ class AnnotatorWindow(QMainWindow):
         if self._closed:
             return
         self._closed = True
-        from PySide6.QtWidgets import QApplication
-
         self.timer.stop()
-        QApplication.instance().removeEventFilter(self._keys_filter)
         self.keying.release_all()
         self.device_input.stop()
         self.frames.stop()
@@ -434,10 +440,6 @@ class AnnotatorWindow(QMainWindow):
         if ev.key() == Qt.Key.Key_K and not ev.modifiers():
             self.controller.k_held = pressed
         if not pressed:
-            return False
-        focus = self.focusWidget()
-        if isinstance(focus, (QSpinBox, QDoubleSpinBox)) and ev.key() not in (
-                Qt.Key.Key_Space, Qt.Key.Key_Escape):
             return False
         name = normalise(QKeySequence(ev.keyCombination()).toString())
         action = self.bindings.get(name)
@@ -606,7 +608,7 @@ class AnnotatorWindow(QMainWindow):
 
     def _help_html(self) -> str:
         rows = "".join(f"<tr><td><b>{html.escape(k)}</b></td><td>{html.escape(d)}</td></tr>"
-                       for k, d in help_rows(self.bindings))
+                       for k, d in help_rows(self.bindings, len(self.channel_ids)))
         where = html.escape(str(self.keys_path)) if self.keys_path else "keys.toml"
         return ("<h3>Keys</h3><p>Change them in <code>" + where + "</code> "
                 "(<code>[keys]</code>, then for example <code>undo = \"Ctrl+Z\"</code>).</p>"
