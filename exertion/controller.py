@@ -11,6 +11,8 @@ whole path from a fader to a key runs, and is tested, without Qt.
 
 from __future__ import annotations
 
+import math
+
 import time
 from typing import Callable
 
@@ -136,8 +138,10 @@ class Controller:
         arrival: a key through the keying, or the reason it cannot be said."""
         ok = self.keying.change(channel, value, t)
         if not ok:
-            self.on_say(f"pass mode: only {self.keying.active_channel} takes input now"
-                        if self.keying.pass_mode else "blind mode: keys only at the poses", 2000)
+            label = self.channel_labels[self.keying.active]
+            self.on_say(f"pass mode: only {label} takes input now (Tab: the next channel, "
+                        "Ctrl+P: every channel)" if self.keying.pass_mode
+                        else "blind mode: keys only at the poses (, and . go to a pose)", 2000)
         self.on_change(t if ok else None, refresh)
         return ok
 
@@ -165,10 +169,16 @@ class Controller:
         tr = self.transport
         self.loop_in = tr.time
         tr.set_loop(self.loop_in, self.loop_out if self.loop_out is not None else tr.last_time)
+        if tr.loop is None:
+            self.say("loop in on the loop's own end: a loop needs two different frames "
+                     "(I here, O elsewhere); no loop now")
 
     def set_loop_out(self):
         self.loop_out = self.transport.time
         self.transport.set_loop(self.loop_in, self.loop_out)
+        if self.transport.loop is None:
+            self.say("loop out on the loop's own start: a loop needs two different frames "
+                     "(I here, O elsewhere); no loop now")
 
     def step_active(self, step: float):
         ch = self.keying.active_channel
@@ -193,9 +203,13 @@ class Controller:
         cands = [c for c in (tracks[ch].neighbour_key(t, direction) for ch in chans)
                  if c is not None]
         if self.poses:
-            cands = [p for p in self.poses if (p - t) * direction > 1e-6] or cands
+            fps, here = self.transport.fps, self.transport.frame
+            # by frame: a pose between two frames is keyed on the one before it
+            cands = [p for p in self.poses
+                     if (math.floor(p * fps + 1e-6) - here) * direction > 0] or cands
         if cands:
             self.transport.pause()
+            self.keying.release_all()        # a seek ends every gesture
             self.transport.seek(min(cands) if direction > 0 else max(cands))
 
     def toggle_pass_mode(self):

@@ -15,6 +15,7 @@ from exertion.annotation import Annotation
 from exertion.edits import Change
 from exertion.history import History
 from exertion.thinning import DEFAULT_TOLERANCE
+from exertion.transport import clock_time
 
 Hook = Callable[[str, list[Change], object], None]
 
@@ -126,12 +127,26 @@ class Editor:
             cb(changes)
 
     # -- edits by name ---------------------------------------------------
+    # each step is named by what the annotator sees: channel and time, as
+    # the Edit menu and the status line say it ("Undo Mouth stretch key at
+    # 00:11.000")
+    def _label(self, channel: str) -> str:
+        try:
+            return self.annotation.channel(channel).label
+        except KeyError:
+            return channel
+
+    def _at(self, t: float) -> str:
+        return clock_time(t)
+
     def set_key(self, channel: str, t: float, value: float, gesture=None) -> bool:
-        return self.do(edits.set_key(self.annotation, channel, t, value), gesture, "set key")
+        return self.do(edits.set_key(self.annotation, channel, t, value), gesture,
+                       f"{self._label(channel)} key at {self._at(t)}")
 
     def write_run(self, channel: str, times, values, gesture=None) -> bool:
+        t0 = float(times[0]) if len(times) else 0.0
         return self.do(edits.write_keys(self.annotation, channel, times, values, replace_span=True),
-                       gesture, "write keys")
+                       gesture, f"{self._label(channel)} keys from {self._at(t0)}")
 
     def replace_spans(self, keys: dict, t0: float, t1: float, label: str = "accept proposals",
                       gesture=None) -> bool:
@@ -147,15 +162,16 @@ class Editor:
                        "delete keys")
 
     def delete_key_at(self, channel: str, t: float, gesture=None) -> bool:
-        return self.do(edits.delete_key_at(self.annotation, channel, t), gesture, "delete key")
+        return self.do(edits.delete_key_at(self.annotation, channel, t), gesture,
+                       f"delete {self._label(channel)} key at {self._at(t)}")
 
     def move_keys(self, channel: str, times, dt=0.0, dv=0.0, gesture=None) -> bool:
         return self.do(edits.move_keys(self.annotation, channel, times, dt, dv), gesture,
-                       "move keys")
+                       f"move {self._label(channel)} keys")
 
     def set_interpolation(self, channel: str, mode, gesture=None) -> bool:
         return self.do(edits.set_interpolation(self.annotation, channel, mode), gesture,
-                       "interpolation")
+                       f"{self._label(channel)} interpolation")
 
     def thin(self, channel: str, t0: float, t1: float, tolerance: float = DEFAULT_TOLERANCE,
              gesture=None) -> bool:

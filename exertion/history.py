@@ -48,8 +48,10 @@ class History:
         self.redo_steps.clear()
         if gesture is not None:
             touched = {c.channel for c in changes}
-            for step in reversed(self.undo_steps):
-                if step.open and step.gesture == gesture:
+            for i, step in enumerate(reversed(self.undo_steps)):
+                # its open step; or its closed one, when it is still the newest
+                # (quick repeats of a key, wheel notches: ``Keying`` reuses the id)
+                if step.gesture == gesture and (step.open or i == 0):
                     step.changes.extend(changes)
                     step.order = next_order()       # its latest change is now the newest
                     return

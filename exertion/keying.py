@@ -26,6 +26,7 @@ from exertion.thinning import DEFAULT_TOLERANCE
 from exertion.transport import Transport
 
 HOLD_S = 0.3
+GROUP_S = 1.0       # repeats on one channel and frame closer than this: one undo step
 
 
 @dataclass
@@ -77,7 +78,9 @@ class Keying:
     pass_mode: bool = False
     active: int = 0
     only_at: list[float] | None = None  # blind pose mode: keys only at these times
+    group_s: float = GROUP_S
     _held: dict[str, _Held] = field(default_factory=dict)
+    _last: dict[str, tuple] = field(default_factory=dict)   # channel -> (gesture, at, frame)
     _ids: itertools.count = field(default_factory=itertools.count)
 
     @property
@@ -108,7 +111,7 @@ class Keying:
         if held is None or now - held.last_change > self.hold_s:
             if held is not None:
                 self._release(channel)
-            held = _Held(value, now, f"{channel}#{next(self._ids)}")
+            held = _Held(value, now, self._gesture_for(channel, now))
             self._held[channel] = held
         held.value = value
         held.last_change = now
@@ -147,11 +150,15 @@ class Keying:
 
     # -- values ------------------------------------------------------------
     def value(self, channel: str) -> float:
-        """What the avatar shows: a held control's value, else the curve."""
+        """What the avatar shows: a held control's value, else the curve (in
+        blind mode, the rating of this pose, or neutral)."""
         held = self._held.get(channel)
         if held is not None:
             return held.value
-        v = self.editor.annotation.tracks[channel].value_at(self.transport.time)
+        track = self.editor.annotation.tracks[channel]
+        if self.only_at is not None and not track.has_key(self.transport.time):
+            return 0.0          # blind: a pose not rated yet starts neutral, not in between
+        v = track.value_at(self.transport.time)
         return 0.0 if np.isnan(v) else v
 
     def values(self) -> dict[str, float]:
@@ -184,8 +191,20 @@ class Keying:
         held.run_start = t if held.run_start is None else min(held.run_start, t)
         held.run_end = t if held.run_end is None else max(held.run_end, t)
 
+    def _gesture_for(self, channel: str, now: float) -> str:
+        """A new gesture's id: the last one's again when it ended less than
+        ``group_s`` ago on this channel and frame (paused), so that quick
+        repeats of a key and wheel notches are one undo step, as one fader
+        move is."""
+        last = self._last.get(channel)
+        if (last is not None and not self.transport.playing and now - last[1] <= self.group_s
+                and last[2] == self.transport.frame):
+            return last[0]
+        return f"{channel}#{next(self._ids)}"
+
     def _release(self, channel: str) -> None:
         held = self._held.pop(channel)
+        self._last[channel] = (held.gesture, held.last_change, self.transport.frame)
         if held.run_start is not None and held.run_end - held.run_start > 0:
             self.editor.thin(channel, held.run_start, held.run_end, self.tolerance,
                              gesture=held.gesture)

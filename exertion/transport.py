@@ -15,14 +15,19 @@ from dataclasses import dataclass
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 
 
+def clock_time(t: float) -> str:
+    """mm:ss.mmm: ``01:01.500``."""
+    ms = int(round(max(t, 0.0) * 1000))
+    m, rest = divmod(ms, 60_000)
+    return f"{m:02d}:{rest // 1000:02d}.{rest % 1000:03d}"
+
+
 def format_time(t: float, fps: float) -> str:
     """mm:ss.mmm (decimal seconds, milliseconds always shown) and the frame
     number: ``01:01.500  frame 1845``. Never ``mm:ss.ff`` with frames after
     the point, which reads as hundredths of a second."""
     frame = int(math.floor(t * fps + 1e-6))
-    ms = int(round(max(t, 0.0) * 1000))
-    m, rest = divmod(ms, 60_000)
-    return f"{m:02d}:{rest // 1000:02d}.{rest % 1000:03d}  frame {frame}"
+    return f"{clock_time(t)}  frame {frame}"
 
 
 @dataclass

@@ -328,8 +328,15 @@ def test_accepting_proposals_is_one_undo_step_and_follows_the_dragged_range(qtbo
         w.act("undo")
         assert len(tracks["mouth_open"]) == 0                      # one step
         w._rescale_proposal("mouth_open", 0.0, 0.5)                # as a drag ends
-        again = read_layer(assisted / "annotations" / "assist.json")
-        assert again.channels["mouth_open"].hi == 0.5               # saved in the layer
+        layer_file = assisted / "annotations" / "assist.json"
+        assert read_layer(layer_file).channels["mouth_open"].hi == 1.0   # not at once
+        assert w.history.undo_label() == "rescale Mouth open proposals"
+        w.act("undo")                                              # one undo step
+        assert w.proposals.channels["mouth_open"].hi == 1.0
+        w.act("redo")
+        assert w.proposals.channels["mouth_open"].hi == 0.5
+        w.act("save")                                              # with the keys
+        assert read_layer(layer_file).channels["mouth_open"].hi == 0.5
         w.transport.set_loop(None)
         w.act("accept_proposals_all")
         assert tracks["mouth_open"].values.max() <= 0.5 + 1e-9
@@ -404,6 +411,7 @@ def test_dragging_a_proposal_curve_with_the_mouse_rescales_it(qtbot, assisted):
             qtbot.wait(15)
         send(QEvent.Type.MouseButtonRelease, end, left, none)
         qtbot.waitUntil(lambda: w.proposals.channels["mouth_open"].hi < 0.7, timeout=3000)
+        w.act("save")
         assert read_layer(assisted / "annotations" / "assist.json").channels[
             "mouth_open"].hi == pytest.approx(w.proposals.channels["mouth_open"].hi)
     finally:

@@ -79,13 +79,13 @@ def test_menus_name_the_undo_step_and_the_status_bar_says_what_was_undone(qtbot,
         w.panel.sliders["brows"].slider.setValue(500)
         w.keying.release_all()
         name_undo_steps(w, w.menu_actions)
-        assert w.menu_actions["undo"].text().startswith("Undo set key")
+        assert w.menu_actions["undo"].text().startswith("Undo Brows key at 00:03.000\t")
         assert not w.menu_actions["redo"].isEnabled()
         w.menu_actions["undo"].trigger()
         assert len(w.store.annotation.tracks["brows"]) == 0
-        assert w.statusBar().currentMessage() == "undone: set key"
+        assert w.statusBar().currentMessage() == "undone: Brows key at 00:03.000"
         name_undo_steps(w, w.menu_actions)
-        assert w.menu_actions["redo"].text().startswith("Redo set key")
+        assert w.menu_actions["redo"].text().startswith("Redo Brows key at 00:03.000")
         w.act("undo")
         assert w.statusBar().currentMessage() == "nothing to undo"
     finally:
@@ -688,6 +688,7 @@ def test_key_markers_are_drawn_at_their_keys_and_found_under_the_pointer(qtbot):
     values = np.array([0.2, 0.2, 0.5, 0.8, 0.35])
     tl, tracks, shown = _shown_timeline(qtbot, lambda channels: {
         "brows": Track(times, values)})
+    tl.set_active("brows")                           # the others' markers are dimmed
     tl.getPlotItem().setXRange(0, 120, padding=0)
     qtbot.wait(100)                                  # the axes settle: the view's place is known
     tl.viewport().repaint()

@@ -85,7 +85,10 @@ def test_bad_elan_input_says_why_in_one_line(strength, tmp_path):
         assert r.returncode == 2 and words in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
     assert (strength / "session.toml").read_text() == before          # nothing written
-    r = run("elan", "export", strength, "-o", tmp_path / "x.eaf")
+    import shutil
+
+    shutil.copy(strength / "annotations" / "keyer.json", strength / "annotations" / "bo.json")
+    r = run("elan", "export", strength, "-o", tmp_path / "x.eaf")       # two full keyings
     assert r.returncode == 2 and "--annotator" in r.stderr
 
 

@@ -91,9 +91,9 @@ def test_export_round_trips_in_every_format(tmp_path, sessions):
     assert r.returncode == 0, r.stderr
     data = arff.load(open(tmp_path / "t.arff"))
     names = [a[0] for a in data["attributes"]]
-    assert "mouth_open_norm" in names and len(data["data"]) > 4 * 100
-    assert {row[names.index("annotator")] for row in data["data"]} == {"keyer", "ann_a",
-                                                                      "ann_b", "ann_c"}
+    assert "mouth_open_norm" in names and len(data["data"]) > 100
+    # blind pose ratings are for agreement, never training rows
+    assert {row[names.index("annotator")] for row in data["data"]} == {"keyer"}
 
 
 def test_a_table_row_matches_hand_computed_values(tmp_path, sessions):
@@ -172,7 +172,7 @@ def test_poses_and_agree_commands(tmp_path, sessions):
     html = (tmp_path / "rep" / "report.html").read_text()
     assert "ICC(2,1)" in html and "Bland-Altman" in html
     assert len(list((tmp_path / "rep").glob("bland-altman-*.png"))) == 3
-    (sessions[0] / "annotations" / "ann_b.json").unlink()
-    (sessions[0] / "annotations" / "ann_c.json").unlink()
+    (sessions[0] / "annotations" / "poses" / "poses18" / "ann_b.json").unlink()
+    (sessions[0] / "annotations" / "poses" / "poses18" / "ann_c.json").unlink()
     r = run("agree", sessions[0], "--poses", "poses18", "-o", tmp_path / "rep2")
     assert r.returncode == 2 and "at least two annotators" in r.stderr

@@ -206,3 +206,31 @@ def test_the_arrival_clock_undoes_the_interpreters_delays():
     assert np.percentile(np.abs(late - true)[40:], 95) > 0.03        # what it corrects
     # a long silence starts again from the callback's own clock
     assert c.arrival(30.0, late[-1] + 30.0) == late[-1] + 30.0
+
+
+def test_quick_repeats_on_one_frame_are_one_undo_step_slow_ones_two():
+    """Two Down presses 0.5 s apart and wheel notches group as one fader move
+    does; a press after a pause of more than a second is a step of its own."""
+    k, tr, a, e = make()
+    tr.seek(11.0)
+    for at in (0.0, 0.5, 0.9, 1.3):              # each press released after HOLD_S
+        k.change("mouth_stretch", k.value("mouth_stretch") + 0.05, now=at)
+        k.tick(at + 0.31)
+    assert a.track("mouth_stretch").value_at(11.0) == pytest.approx(0.20)
+    assert len(e.history.undo_steps) == 1
+    assert e.history.undo_steps[-1].label == "Mouth stretch key at 00:11.000"
+    k.change("mouth_stretch", 0.5, now=3.0)       # 1.4 s after the last release
+    k.tick(3.31)
+    assert len(e.history.undo_steps) == 2
+    e.undo()
+    assert a.track("mouth_stretch").value_at(11.0) == pytest.approx(0.20)
+    e.undo()
+    assert len(a.track("mouth_stretch")) == 0
+    # a repeat on another frame is a step of its own
+    k.change("brows", 0.3, now=10.0)
+    k.tick(10.31)
+    tr.step_frames(1)
+    k.change("brows", 0.4, now=10.5)
+    k.tick(10.81)
+    assert [s.label for s in e.history.undo_steps] == ["Brows key at 00:11.000",
+                                                       "Brows key at 00:11.033"]

@@ -18,9 +18,9 @@ def test_undo_takes_back_the_newest_step_of_either_kind():
     assert u.undo_label() == "sync nudge"
     assert u.undo() == "sync nudge" and applied == [("sync", 3.0)]
     assert len(ed.annotation.track("brows")) == 1          # the key stays
-    assert u.undo() == "set key" and len(ed.annotation.track("brows")) == 0
+    assert u.undo() == "Brows key at 00:01.000" and len(ed.annotation.track("brows")) == 0
     assert u.undo() is None
-    assert u.redo() == "set key" and u.redo() == "sync nudge"     # in the order made
+    assert u.redo() == "Brows key at 00:01.000" and u.redo() == "sync nudge"     # in the order made
     assert applied[-1] == ("sync", 3.01) and u.redo() is None
 
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 import tomllib
 
+from exertion.io.poses import raters
 from exertion.io.session_file import load_session
 
 
@@ -23,7 +24,8 @@ def test_a_generated_study_checks_exports_and_varies(tmp_path):
     for f in folders:
         s = load_session(out / f)
         assert s.generated and s.video is not None and s.sync.method == "manual"
-        assert set(s.annotators()) == {"keyer", "ann_a", "ann_b", "ann_c"}
+        assert s.annotators() == ["keyer"]                  # the full keying
+        assert raters(s, "poses18") == ["ann_a", "ann_b", "ann_c"]     # blind, kept apart
         bodies.add((s.participant.age, s.participant.weight_kg))
         check = subprocess.run([sys.executable, "-m", "exertion", "check", str(out / f)],
                                capture_output=True, text=True, timeout=120)
@@ -79,7 +81,8 @@ def test_a_study_folder_reports_progress_opens_the_next_and_exports_and_agrees(t
              "--screenshot", shot, env=env)
     assert r.returncode == 0, r.stderr
     assert "next for dana: P02-strength, pose set poses18 (blind)" in r.stderr and shot.exists()
-    assert (out / "P02-strength" / "annotations" / "dana.json").exists()   # opened that one
+    assert (out / "P02-strength" / "annotations" / "poses" / "poses18" / "dana.json").exists()
+    assert not (out / "P02-strength" / "annotations" / "dana.json").exists()   # blind: apart
     r = _run("annotate", "--study", out, "--next", "--annotator", "keyer", env=env)
     assert r.returncode == 2 and "finished every assignment" in r.stderr
 

@@ -16,6 +16,7 @@ import numpy as np
 from exertion.errors import InputError
 from exertion.io.inspect import video_info
 from exertion.io.poses import load_pose_set, pose_sets
+from exertion.io.ratings import pose_ratings
 from exertion.io.store import current_keys
 
 
@@ -140,18 +141,11 @@ def curve_agreement(annotations: dict, channels: list[str], fps: float) -> dict:
     return out
 
 
-def pose_set_keyers(annotations: dict, poses, channels) -> dict:
-    """The annotators who keyed a pose set: at least half of its poses on
-    some channel."""
-    return {n: a for n, a in annotations.items()
-            if max(int(np.sum(a.tracks[c].find(poses) >= 0)) for c in channels)
-            >= len(poses) / 2}
-
-
 def session_agreement(session, pose_name: str | None = None):
     """Agreement on one of a session's pose sets (the only one when not
-    named), with whole-curve agreement between full keyings; -> (Agreement,
-    the pose set's name). Unsaved journal edits count."""
+    named): its blind ratings (``ratings.pose_ratings``), with whole-curve
+    agreement between full keyings; -> (Agreement, the pose set's name).
+    Unsaved journal edits count."""
     sets = pose_sets(session)
     if pose_name is None:
         if len(sets) != 1:
@@ -161,10 +155,10 @@ def session_agreement(session, pose_name: str | None = None):
         pose_name = sets[0]
     times = load_pose_set(session, pose_name)
     fps = video_info(session).fps if session.video else None
-    anns = {n: current_keys(session, n, fps).annotation for n in session.annotators()}
     channels = [c.id for c in session.channels]
-    ag = compute(pose_set_keyers(anns, times, channels), times, channels)
-    ag.curves = curve_agreement({n: a for n, a in anns.items()
+    ag = compute(pose_ratings(session, pose_name, fps), times, channels)
+    full = {n: current_keys(session, n, fps).annotation for n in session.annotators()}
+    ag.curves = curve_agreement({n: a for n, a in full.items()
                                  if sum(len(t) for t in a.tracks.values()) > 4 * len(times)},
                                 channels, fps or 30.0)
     return ag, pose_name

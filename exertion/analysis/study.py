@@ -21,6 +21,7 @@ from exertion.analysis.agreement import Agreement, compute_values, pose_values
 from exertion.errors import InputError
 from exertion.io.inspect import video_info
 from exertion.io.poses import load_pose_set
+from exertion.io.ratings import rating_of
 from exertion.io.session_file import load_session
 from exertion.io.store import current_keys
 
@@ -39,7 +40,11 @@ class Progress:
     done: bool
 
 
-def _annotation(session, name, fps):
+def _annotation(session, name, fps, pose_set=None):
+    """An annotator's full keying, or with ``pose_set`` their ratings of it
+    (or an older keying that holds them); None before they start."""
+    if pose_set is not None:
+        return rating_of(session, pose_set, name, fps)
     if name not in session.annotators():
         return None
     return current_keys(session, name, fps).annotation
@@ -51,7 +56,7 @@ def progress(study) -> list[Progress]:
         s = load_session(study.session_folder(a.session))
         info = video_info(s) if s.video else None
         fps = info.fps if info else None
-        ann = _annotation(s, a.annotator, fps)
+        ann = _annotation(s, a.annotator, fps, a.pose_set if a.kind == "poses" else None)
         channels = [c.id for c in s.channels]
         share = dict.fromkeys(channels, 0.0)
         keys, modified = 0, ""
@@ -106,7 +111,7 @@ def study_agreement(study) -> Agreement:
             times = load_pose_set(s, pose_set)
             anns = {}
             for r in raters:
-                ann = _annotation(s, r, fps)
+                ann = _annotation(s, r, fps, pose_set)
                 if ann is not None:
                     anns[r] = ann
             present = pose_values(anns, times, channels)

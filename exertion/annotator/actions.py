@@ -49,6 +49,7 @@ class ViewActions:
 
     def save(self):
         self.w.store.save()
+        self.w.save_proposals()
         self.say(self.w.store.save_error or f"saved {self.w.store.path}")
 
     def open_session(self):

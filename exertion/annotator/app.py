@@ -139,15 +139,25 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
             messages.append(f"heart-rate log not shown: {e}")
     poses = None
     if poses_name:
-
         poses = load_pose_set(session, poses_name)
+        note = carry_over_ratings(session, poses_name, annotator, video.fps)
+        if note:
+            messages.append(note)
+        if model:
+            messages.append("model prediction not shown: blind mode shows nothing that "
+                            "could steer a rating")
+            model = None
     try:
         store = AnnotationStore.open(session, annotator, frame_rate=video.fps,
-                                     autosave_s=autosave_s)
+                                     autosave_s=autosave_s, pose_set=poses_name)
     except BaseException:
         video.close()
         raise
     messages += store.recovery.messages()
+    if poses is not None:
+        messages.append(f"Blind ratings of pose set {poses_name!r}: kept apart from your full "
+                        f"keying (annotations/poses/{poses_name}/{annotator}.json). "
+                        f"{len(poses)} poses; , and . go from pose to pose.")
     window = AnnotatorWindow(session, store, video, head, bindings,
                              keys_path=keys_path, hr_log=hr, avatar_size=avatar_size,
                              poses=poses, devices=devices)
@@ -160,6 +170,31 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
     for m in messages:
         window.show_banner(m)
     return window, messages
+
+
+def carry_over_ratings(session, pose_set: str, annotator: str, fps) -> str | None:
+    """Blind keys of ``pose_set`` made before ratings were kept apart, in a
+    keying of their own (``annotations/<annotator>.json``, every key on a
+    pose): copied to the ratings file on the first blind open, so rating
+    goes on where it stopped. The old file stays as it was."""
+    from exertion.io.annotation_file import write_annotation
+    from exertion.io.poses import on_poses
+    from exertion.io.ratings import rates
+    from exertion.io.store import current_keys, keys_path
+
+    target = keys_path(session, annotator, pose_set)
+    if target.exists() or annotator not in session.annotators():
+        return None
+    ann = current_keys(session, annotator, fps).annotation
+    times = [t for tr in ann.tracks.values() for t in tr.times]
+    poses = load_pose_set(session, pose_set)
+    if not times or not on_poses(times, poses).all() or not rates(ann, poses):
+        return None
+    target.parent.mkdir(parents=True, exist_ok=True)
+    write_annotation(target, ann, 0)
+    return (f"your earlier blind keys of {pose_set!r} (annotations/{annotator}.json) were "
+            f"copied to {target.relative_to(session.folder).as_posix()}, where blind ratings "
+            "are kept now")
 
 
 def _attach_model(window, model: str) -> str:

@@ -97,9 +97,11 @@ class ChannelSlider(QFrame):
             self.device_label.setText("" if device is None else f"fader {device:.2f}")
         if state[4] != old[4]:
             self.progress.setValue(int(round(progress * 100)))
-        if active != old[2]:
+        if active != old[2] or enabled != old[3]:
             border = "2px solid #f0c000" if active else "1px solid #555"
-            self.setStyleSheet(f"ChannelSlider {{ border: {border}; border-radius: 4px; }}")
+            # a channel that takes no input now (pass mode, between poses) is dimmed
+            dim = "" if enabled else " QLabel { color: #6b6f76; }"
+            self.setStyleSheet(f"ChannelSlider {{ border: {border}; border-radius: 4px; }}{dim}")
         if enabled != old[3]:
             self.slider.setEnabled(enabled)
 

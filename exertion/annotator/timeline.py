@@ -450,14 +450,34 @@ class _Proposal(_Curve):
         self.channel = channel.id
         self._start = None
 
+    def mouseClickEvent(self, ev):
+        ev.ignore()                   # a click (not a drag) near the curve seeks, as elsewhere
+
+    def distance(self, scene_pos) -> float | None:
+        """Pixels from ``scene_pos`` to the curve, vertically, where the
+        pointer's time is inside it; None when it is not under the pointer."""
+        if not self.isVisible():
+            return None
+        pos = self.mapFromScene(scene_pos)
+        if not self.mouseShape().contains(pos):
+            return None
+        x, y = self.getData()
+        if x is None or not len(x):
+            return None
+        i = int(np.clip(np.searchsorted(x, pos.x()), 1, len(x) - 1))
+        j = i - 1 if abs(x[i - 1] - pos.x()) < abs(x[i] - pos.x()) else i
+        if not np.isfinite(y[j]):
+            return None
+        return abs(float(y[j]) - pos.y()) / (self.pixelHeight() or 1.0)
+
     def mouseDragEvent(self, ev):
         if ev.button() != Qt.MouseButton.LeftButton:
             ev.ignore()
             return
         vb = self.getViewBox()
         if ev.isStart():
-            if not self.mouseShape().contains(ev.buttonDownPos()):
-                ev.ignore()
+            if self.timeline.proposal_at(ev.buttonDownScenePos()) is not self:
+                ev.ignore()           # another channel's curve is the one meant
                 return
             pc = self.timeline.proposal_channel(self.channel)
             y0 = float(vb.mapSceneToView(ev.buttonDownScenePos()).y())
@@ -478,16 +498,47 @@ class _Proposal(_Curve):
 
 def rescale(lo: float, hi: float, y0: float, y: float, shift: bool) -> tuple[float, float]:
     """The range after dragging a proposal curve from y0 to y: the point
-    grabbed follows the hand (its share of the range kept), or with Shift
-    the range moves as a whole."""
+    grabbed follows the hand, up or down (its share of the range kept: the
+    top moves, or the bottom once the top is at 1, or the whole range once
+    the top would pass below the bottom); with Shift the range moves as a
+    whole."""
+    span = hi - lo
     if shift:
         d = float(np.clip(y - y0, -lo, 1 - hi))
         return lo + d, hi + d
-    share = (y0 - lo) / (hi - lo) if hi - lo > 1e-6 else 1.0
+    y = float(np.clip(y, 0.0, 1.0))
+    share = (y0 - lo) / span if span > 1e-6 else 1.0
     if share <= 0.05:                          # grabbed near the bottom: move the bottom
         return float(np.clip(y, 0, hi)), hi
     top = lo + (y - lo) / share
+    if top > 1.0 and share < 0.999:            # the top at 1: the bottom comes up
+        return float(np.clip((y - share) / (1 - share), 0.0, 0.99)), 1.0
+    if top < lo + 0.01:                        # below the bottom: the range moves down,
+        lo2 = y - share * span                 # then shrinks onto 0
+        if lo2 >= 0.0:
+            return lo2, lo2 + span
+        return 0.0, float(np.clip(y / share, 0.01, 1.0))
     return lo, float(np.clip(top, lo + 0.01, 1.0))
+
+
+ACTIVE_ALPHA = 160      # the active curve, on top: another at the same values shows through
+
+
+def _active_pen(colour: str):
+    """The active channel's curve: on top, three pixels wide, and partly
+    see-through, so that another channel's curve at the same values still
+    shows through it."""
+    c = QColor(colour)
+    c.setAlpha(ACTIVE_ALPHA)
+    return pg.mkPen(c, width=3)
+
+
+def _dim_pen(colour: str, i: int):
+    """Another channel's curve: one pixel, dimmed (solid: a dashed curve is
+    stroked whole at every playhead strip, ``_Curve``)."""
+    c = QColor(colour).darker(115)
+    c.setAlpha(200)
+    return pg.mkPen(c, width=1)
 
 
 def _move_contents_now(view, *_):
@@ -506,6 +557,7 @@ class Timeline(pg.PlotWidget):
     # a right click: where (global pixels), the time there, and the keys
     # under the pointer as (channel, time), nearest first
     menu_requested = Signal(object, float, list)
+    loop_requested = Signal(float, float)                # the loop band dragged: in, out
 
     def __init__(self, channels, duration: float, fps: float):
         super().__init__(background="#1b1d21")
@@ -544,8 +596,10 @@ class Timeline(pg.PlotWidget):
         self.keys = {}
         self._tracks = {}
         self._drawn = {}            # channel -> what its curve and keys show
-        self._pens = {ch.id: (pg.mkPen(ch.colour, width=2), pg.mkPen(ch.colour, width=1))
+        self._pens = {ch.id: (_active_pen(ch.colour), pg.mkPen(ch.colour, width=1))
                       for ch in channels}
+        self._dim = {ch.id: _dim_pen(ch.colour, i) for i, ch in enumerate(channels)}
+        self.active_channel = None      # set_active: drawn on top, thicker; others dimmed
         for ch in channels:
             self.curves[ch.id] = _Curve(duration, pen=self._pens[ch.id][0])
             p.addItem(self.curves[ch.id])
@@ -573,6 +627,16 @@ class Timeline(pg.PlotWidget):
                                         hoverPen=pg.mkPen("#ffe070", width=3))
         self.playhead.setZValue(50)
         p.addItem(self.playhead)
+        # the loop: a band with a handle at each end (drag them, or the band)
+        self.loop_band = pg.LinearRegionItem(
+            (0, 1), movable=True, brush=pg.mkBrush(240, 192, 0, 28),
+            hoverBrush=pg.mkBrush(240, 192, 0, 48), pen=pg.mkPen("#f0c000", width=2),
+            hoverPen=pg.mkPen("#ffe070", width=3), bounds=(0, duration))
+        self.loop_band.setZValue(2)
+        self.loop_band.setVisible(False)
+        p.addItem(self.loop_band, ignoreBounds=True)
+        self.loop_band.sigRegionChangeFinished.connect(
+            lambda item: self.loop_requested.emit(*item.getRegion()))
         self.playhead.sigDragged.connect(lambda line: self.seek_requested.emit(
             float(np.clip(line.value(), 0, duration))))
         self.scene().sigMouseClicked.connect(self._clicked)
@@ -596,10 +660,18 @@ class Timeline(pg.PlotWidget):
             self.ghost_curves[ch.id] = item
         self._layer = None          # a ProposalLayer (exertion assist)
         self.proposal_curves = {}
+        self._proposal_pens = {}
         for ch in channels:
             item = _Proposal(self, ch)
             p.addItem(item)
             self.proposal_curves[ch.id] = item
+            c = QColor(ch.colour).lighter(150)
+            faint = QColor(c)
+            faint.setAlpha(110)
+            self._proposal_pens[ch.id] = (
+                pg.mkPen(c, width=2.6, style=Qt.PenStyle.DashDotLine),
+                pg.mkPen(faint, width=1.2, style=Qt.PenStyle.DashDotLine))
+        self.set_active(channels[0].id)
 
     def paintEvent(self, ev):
         """Keeps the exposed region while the scene paints: items draw only
@@ -623,6 +695,36 @@ class Timeline(pg.PlotWidget):
             load = f" · {e.load_kg:g} kg {e.where or ''}".rstrip() if e.load_kg else ""
             bands.append((e.start_s, e.end_s, colour, f"{e.name}{load}", 1.05 - 0.06 * (i % 2)))
         self.bands.set_bands(bands)
+
+    # -- blind mode ------------------------------------------------------------
+    def set_poses(self, poses):
+        """Blind mode: the pose set's poses as markers (numbered, a line each),
+        and no keyed curve at all, the annotator's own included: what was
+        keyed elsewhere must not steer a rating."""
+        p = self.getPlotItem()
+        for item in (*self.curves.values(), *self.keys.values(), self.selected_item):
+            item.setVisible(False)
+        self.poses = list(poses)
+        self.pose_lines = []
+        for i, t in enumerate(self.poses):
+            line = pg.InfiniteLine(t, angle=90, movable=False,
+                                   pen=pg.mkPen("#8fb3e8", width=1, style=Qt.PenStyle.DotLine),
+                                   label=str(i + 1),
+                                   labelOpts={"position": 0.93, "color": "#8fb3e8"})
+            line.setZValue(5)
+            p.addItem(line)
+            self.pose_lines.append(line)
+        self.pose_marks = pg.ScatterPlotItem(size=11, symbol="t", pen=pg.mkPen("#8fb3e8"))
+        self.pose_marks.setZValue(6)
+        p.addItem(self.pose_marks)
+        self.mark_poses([False] * len(self.poses))
+
+    def mark_poses(self, rated):
+        """Which poses have a rating: filled, the others hollow (whether, never
+        the value)."""
+        brushes = [pg.mkBrush("#8fb3e8") if r else pg.mkBrush(0, 0, 0, 0) for r in rated]
+        self.pose_marks.setData(self.poses, [0.97] * len(self.poses), brush=brushes)
+        self.pose_rated = list(rated)
 
     def set_heart_rate(self, times_video, bpm, label: str = ""):
         self.hr_curve.setData(np.asarray(times_video), np.asarray(bpm))
@@ -684,6 +786,35 @@ class Timeline(pg.PlotWidget):
             t = np.insert(t, broken + 1, mid)
             v = np.insert(v, broken + 1, np.nan)
         item.setData(t, v, connect="finite")
+
+    def proposal_at(self, scene_pos):
+        """The proposal curve a press at ``scene_pos`` grabs: the active
+        channel's when it is under the pointer, else the nearest."""
+        near = []
+        for cid, item in self.proposal_curves.items():
+            d = item.distance(scene_pos)
+            if d is not None:
+                near.append((cid != self.active_channel, d, cid))
+        return self.proposal_curves[min(near)[2]] if near else None
+
+    def set_active(self, cid: str):
+        """The active channel: its curve and proposal on top, thicker; the
+        others dimmed."""
+        if cid == self.active_channel:
+            return
+        self.active_channel = cid
+        for ch in self.channels:
+            on = ch.id == cid
+            self.curves[ch.id].setPen(self._pen_of(ch.id))
+            self.curves[ch.id].setZValue(12 if on else 10)
+            self.keys[ch.id].setZValue(13 if on else 11)
+            self.keys[ch.id].setOpacity(1.0 if on else 0.55)
+            prop = self.proposal_curves[ch.id]
+            prop.setPen(self._proposal_pens[ch.id][0 if on else 1])
+            prop.setZValue(16 if on else 15)
+
+    def _pen_of(self, cid: str):
+        return self._pens[cid][0] if cid == self.active_channel else self._dim[cid]
 
     def proposal_channel(self, cid: str):
         return self._layer.channels[cid]
@@ -748,10 +879,10 @@ class Timeline(pg.PlotWidget):
             if b - a <= CURVE_POINTS and tr.interpolation is Interpolation.LINEAR:
                 # exact and light: straight between keys, held at the ends
                 tt = np.concatenate(([x0], times[a:b], [x1]))
-                xy, pen = (tt, tr.sample(tt)), self._pens[cid][0]
+                xy, pen = (tt, tr.sample(tt)), self._pen_of(cid)
             elif b - a <= CURVE_POINTS:
                 tt = np.union1d(t, times[a:b])
-                xy, pen = (tt, tr.sample(tt)), self._pens[cid][0]
+                xy, pen = (tt, tr.sample(tt)), self._pen_of(cid)
             else:           # a thin pen: wide lines cost a software rasteriser dearly
                 xy, pen = envelope(times[a:b], tr.values[a:b], x0, x1), self._pens[cid][1]
             curve = self.curves[cid]
@@ -781,6 +912,18 @@ class Timeline(pg.PlotWidget):
         box = item.boundingRect()
         item.update(QRectF(span[0] - pad, box.top(), span[1] - span[0] + 2 * pad,
                            box.height()))
+
+    def set_loop(self, loop) -> None:
+        """Show the transport's loop (in, out) as the band, or hide it."""
+        band = self.loop_band
+        if loop is None:
+            band.setVisible(False)
+            return
+        if tuple(band.getRegion()) != tuple(loop):
+            band.blockSignals(True)
+            band.setRegion(loop)
+            band.blockSignals(False)
+        band.setVisible(True)
 
     def set_playhead(self, t: float):
         """Move the line when it moves on screen: each move repaints every
@@ -842,8 +985,9 @@ class Timeline(pg.PlotWidget):
             return
         if ev.isAccepted() or ev.button() != Qt.MouseButton.LeftButton:
             return
-        if not vb.sceneBoundingRect().contains(ev.scenePos()):
-            return
+        ruler = self.getPlotItem().getAxis("bottom").sceneBoundingRect()
+        if not (vb.sceneBoundingRect().contains(ev.scenePos()) or ruler.contains(ev.scenePos())):
+            return                         # the plot and its time ruler seek
         t = vb.mapSceneToView(ev.scenePos()).x()
         if not ev.modifiers() & Qt.KeyboardModifier.ShiftModifier:
             self.clear_selection()

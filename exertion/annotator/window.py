@@ -8,8 +8,10 @@ views redraw from the model on the next tick.
 from __future__ import annotations
 
 import html
+import math
 from collections import deque
 
+import numpy as np
 from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import (QDoubleSpinBox, QFrame, QHBoxLayout, QLabel, QMainWindow,
@@ -90,6 +92,8 @@ class AnnotatorWindow(QMainWindow):
                  avatar_size: int = 512, poses: list[float] | None = None, devices=None,
                  keys_path=None):
         super().__init__()
+        if poses:
+            hr_log = None               # blind: no cue of effort (heart rate, exercises)
         self.session = session
         self.store = store
         self.video = video
@@ -132,15 +136,21 @@ class AnnotatorWindow(QMainWindow):
         top.addWidget(avatar_box)
         top.setSizes([1, 1])
         self.timeline = Timeline(session.channels, self.transport.duration, video.fps)
-        self.timeline.set_exercises(session.exercises)
+        if poses:
+            self.timeline.set_poses(poses)
+        else:
+            self.timeline.set_exercises(session.exercises)
         self.timeline.seek_requested.connect(self.seek)
         self.timeline.move_requested.connect(self._move_keys)
         self.timeline.rescale_requested.connect(self._rescale_proposal)
+        self.timeline.loop_requested.connect(self._loop_dragged)
         self.timeline.menu_requested.connect(
             lambda where, t, under: show_menu(self, where, t, under))
         self.last_menu = None
         self.proposals = None           # a ProposalLayer, and the file it came from
         self.proposals_path = None
+        self._proposals_dirty = False  # a range dragged, not yet written (save_proposals)
+        self._proposals_at = 0.0
         self.panel = ChannelPanel(session.channels)
         for s in self.panel.sliders.values():
             s.moved.connect(self._slider_moved)
@@ -329,6 +339,11 @@ class AnnotatorWindow(QMainWindow):
         keys = {c: layer.channels[c].between(*span) for c in channels if c in layer.channels}
         if not keys:
             return "the proposal layer has none of these channels"
+        if not any(len(t) for t, _ in keys.values()):
+            return ("nothing proposed in the loop (no face found there?): nothing accepted"
+                    if self.transport.loop else "nothing proposed: nothing accepted")
+        if self.transport.loop:
+            keys, span = self._anchored(keys, span)
         self.keying.release_all()
         before = {c: len(self.store.annotation.track(c).between(*span)) for c in keys}
         if not self.store.editor.replace_spans(keys, *span):
@@ -339,19 +354,73 @@ class AnnotatorWindow(QMainWindow):
         return (f"accepted {names} {where}: {added} keys (replacing {sum(before.values())}); "
                 "Ctrl+Z undoes")
 
+    def _anchored(self, keys: dict, span):
+        """Proposals for a loop, with a key on the frame just outside each of
+        its ends holding the curve as it was there, so that accepting
+        changes nothing outside the loop (a channel with no keys yet has no
+        curve outside to keep)."""
+        fps, end = self.transport.fps, self.transport.last_time
+        lo, hi = span[0] - 1 / fps, span[1] + 1 / fps
+        out = {}
+        for c, (t, v) in keys.items():
+            tr = self.store.annotation.track(c)
+            t, v = list(t), list(v)
+            if len(tr):
+                if lo >= 0:
+                    t.insert(0, lo)
+                    v.insert(0, float(tr.value_at(lo)))
+                if hi <= end:
+                    t.append(hi)
+                    v.append(float(tr.value_at(hi)))
+            out[c] = (np.asarray(t), np.asarray(v))
+        return out, (max(lo, 0.0), min(hi, end))
+
+    def _loop_dragged(self, t0: float, t1: float) -> None:
+        """The loop band's handles (or the band) dragged: the loop, on frames."""
+        fps = self.transport.fps
+        t0, t1 = (round(t * fps) / fps for t in (t0, t1))
+        self.transport.set_loop(t0, t1)
+        self.controller.loop_in, self.controller.loop_out = t0, t1
+        if self.transport.loop is None:
+            self.say("the loop needs two different frames: drag its ends apart, or I and O")
+        else:
+            self.say(f"loop {format_time(t0, fps)} to {format_time(t1, fps)}", 2500)
+        self._refresh()
+
     def _rescale_proposal(self, cid: str, lo: float, hi: float):
+        """A proposal curve dragged to a new range: one undo step, written
+        to the layer file with the session's other edits (``save_proposals``)."""
+        pc = self.proposals.channels[cid]
+        label = self._label(cid)
+        self.history.record_setting(f"proposal:{cid}", (pc.lo, pc.hi), (lo, hi),
+                                    f"rescale {label} proposals", now(), merge_s=0.0)
+        self._set_proposal_range(cid, (lo, hi))
+        self.statusBar().showMessage(f"{label} proposals now span {lo:.2f}-{hi:.2f}", 3000)
+
+    def _set_proposal_range(self, cid: str, lo_hi) -> None:
         from exertion.annotation import now_iso
-        from exertion.io.proposal_file import write_layer
 
         layer = self.proposals
-        layer.channels[cid] = layer.channels[cid].rescaled(lo, hi)
+        layer.channels[cid] = layer.channels[cid].rescaled(*lo_hi)
         layer.modified = now_iso()
         self.timeline.set_proposals(layer)
+        self._proposals_dirty, self._proposals_at = True, now()
+
+    def save_proposals(self) -> None:
+        """Write the proposal layer's ranges if they changed (with a save of
+        the keys: Ctrl+S, autosave, closing)."""
+        from exertion.io.proposal_file import write_layer
+
+        if not self._proposals_dirty or self.proposals_path is None:
+            return
         try:
-            write_layer(self.proposals_path, layer)
-            self.statusBar().showMessage(f"{cid} proposals now span {lo:.2f}-{hi:.2f}", 3000)
+            write_layer(self.proposals_path, self.proposals)
+            self._proposals_dirty = False
         except (OSError, InputError) as e:
-            self.statusBar().showMessage(f"proposal range not saved: {e}", 5000)
+            self.show_banner(f"proposal ranges not saved: {e}")
+
+    def _label(self, cid: str) -> str:
+        return next(c.label for c in self.session.channels if c.id == cid)
 
     # what the device router needs of the window
     def say(self, text: str, ms: int = 4000):
@@ -363,6 +432,8 @@ class AnnotatorWindow(QMainWindow):
     def _apply_setting(self, name: str, value):
         if name == "sync":
             self.sync_panel.restore(value)
+        elif name.startswith("proposal:") and self.proposals is not None:
+            self._set_proposal_range(name.split(":", 1)[1], value)
 
     def _show_heart_rate(self):
         s, log = self.session.sync, self.hr_log
@@ -425,6 +496,7 @@ class AnnotatorWindow(QMainWindow):
         self.frames.stop()
         self.avatar.stop()
         self.sync_panel.close_panel()
+        self.save_proposals()
         self.store.close()
         self.video.close()
         self.cameras.close()
@@ -499,7 +571,9 @@ class AnnotatorWindow(QMainWindow):
         self.transport.tick(t)
         self.keying.tick(t)
         self.device_input.upkeep(t)
-        self.store.maybe_autosave()
+        saved = self.store.maybe_autosave()
+        if self._proposals_dirty and (saved or t - self._proposals_at >= self.store.autosave_s):
+            self.save_proposals()           # at the keys' autosave pace
         self._refresh()
         self._retime()
 
@@ -531,6 +605,7 @@ class AnnotatorWindow(QMainWindow):
                 cam = self.cameras
                 self.frames.request((cam.frame_for(tr.time), self._travel, now(),
                                      cam.sources[cam.current]))
+        self.timeline.set_active(k.active_channel)
         values = k.values()
         t = now()
         # playing, the pose changes on every tick; the avatar is drawn once per
@@ -544,9 +619,13 @@ class AnnotatorWindow(QMainWindow):
             self._pending_value_time = None
             self.avatar.request((values, asked))
         self.timeline.set_playhead(tr.time)
+        self.timeline.set_loop(tr.loop)
         throttle = TRACKS_REDRAW_PLAYING_S if tr.playing else TRACKS_REDRAW_PAUSED_S
         if self._tracks_dirty and t - self._last_tracks_draw > throttle:
-            self.timeline.set_tracks(self.store.annotation.tracks)
+            if self.poses:
+                self.timeline.mark_poses(self._rated())
+            else:
+                self.timeline.set_tracks(self.store.annotation.tracks)
             self._tracks_dirty = False
             self._last_tracks_draw = t
         for i, cid in enumerate(self.channel_ids):
@@ -561,13 +640,37 @@ class AnnotatorWindow(QMainWindow):
         if k.pass_mode:
             mode.append(f"PASS: {self.session.channels[k.active].label}")
         if self.poses:
-            mode.append(f"BLIND: {len(self.poses)} poses")
+            mode.append(self._pose_text())
         self.mode_label.setText("   ".join(mode))
         dirty = self.store.dirty
         self.status_save.setText(self.store.save_error or self.store.journal.sync_error or
                                  ("unsaved edits (safe in the journal)" if dirty else "saved"))
         name = self.session.title or self.session.folder.name
         self.setWindowTitle(f"{'* ' if dirty else ''}{name} — {self.store.annotator} — exertion")
+
+    # -- blind mode ----------------------------------------------------------------
+    def pose_index(self) -> int | None:
+        """The pose at the playhead (0-based), None between poses."""
+        t, half = self.transport.time, 0.5 / self.transport.fps
+        for i, p in enumerate(self.poses or ()):
+            if abs(t - p) < half:
+                return i
+        return None
+
+    def _rated(self) -> list[bool]:
+        """Per pose: rated on every channel."""
+        tracks = self.store.annotation.tracks
+        fps = self.transport.fps
+        on_frame = [math.floor(p * fps + 1e-6) / fps for p in self.poses]   # where seek lands
+        return [all(tracks[c].has_key(f) or tracks[c].has_key(p) for c in self.channel_ids)
+                for p, f in zip(self.poses, on_frame)]
+
+    def _pose_text(self) -> str:
+        i, n = self.pose_index(), len(self.poses)
+        done = sum(self.timeline.pose_rated)
+        if i is None:
+            return f"BLIND: between poses ({done} of {n} rated; , and . go to a pose)"
+        return f"BLIND: pose {i + 1} of {n} ({done} rated)"
 
     def _frame_ready(self, index, img, asked):
         self.video_view.show_image(img)

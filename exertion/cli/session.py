@@ -10,6 +10,7 @@ from exertion.cli.params import Number, OutputPath, fmt_s, to_json
 from exertion.errors import InputError, SessionError
 from exertion.io.audio import read_audio
 from exertion.io.inspect import check_session, session_info
+from exertion.io.poses import pose_sets, raters
 from exertion.io.session_file import load_session
 from exertion.io.sync import sync_session
 from exertion.io.sync_plot import plot_beep
@@ -32,7 +33,9 @@ def check(session):
     if problems:
         sys.exit(2)
     n = len(s.annotators())
-    click.echo(f"{session}: ok ({n} annotator{'s' if n != 1 else ''})")
+    r = len({name for p in pose_sets(s) for name in raters(s, p)})
+    rated = f", {r} with blind pose ratings" if r else ""
+    click.echo(f"{session}: ok ({n} annotator{'s' if n != 1 else ''}{rated})")
 
 
 @click.command()
@@ -85,6 +88,9 @@ def info(session, as_json):
         unsaved = f"; {pending} edit{'s' if pending != 1 else ''} in the journal not yet " \
                   "saved (included)" if pending else ""
         click.echo(f"annotator    {name}: {a['keys']} keys ({per}){unsaved}")
+    for pose_set, by in i.get("pose_ratings", {}).items():
+        who = ", ".join(f"{n} ({r['keys']} keys)" for n, r in by.items())
+        click.echo(f"ratings      {pose_set} (blind): {who}")
     for name, p in i.get("proposal_layers", {}).items():
         per = ", ".join(f"{k} {v}" for k, v in p["keys"].items())
         click.echo(f"proposals    {name}: {sum(p['keys'].values())} keys ({per}), "

@@ -10,7 +10,9 @@ from exertion.errors import InputError, SessionError
 from exertion.io.store import current_keys
 from exertion.io.bvh import read_bvh
 from exertion.io.hr import read_hr_log
+from exertion.io.poses import pose_sets, raters
 from exertion.io.proposal_file import read_layer
+from exertion.io.ratings import mixed_keyings
 from exertion.io.session_file import load_session
 from exertion.io.video import VideoSource
 from exertion.io.worklog import read_work_log
@@ -89,6 +91,18 @@ def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
                          f"{'s' if keys.journal_edits != 1 else ''} in the journal not yet "
                          "saved (exertion annotate saves them; export includes them)")
         notes += [f"annotations/{name}.json: {n}" for n in keys.notes]
+    for pose_set, name in _ratings(session):
+        where = f"annotations/poses/{pose_set}/{name}.json"
+        try:
+            keys = current_keys(session, name, fps, pose_set=pose_set)
+        except SessionError as e:
+            problems.extend(e.problems)
+            continue
+        except InputError as e:
+            problems.append(str(e))
+            continue
+        notes += [f"{where}: {n}" for n in keys.notes]
+    notes += mixed_keyings(session, fps)
     for name in session.proposal_layers():
         try:
             read_layer(session.annotation_path(name), session.channels)
@@ -97,6 +111,11 @@ def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
         except InputError as e:
             problems.append(str(e))
     return session, problems, notes
+
+
+def _ratings(session) -> list[tuple[str, str]]:
+    """(pose set, annotator) for every blind ratings file of the session."""
+    return [(p, n) for p in pose_sets(session) for n in raters(session, p)]
 
 
 def session_info(folder: str | Path) -> dict:
@@ -144,6 +163,12 @@ def session_info(folder: str | Path) -> dict:
                                     "modified": a.modified,
                                     "journal_edits": keys.journal_edits}
         info["warnings"] += [f"annotations/{name}.json: {n}" for n in keys.notes]
+    info["pose_ratings"] = {}
+    for pose_set, name in _ratings(session):
+        a = current_keys(session, name, fps, pose_set=pose_set).annotation
+        info["pose_ratings"].setdefault(pose_set, {})[name] = {
+            "keys": a.key_count, "modified": a.modified}
+    info["warnings"] += mixed_keyings(session, fps)
     info["proposal_layers"] = {}
     for name in session.proposal_layers():
         try:

@@ -1,5 +1,6 @@
 """Pose sets stored with a session (chosen by ``exertion poses``): the
-files under ``poses/``, their names, and which keyings are pose-only."""
+files under ``poses/``, their names, where their blind ratings are kept
+(``annotations/poses/<set>/``), and which older keyings are pose-only."""
 
 from __future__ import annotations
 
@@ -28,6 +29,18 @@ def check_pose_set_name(name: str) -> str:
 
 def pose_file(session, name: str) -> Path:
     return session.folder / "poses" / f"{check_pose_set_name(name)}.json"
+
+
+def ratings_dir(session, name: str) -> Path:
+    """The folder of a pose set's blind ratings, one file per annotator:
+    ``annotations/poses/<name>/``."""
+    return session.annotations_dir / "poses" / check_pose_set_name(name)
+
+
+def raters(session, name: str) -> list[str]:
+    """The annotators with blind ratings of pose set ``name``."""
+    folder = ratings_dir(session, name)
+    return sorted(p.stem for p in folder.glob("*.json")) if folder.is_dir() else []
 
 
 def pose_sets(session) -> list[str]:

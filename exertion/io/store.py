@@ -37,6 +37,7 @@ from exertion.io.atomic import atomic_write_text
 from exertion.io.atomic import remove_stale_temporaries
 from exertion.io.journal import JournalWriter, read_journal
 from exertion.io.lock import AnnotatorLock
+from exertion.io.poses import ratings_dir
 from exertion.priority import background_thread
 from exertion.proposal import is_proposal_file
 from exertion.session import Session
@@ -69,20 +70,36 @@ class Recovery:
         return out
 
 
+def keys_path(session: Session, annotator: str, pose_set: str | None = None) -> Path:
+    """Where an annotator's keys live: ``annotations/<annotator>.json`` for a
+    full keying, ``annotations/poses/<pose set>/<annotator>.json`` for blind
+    ratings of a pose set (kept apart, so that rating never changes the
+    annotator's full keying)."""
+    check_annotator_name(annotator)
+    if pose_set is None:
+        return session.annotation_path(annotator)
+    return ratings_dir(session, pose_set) / f"{annotator}.json"
+
+
 class AnnotationStore:
+    """One annotator's keys: a full keying, or with ``pose_set`` the blind
+    ratings of that pose set (their own file, journal and lock)."""
+
     def __init__(self, session: Session, annotator: str, frame_rate: float | None = None,
-                 autosave_s: float = 10.0, fsync_interval_s: float = 0.25):
+                 autosave_s: float = 10.0, fsync_interval_s: float = 0.25,
+                 pose_set: str | None = None):
         self.session = session
         self.annotator = check_annotator_name(annotator)
-        if is_proposal_file(session.annotation_path(annotator)):
+        self.pose_set = pose_set
+        if pose_set is None and is_proposal_file(session.annotation_path(annotator)):
             raise InputError(f"annotations/{annotator}.json is a proposal layer (exertion "
                              "assist), not an annotator's keys: choose another annotator name")
         self.frame_rate = frame_rate
         self.autosave_s = autosave_s
-        folder = session.annotations_dir
-        self.path = session.annotation_path(annotator)
+        self.path = keys_path(session, annotator, pose_set)
+        folder = self.path.parent
         self.journal_path = folder / f"{annotator}.journal"
-        self.what = f"annotations/{annotator}.json"
+        self.what = self.path.relative_to(session.folder).as_posix()
         self.lock = AnnotatorLock(folder / f".{annotator}.lock", what=self.what)
         self.journal = JournalWriter(self.journal_path, fsync_interval_s)
         self.recovery = Recovery()
@@ -102,7 +119,7 @@ class AnnotationStore:
         return store
 
     def _open(self) -> None:
-        self.session.annotations_dir.mkdir(parents=True, exist_ok=True)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.lock.acquire()
         try:
             if self.lock.took_over:
@@ -301,11 +318,12 @@ class CurrentKeys:
     notes: list[str] = field(default_factory=list)
 
 
-def current_keys(session: Session, annotator: str, frame_rate: float | None = None) \
-        -> CurrentKeys:
-    """Read an annotator's keys with the unsaved journal edits replayed, without
-    taking the lock or writing anything (for info, check and export)."""
-    path = session.annotation_path(check_annotator_name(annotator))
+def current_keys(session: Session, annotator: str, frame_rate: float | None = None,
+                 pose_set: str | None = None) -> CurrentKeys:
+    """Read an annotator's keys (with ``pose_set``: their ratings of it) with
+    the unsaved journal edits replayed, without taking the lock or writing
+    anything (for info, check, agreement and export)."""
+    path = keys_path(session, annotator, pose_set)
     annotation, generation, notes = read_annotation(path, session.channels, frame_rate)
     contents = read_journal(path.with_suffix(".journal"))
     entries, _ = pending_entries(contents, generation, annotation)

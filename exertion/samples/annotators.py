@@ -13,6 +13,7 @@ from exertion.io.annotation_file import write_annotation
 from exertion.io.hr import read_hr_log
 from exertion.io.poses import save_pose_set
 from exertion.io.session_file import load_session
+from exertion.io.store import keys_path
 from exertion.io.sync import sync_session
 from exertion.samples.effort import FPS, Truth
 from exertion.samples.scenarios import Scenario
@@ -68,4 +69,6 @@ def add_annotations(folder, sc: Scenario, truth: Truth) -> None:
             ed.write_run(ch, frames / FPS, v)
         a.modified = stamp
         a.tool_version = "generated"
-        write_annotation(s.annotation_path(name), a, 0)
+        path = keys_path(s, name, POSE_SET)         # blind ratings: kept apart
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_annotation(path, a, 0)

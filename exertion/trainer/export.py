@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from exertion.errors import InputError
 from exertion.io.hr import read_hr_log
 from exertion.io.inspect import video_info
-from exertion.io.poses import pose_only
+from exertion.io.poses import pose_only, pose_sets, raters
 from exertion.io.session_file import load_session
 from exertion.io.store import current_keys
 from exertion.trainer.tables import Table, build_table, concat
@@ -41,6 +41,11 @@ def plan_export(folders, annotator: str | None = None, all_annotators: bool = Fa
         names = s.annotators()
         if annotator:
             if annotator not in names:
+                rated = [p for p in pose_sets(s) if annotator in raters(s, p)]
+                if rated:
+                    raise InputError(f"{folder}: {annotator!r} has only blind ratings of pose "
+                                     f"set {rated[0]!r}: they are for agreement (exertion "
+                                     "agree); a training table takes a full keying")
                 raise InputError(f"{folder}: no annotations by {annotator!r} "
                                  f"(annotators: {', '.join(names) or 'none'})")
             names = [annotator]
