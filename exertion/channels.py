@@ -13,6 +13,9 @@ _ID = re.compile(r"^[a-z][a-z0-9_]*$")
 _COLOUR = re.compile(r"^#[0-9a-fA-F]{6}$")
 
 
+VALUE_DIGITS = 6       # a key's value is kept to 1e-6: far finer than any face or fader
+
+
 @dataclass(frozen=True)
 class Channel:
     id: str
@@ -32,10 +35,12 @@ class Channel:
         return (self.minimum, self.maximum)
 
     def clip(self, value):
-        """Values outside the channel's range are clipped, never stored."""
+        """A value as stored: clipped to the channel's range (outside it is
+        never stored) and rounded to VALUE_DIGITS decimals, so that 0.55 keyed
+        by eleven steps of 0.05 is saved as 0.55, not 0.5499999999999999."""
         import numpy as np
 
-        return np.clip(value, self.minimum, self.maximum)
+        return np.round(np.clip(value, self.minimum, self.maximum), VALUE_DIGITS)
 
 
 DEFAULT_CHANNELS: tuple[Channel, ...] = (

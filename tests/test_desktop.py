@@ -218,10 +218,10 @@ def test_the_name_is_asked_on_first_open_not_taken_from_the_login(monkeypatch):
 
     monkeypatch.setattr(QInputDialog, "getText", staticmethod(fake))
     monkeypatch.setattr(QMessageBox, "warning", staticmethod(lambda *a: None))
-    assert ask_annotator("login") == "Dana"
-    assert asked == ["login", "bad name!"]
+    assert ask_annotator() == "Dana"
+    assert asked == ["", "bad name!"]                 # empty, never the login
     monkeypatch.setattr(QInputDialog, "getText", staticmethod(lambda *a, **k: ("", False)))
-    assert ask_annotator("login") is None
+    assert ask_annotator() is None
 
 
 def test_recent_sessions_are_remembered_newest_first(config, session_dir, tmp_path):
@@ -716,3 +716,22 @@ def test_key_markers_are_drawn_at_their_keys_and_found_under_the_pointer(qtbot):
     assert vb.toolTip() == "Brows key: 0.80 at 01:00.000  frame 1800"
     hover(45.0, 0.6)
     assert vb.toolTip() == ""
+
+
+def test_messages_stack_at_most_two_lines_each_closable(qtbot, session_dir, config):
+    w, _ = _open(qtbot, session_dir, size=(1024, 700))
+    try:
+        for i in range(4):
+            w.show_banner(f"message {i} " + "long words " * 30)
+        qtbot.wait(50)
+        rows = [r for r in w.banner.rows if r.isVisible()]
+        assert len(rows) == 2 and rows[1].more.text() == "+2 more"
+        assert all(r.label.fontMetrics().horizontalAdvance(r.label.text()) <= r.label.width() + 2
+                   for r in rows)                    # one line each, elided
+        assert w.banner.height() < 70
+        qtbot.mouseClick(rows[1].close, Qt.MouseButton.LeftButton)     # the second goes
+        assert [m.split()[1] for m in w.banner.messages] == ["0", "2", "3"]
+        qtbot.mouseClick(w.banner.rows[0].close, Qt.MouseButton.LeftButton)
+        assert w.banner.rows[0].text.startswith("message 2") and w.banner.rows[1].more.text() == ""
+    finally:
+        w.shutdown()

@@ -152,3 +152,21 @@ def test_the_editors_documented_example_runs():
 
     r = doctest.testmod(exertion.editor)
     assert r.attempted >= 3 and r.failed == 0
+
+
+def test_values_are_stored_rounded_to_a_millionth():
+    """Steps of 0.05 add float noise; the key stored (and saved) has none."""
+    import json
+
+    from exertion.io.annotation_file import annotation_to_json, record_text
+
+    a = Annotation("t", frame_rate=30.0)
+    e = Editor(a)
+    v = 0.0
+    for _ in range(11):
+        v += 0.05
+    assert v != 0.55
+    e.set_key("brows", 1.0, v)
+    assert a.track("brows").values[0] == 0.55
+    text = record_text(annotation_to_json(a))
+    assert "0.5499999" not in text and 0.55 in json.loads(text)["channels"][3]["values"]

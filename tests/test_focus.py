@@ -161,3 +161,31 @@ def test_the_keys_help_lists_each_key_once_and_closes_with_esc(qtbot, window):
     qtbot.waitUntil(lambda: window.help.isActiveWindow(), timeout=2000)
     qtbot.keyClick(window.help, Qt.Key.Key_Escape)
     assert not window.help.isVisible()
+
+
+def test_reopening_returns_to_the_last_time_and_zoom(qtbot, tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "cfg"))
+    from exertion.annotator.app import build_window
+
+    d = tmp_path / "cardio"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+    w, _ = build_window(d, "alice", avatar_size=96)
+    qtbot.addWidget(w)
+    w.seek(47.3)
+    w.timeline.getPlotItem().setXRange(40.0, 52.0, padding=0)
+    t = w.transport.time
+    w.shutdown()
+    w2, _ = build_window(d, "alice", avatar_size=96)
+    qtbot.addWidget(w2)
+    try:
+        assert w2.transport.time == pytest.approx(t)
+        assert w2.timeline.getPlotItem().getViewBox().viewRange()[0] == pytest.approx(
+            [40.0, 52.0], abs=0.01)
+    finally:
+        w2.shutdown()
+    w3, _ = build_window(d, "bob", avatar_size=96)      # another annotator: from the start
+    qtbot.addWidget(w3)
+    try:
+        assert w3.transport.time == 0.0
+    finally:
+        w3.shutdown()

@@ -17,6 +17,7 @@ class ViewActions:
             "quit": lambda: self.w.close(),
             "open_session": self.open_session,
             "choose_avatar": self.choose_avatar,
+            "builtin_avatar": self.builtin_avatar,
             "switch_camera": lambda: self.w.switch_camera(),
             "export_table": self.export_table,
             "zoom_in": lambda: self.zoom(0.5),
@@ -94,6 +95,18 @@ class ViewActions:
             self.say(f"avatar: {head.name} ({head.vertex_count} vertices), remembered for "
                      "this session")
 
+    def builtin_avatar(self):
+        """File > Built-in head: back to exertion's own head, remembered."""
+        from exertion.annotator.avatar import forget_avatar
+        from exertion.viewer.load import default_head
+
+        self.w.set_head(default_head())
+        problem = forget_avatar(self.w.session)
+        if problem:
+            self.w.show_banner(problem)
+        else:
+            self.say("avatar: the built-in head, remembered for this session")
+
     def export_table(self):
         """This annotator's keys of this session as a training table (unsaved
         journal edits included), to a file the user names."""
@@ -137,9 +150,17 @@ class ViewActions:
             self.say(said)
 
     def devices_status(self):
+        """Devices > Status: each device's state, and what to do about one
+        that is not working."""
         from PySide6.QtWidgets import QMessageBox
 
-        QMessageBox.information(self.w, "exertion: devices", self.w.status_devices.text())
+        from exertion.devices.howto import howto
+
+        d = self.w.device_input.devices
+        text = (howto(d.midi.status.text, d.mouse.status.text) if d is not None
+                else "devices are off in this window (tests, --no-devices)")
+        self.w.last_devices_text = text          # what a test or screenshot reads
+        QMessageBox.information(self.w, "exertion: devices", text)
 
     def about(self):
         from PySide6.QtWidgets import QMessageBox

@@ -258,21 +258,36 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setApplicationName("exertion")
     if annotator is None and settings.remembered_annotator() is None and not offscreen:
-        annotator = ask_annotator(default_annotator())
+        from exertion.annotator.theme import apply_theme
+
+        apply_theme(app)                     # the question looks like the window it opens
+        annotator = ask_annotator()
         if annotator is None:
+            sys.stderr.write("no name given: the session was not opened (exertion annotate "
+                             "--annotator NAME names you)\n")
             return 1
     annotator = annotator or default_annotator()
 
     devices = Devices()
     devices.start()
     try:
-        head = open_head(head_path) if head_path else None     # a bad file: one line
+        if head_path == "default":
+            from exertion.viewer.load import default_head
+
+            head = default_head()
+        else:
+            head = open_head(head_path) if head_path else None     # a bad file: one line
         window, messages = build_window(session_dir, annotator, poses_name, devices=devices,
                                         model=model, proposals=proposals, head=head)
     except BaseException:
         devices.stop()
         raise
-    if head_path:
+    if head_path == "default":
+        from exertion.annotator.avatar import forget_avatar
+
+        messages.append(forget_avatar(window.session) or
+                        "avatar: the built-in head, remembered for this session")
+    elif head_path:
         messages.append(remember_avatar(window.session, head_path) or
                         f"avatar {Path(head_path).name}: remembered for this session")
     settings.remember_annotator(annotator)
@@ -341,15 +356,17 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     return code
 
 
-def ask_annotator(default: str) -> str | None:
+def ask_annotator(default: str = "") -> str | None:
     """On the first open, the annotator's name (remembered afterwards): asked,
-    never taken silently from the login. None if the user cancels."""
+    empty, never taken from the login. None if the user cancels (Cancel says
+    it quits)."""
     from PySide6.QtWidgets import QInputDialog, QMessageBox
 
     while True:
         name, ok = QInputDialog.getText(
             None, "exertion: who is keying?",
-            "Your name, as your keys will be stored (annotations/NAME.json):", text=default)
+            "Your name, as your keys will be stored (annotations/NAME.json).\n"
+            "Cancel quits without opening the session.", text=default)
         if not ok:
             return None
         try:

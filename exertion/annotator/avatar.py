@@ -52,12 +52,34 @@ def remember_avatar(session, path, mapping=None) -> str | None:
 
 
 def unmapped_note(head: Head, channels) -> str | None:
-    """One line for the window when the head drives nothing for a channel."""
+    """One line for the window when the head drives nothing for a channel,
+    or drives it by a guess (morph targets with no names, taken in order)."""
     labels = {c.id: c.label for c in channels}
     missing = [labels[c] for c in head.unmapped if c in labels]
     missing += [c.label for c in channels if c.id not in head.mapping and
                 c.label not in missing]
-    if not missing:
-        return None
-    return (f"This avatar cannot show {', '.join(missing)} (keys are still recorded; "
-            "exertion head FILE --mapping-report says why).")
+    guessed = [labels[c] for c, why in getattr(head, "mapping_notes", {}).items()
+               if c in labels and "guessed" in why and labels[c] not in missing]
+    lines = []
+    if missing:
+        lines.append(f"This avatar cannot show {', '.join(missing)} (keys are still recorded; "
+                     "exertion head FILE --mapping-report says why).")
+    if guessed:
+        lines.append(f"This avatar's morph targets have no names: {', '.join(guessed)} "
+                     f"{'is' if len(guessed) == 1 else 'are'} driven by targets guessed by "
+                     "their order; check the face moves as it should, or give a mapping "
+                     "([avatar] mapping in session.toml).")
+    return " ".join(lines) or None
+
+
+def forget_avatar(session) -> str | None:
+    """Back to the built-in head: ``[avatar]`` removed from session.toml;
+    returns a message when it cannot be written."""
+    try:
+        update_session_file(session.folder, "avatar", {"head": None, "mapping": None})
+    except OSError as e:
+        why = os.strerror(e.errno) if e.errno else str(e)
+        return f"the built-in head is not remembered: cannot write session.toml ({why})"
+    session.avatar_head = None
+    session.avatar_mapping = None
+    return None

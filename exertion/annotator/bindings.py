@@ -57,6 +57,7 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
     "open_session": (("Ctrl+O",), "open another session"),
     "export_table": (("Ctrl+E",), "export this keying as a training table"),
     "choose_avatar": ((), "choose the avatar (a glTF, GLB or VRM head) for this session"),
+    "builtin_avatar": ((), "back to the built-in head for this session"),
     "switch_camera": (("V",), "show the session's next camera (all seek together)"),
     "zoom_in": (("Ctrl+=",), "zoom the timeline in (around the playhead)"),
     "zoom_out": (("Ctrl+-",), "zoom the timeline out"),

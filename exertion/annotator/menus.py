@@ -19,7 +19,8 @@ from exertion.annotator.settings import recent_sessions
 # menu -> entries: (action name or None for a separator, text)
 MENUS: dict[str, list[tuple[str | None, str]]] = {
     "&File": [("open_session", "Open session…"), ("open_recent", "Open recent"),
-              ("choose_avatar", "Avatar…"), (None, ""),
+              ("choose_avatar", "Avatar from a file…"), ("builtin_avatar", "Built-in head"),
+              (None, ""),
               ("save", "Save"), ("export_table", "Export table…"), (None, ""),
               ("quit", "Quit")],
     "&Edit": [("undo", "Undo"), ("redo", "Redo"), (None, ""),

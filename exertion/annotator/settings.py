@@ -67,3 +67,40 @@ def remember_session(folder) -> None:
     path = str(Path(folder).resolve())
     items = [path] + [p for p in recent_sessions() if p != path]
     _update("recent", items[:RECENT])
+
+
+PLACES = 50          # sessions whose last place is remembered
+
+
+def _place_key(folder, annotator: str, pose_set: str | None) -> list[str]:
+    return [str(Path(folder).resolve()), annotator, pose_set or ""]
+
+
+def last_place(folder, annotator: str, pose_set: str | None = None):
+    """Where this annotator left this session: (time, (view start, view
+    end)), or None."""
+    key = _place_key(folder, annotator, pose_set)
+    for p in read().get("places", []):
+        try:
+            if [p["session"], p["annotator"], p.get("pose_set", "")] == key:
+                t, (x0, x1) = float(p["time"]), map(float, p["view"])
+                return t, (x0, x1)
+        except (KeyError, TypeError, ValueError):
+            continue
+    return None
+
+
+def remember_place(folder, annotator: str, pose_set: str | None, t: float, view) -> None:
+    """Keep where the annotator is (playhead and timeline zoom) for the next
+    time they open the session."""
+    import tomlkit
+
+    key = _place_key(folder, annotator, pose_set)
+    kept = [p for p in read().get("places", []) if isinstance(p, dict) and
+            [p.get("session"), p.get("annotator"), p.get("pose_set", "")] != key]
+    here = {"session": key[0], "annotator": annotator, "pose_set": key[2],
+            "time": round(float(t), 6), "view": [round(float(v), 6) for v in view]}
+    places = tomlkit.aot()
+    for p in [here] + kept[:PLACES - 1]:
+        places.append(tomlkit.item(p))
+    _update("places", places)

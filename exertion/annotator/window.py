@@ -19,6 +19,7 @@ from PySide6.QtWidgets import (QDoubleSpinBox, QFrame, QHBoxLayout, QLabel, QMai
                                QWidget)
 
 from exertion.annotator.actions import ViewActions
+from exertion.annotator.banner import Banner
 from exertion.annotator.bindings import help_rows, normalise
 from exertion.annotator.controls import ChannelPanel
 from exertion.annotator.device_input import DeviceInput
@@ -46,39 +47,6 @@ STEP_FRAMES = 30                 # moves back up to this far are steps (prefetch
 AVATAR_PLAYING_HZ = 40           # playing, the avatar is drawn at most this often (once a frame)
 LATENCY_SAMPLES = 10_000         # change -> picture times kept for the benchmarks
 WINDOW_SIZE = (1280, 900)        # the first size, where the screen has room
-
-
-class Banner(QFrame):
-    """Messages over the window's top, each line until its × is clicked."""
-
-    def __init__(self):
-        super().__init__()
-        self.setStyleSheet("Banner { background: #3b3520; } QLabel { color: #f5e6a8; }")
-        self.label = QLabel("")
-        self.label.setWordWrap(True)
-        close = QPushButton("×")
-        close.setFlat(True)
-        close.setFixedWidth(28)
-        close.setToolTip("close these messages")
-        close.setStyleSheet("color: #f5e6a8; font-size: 16px; border: none;")
-        close.setFocusPolicy(Qt.FocusPolicy.NoFocus)
-        close.clicked.connect(self.dismiss)
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(8, 4, 4, 4)
-        lay.addWidget(self.label, 1)
-        lay.addWidget(close, 0, Qt.AlignmentFlag.AlignTop)
-        self.close_button = close
-        self.hide()
-
-    def text(self) -> str:
-        return self.label.text()
-
-    def setText(self, text: str) -> None:
-        self.label.setText(text)
-
-    def dismiss(self) -> None:
-        self.label.setText("")
-        self.hide()
 
 
 class AnnotatorWindow(QMainWindow):
@@ -288,6 +256,7 @@ class AnnotatorWindow(QMainWindow):
         self.resize(*self._fitting_size())
         if self.poses:
             self.transport.seek(self.poses[0])
+        self._return_to_last_place()
         self._refresh(force=True)
 
     @staticmethod
@@ -322,7 +291,8 @@ class AnnotatorWindow(QMainWindow):
         self.proposals, self.proposals_path = layer, path
         self.timeline.set_proposals(layer)
         self.timeline.show_proposals(True)
-        weak = [cid for cid, info in layer.provenance.get("scaling", {}).items()
+        labels = {c.id: c.label for c in self.session.channels}
+        weak = [labels.get(cid, cid) for cid, info in layer.provenance.get("scaling", {}).items()
                 if isinstance(info, dict) and info.get("note")]
         return (f"dash-dotted curves: proposals of layer {layer.name!r}; T accepts the active "
                 "channel's over the loop (or all of it), Shift+T every channel's, P hides them; "
@@ -448,6 +418,30 @@ class AnnotatorWindow(QMainWindow):
         f.setFrameShape(QFrame.Shape.VLine)
         return f
 
+    # -- where the annotator left off -------------------------------------------------
+    def _return_to_last_place(self) -> None:
+        """Reopened, the session shows the time and zoom it was left at."""
+        from exertion.annotator.settings import last_place
+
+        place = last_place(self.session.folder, self.store.annotator, self.store.pose_set)
+        if place is None:
+            return
+        t, (x0, x1) = place
+        d = self.transport.duration
+        self.transport.seek(min(max(t, 0.0), d))
+        if 0 <= x0 < x1 <= d + 1:
+            self.timeline.getPlotItem().setXRange(x0, min(x1, d), padding=0)
+
+    def _remember_place(self) -> None:
+        from exertion.annotator.settings import remember_place
+
+        try:
+            view = self.timeline.getPlotItem().getViewBox().viewRange()[0]
+            remember_place(self.session.folder, self.store.annotator, self.store.pose_set,
+                           self.transport.time, view)
+        except OSError:
+            pass                # a read-only config folder: nothing to keep, nothing lost
+
     # -- lifecycle -----------------------------------------------------------------
     def _setup_keyboard(self) -> None:
         """Keys go where the person looks (``keyboard.py``): the keying
@@ -491,6 +485,7 @@ class AnnotatorWindow(QMainWindow):
             return
         self._closed = True
         self.timer.stop()
+        self._remember_place()
         self.keying.release_all()
         self.device_input.stop()
         self.frames.stop()
@@ -503,9 +498,7 @@ class AnnotatorWindow(QMainWindow):
         self.help.close()
 
     def show_banner(self, text: str):
-        old = self.banner.text()
-        self.banner.setText(text if not old else f"{old}\n{text}")
-        self.banner.show()
+        self.banner.add(text)
 
     # -- input -----------------------------------------------------------------------
     def handle_key(self, ev, pressed: bool) -> bool:

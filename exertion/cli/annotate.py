@@ -32,8 +32,9 @@ def _app():
 @click.option("--proposals", metavar="LAYER|none",
               help="The proposal layer to show (exertion assist; default: the newest).")
 @click.option("--head", "head_path", type=click.Path(dir_okay=False),
-              help="The avatar: a glTF/GLB/VRM head with morph targets, remembered for the "
-                   "session (default: the session's [avatar], else the built-in head).")
+              help="The avatar: a glTF/GLB/VRM head with morph targets, or 'default' for "
+                   "the built-in head; remembered for the session (default: the session's "
+                   "[avatar], else the built-in head).")
 def annotate(session, annotator, study_dir, next_, poses_name, screenshot, quit_after, model,
              proposals, head_path):
     """Key a session: the participant video beside the avatar.
