@@ -50,6 +50,8 @@ def test_blind_keying_never_touches_the_full_keying_and_shows_no_cue(qtbot, sess
         # no curve (own included), no heart rate, no exercise names; the poses as markers
         assert not any(c.isVisible() for c in w.timeline.curves.values())
         assert not any(k.isVisible() for k in w.timeline.keys.values())
+        assert "heart rate" not in w.legend.text() and "poses" in w.legend.text()
+        assert not w.timeline.getPlotItem().getAxis("right").isVisible()
         x = w.timeline.hr_curve.getData()[0]
         assert x is None or len(x) == 0
         assert not w.sync_panel.isVisible()

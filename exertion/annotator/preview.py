@@ -199,7 +199,28 @@ class PreviewWindow(QMainWindow):
         self.timer.setInterval(16)
         self.timer.timeout.connect(self._tick)
         self._last = None
+        self._keys()
         self.seek(0.0)
+
+    def _keys(self):
+        """The preview's keys work wherever focus is in it: Space plays and
+        pauses, Esc and Ctrl+W close it, Ctrl+Q quits (as the annotator)."""
+        from PySide6.QtGui import QKeySequence, QShortcut
+
+        for keys, fn in ((("Space",), self.toggle), (("Escape", "Ctrl+W"), self.close),
+                         (("Ctrl+Q",), self._quit)):
+            for k in keys:
+                sc = QShortcut(QKeySequence(k), self)
+                sc.setContext(Qt.ShortcutContext.WindowShortcut)
+                sc.activated.connect(fn)
+        for w in (self.play_button, self.loop_box):
+            w.setFocusPolicy(Qt.FocusPolicy.NoFocus)      # Space is the window's, not theirs
+
+    def _quit(self):
+        from PySide6.QtWidgets import QApplication
+
+        self.close()
+        QApplication.instance().quit()
 
     # -- time -------------------------------------------------------------------
     def frame_at(self, t: float) -> int:
@@ -309,6 +330,18 @@ def render_video(window: PreviewWindow, path, fps: float = 30.0, app=None,
     return frames
 
 
+def fitting(size) -> tuple[int, int]:
+    """``size``, or less where the screen's free area is smaller (room kept
+    for the title bar): the controls at the bottom stay on screen."""
+    from PySide6.QtGui import QGuiApplication
+
+    screen = QGuiApplication.primaryScreen()
+    if screen is None:
+        return tuple(size)
+    free = screen.availableGeometry()
+    return min(size[0], free.width()), min(size[1], free.height() - 40)
+
+
 def run_preview(prediction, motion, skeleton, head, title: str, size, render_path=None,
                 fps: float = 30.0) -> str:
     """The window on a screen (until closed), or, with ``render_path``, the
@@ -333,7 +366,7 @@ def run_preview(prediction, motion, skeleton, head, title: str, size, render_pat
     apply_theme(app)
     window = PreviewWindow(prediction, Figure(motion, skeleton), head, title,
                            threaded=render_path is None)
-    window.resize(*size)
+    window.resize(*(size if offscreen else fitting(size)))
     window.show()
     if render_path:
         app.processEvents()

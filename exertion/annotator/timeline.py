@@ -142,13 +142,17 @@ def _extent(duration: float) -> QRectF:
     return QRectF(QPointF(lim["xMin"], lim["yMin"]), QPointF(lim["xMax"], lim["yMax"]))
 
 
-def legend_html(channels) -> str:
+def legend_html(channels, blind: bool = False) -> str:
     """The timeline's legend, drawn beside it (inside, it hides the first
-    seconds and the playhead)."""
+    seconds and the playhead); in blind mode only the channels and the
+    poses (nothing else is drawn)."""
     items = [f"<span style='color:{c.colour}'>&#9472;&#9472; {html.escape(c.label)}</span>"
              for c in channels]
-    items += ["<span style='color:#e8e8e8'>- - heart rate</span>",
-              "<span style='color:#9aa0a6'>- - model (G) &nbsp; -·- proposals (P)</span>"]
+    if blind:
+        items.append("<span style='color:#8fb3e8'>&#9661; poses (filled: rated)</span>")
+    else:
+        items += ["<span style='color:#e8e8e8'>- - heart rate</span>",
+                  "<span style='color:#9aa0a6'>- - model (G) &nbsp; -·- proposals (P)</span>"]
     return " &nbsp;&nbsp; ".join(items)
 
 
@@ -704,6 +708,7 @@ class Timeline(pg.PlotWidget):
         p = self.getPlotItem()
         for item in (*self.curves.values(), *self.keys.values(), self.selected_item):
             item.setVisible(False)
+        p.hideAxis("right")                     # no heart-rate axis either
         self.poses = list(poses)
         self.pose_lines = []
         for i, t in enumerate(self.poses):

@@ -184,7 +184,7 @@ class AnnotatorWindow(QMainWindow):
         self.camera_nudge = CameraNudge(self.cameras, lambda: self._refresh(force=True))
         bl.addWidget(self.camera_nudge)
         bl.addWidget(self.panel)
-        self.legend = QLabel(legend_html(session.channels))
+        self.legend = QLabel(legend_html(session.channels, blind=bool(poses)))
         self.legend.setStyleSheet("font-size: 11px; padding: 0 4px;")
         timeline_box = QWidget()
         tl = QVBoxLayout(timeline_box)
