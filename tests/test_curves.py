@@ -189,3 +189,28 @@ def test_accepting_over_a_loop_changes_nothing_outside_it(qtbot, window):
         assert len(inside) > 100
     window.act("undo")                           # one step
     assert len(tracks["mouth_open"]) == 3 and len(tracks["brows"]) == 1
+
+
+def test_a_dragged_key_stops_before_its_neighbour_and_the_curve_follows_the_drag(qtbot,
+                                                                                window):
+    said = []
+    window.timeline.said.connect(said.append)
+    ed = window.store.editor
+    ed.write_run("brows", [1.0, 2.0, 3.0], [0.2, 0.8, 0.4])
+    window.keying.select("brows")
+    window._refresh(force=True)
+    tl = window.timeline
+    tl.set_tracks(window.store.annotation.tracks)
+    tl.getPlotItem().setXRange(0, 5, padding=0)
+    qtbot.wait(100)
+    tl.select_key("brows", 2.0)
+    tl.preview_move(0.5, 0.0)                          # mid-drag: the curve is redrawn
+    x, y = tl.curves["brows"].getData()
+    assert y[np.argmin(np.abs(x - 2.5))] == pytest.approx(0.8, abs=0.01)
+    assert not said
+    tl.preview_move(3.0, 0.0)                          # past the key at 3 s
+    assert said and "keep their order" in said[-1]
+    tl.finish_move(3.0, 0.0)
+    tr = window.store.annotation.tracks["brows"]
+    assert tr.times.tolist() == pytest.approx([1.0, 3.0 - 1 / 30, 3.0])
+    assert tr.values.tolist() == pytest.approx([0.2, 0.8, 0.4])

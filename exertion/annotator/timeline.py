@@ -528,6 +528,18 @@ def rescale(lo: float, hi: float, y0: float, y: float, shift: bool) -> tuple[flo
 ACTIVE_ALPHA = 160      # the active curve, on top: another at the same values shows through
 
 
+def _moved(track, times, dt: float, dv: float):
+    """A copy of ``track`` with the keys at ``times`` moved (a drag's preview)."""
+    from exertion.track import Track
+
+    t, v = track.times, track.values
+    sel = np.isin(np.round(t, 6), np.round(times, 6))
+    nt = np.concatenate([t[~sel], t[sel] + dt])
+    nv = np.concatenate([v[~sel], np.clip(v[sel] + dv, 0, 1)])
+    order = np.argsort(nt, kind="stable")
+    return Track(nt[order], nv[order], track.interpolation)
+
+
 def _active_pen(colour: str):
     """The active channel's curve: on top, three pixels wide, and partly
     see-through, so that another channel's curve at the same values still
@@ -562,6 +574,7 @@ class Timeline(pg.PlotWidget):
     # under the pointer as (channel, time), nearest first
     menu_requested = Signal(object, float, list)
     loop_requested = Signal(float, float)                # the loop band dragged: in, out
+    said = Signal(str)                                   # a line for the status bar
 
     def __init__(self, channels, duration: float, fps: float):
         super().__init__(background="#1b1d21")
@@ -1021,14 +1034,53 @@ class Timeline(pg.PlotWidget):
         if pts or len(self.selected_item.data):    # none shown and none to show: no repaint
             self.selected_item.setData([p[0] for p in pts], [p[1] for p in pts])
 
+    def _limit_move(self, dt: float) -> tuple[float, bool]:
+        """``dt`` on frames, limited so that no selected key passes a key of
+        its channel that is not moved (it stops a frame short); and whether
+        it was limited."""
+        dt = round(dt * self.fps) / self.fps
+        f = 1.0 / self.fps
+        lo, hi = -np.inf, np.inf
+        for c in {c for c, _ in self.selection}:
+            tr = self._tracks.get(c)
+            if tr is None or not len(tr):
+                continue
+            times = tr.times
+            sel = np.isin(np.round(times * self.fps), [round(t * self.fps)
+                                                       for cc, t in self.selection if cc == c])
+            for i in np.flatnonzero(sel):
+                before = times[:i][~sel[:i]]
+                after = times[i + 1:][~sel[i + 1:]]
+                if len(before):
+                    lo = max(lo, before[-1] + f - times[i])
+                if len(after):
+                    hi = min(hi, after[0] - f - times[i])
+        limited = float(np.clip(dt, lo, hi)) if lo <= hi else 0.0
+        return round(limited * self.fps) / self.fps, abs(limited - dt) > 1e-9
+
     def preview_move(self, dt: float, dv: float):
+        """While a key is dragged: the keys and their curves where the drop
+        would put them."""
+        dt, limited = self._limit_move(dt)
         self._show_selection(dt, dv)
+        for c in {c for c, _ in self.selection}:
+            tr = self._tracks.get(c)
+            if tr is None or c not in self.curves:
+                continue
+            moved = _moved(tr, [t for cc, t in self.selection if cc == c], dt, dv)
+            x0, x1 = self.getPlotItem().getViewBox().viewRange()[0]
+            x = np.union1d(np.linspace(x0, x1, 400), moved.times[(moved.times >= x0)
+                                                                  & (moved.times <= x1)])
+            self.curves[c].setData(x, moved.sample(x), pen=self._pen_of(c))
+            self._drawn.pop(c, None)           # drawn anew from the keys after the drop
+        if limited:
+            self.said.emit("a key stops a frame before its neighbour: keys keep their order")
 
     def finish_move(self, dt: float, dv: float):
         by_channel: dict[str, list[float]] = {}
         for c, t in self.selection:
             by_channel.setdefault(c, []).append(t)
-        dt = round(dt * self.fps) / self.fps
+        dt, _ = self._limit_move(dt)
         moved = set()
         for c, times in by_channel.items():
             self.move_requested.emit(c, times, dt, dv)

@@ -112,6 +112,7 @@ class AnnotatorWindow(QMainWindow):
         self.timeline.move_requested.connect(self._move_keys)
         self.timeline.rescale_requested.connect(self._rescale_proposal)
         self.timeline.loop_requested.connect(self._loop_dragged)
+        self.timeline.said.connect(lambda text: self.say(text, 2500))
         self.timeline.menu_requested.connect(
             lambda where, t, under: show_menu(self, where, t, under))
         self.last_menu = None
