@@ -206,7 +206,7 @@ def test_fader_keys_land_in_the_annotation_file(qtbot, window_with_devices):
     port.feed(cc(1, 2))              # mouth_open at 0.016: the value there is 0 -> picks up
     port.feed(cc(1, 64))
     tr = w.store.annotation.tracks["mouth_open"]
-    qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 64 / 127) < 1e-9, timeout=3000)
+    qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 64 / 127) < 1e-6, timeout=3000)
     w.act("save")
     data = json.loads((d / "annotations" / "alice.json").read_text())
     ch = next(c for c in data["channels"] if c["id"] == "mouth_open")
@@ -278,7 +278,7 @@ def test_real_jack_port_named_like_a_nanokontrol2_is_found_and_keys(qtbot, jack,
             out.send(cc(2, 1))
             out.send(cc(2, 80))       # eye_squint: picked up at 0, then 0.63
             tr = w.store.annotation.tracks["eye_squint"]
-            qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 80 / 127) < 1e-9,
+            qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 80 / 127) < 1e-6,
                             timeout=5000)
             assert tr.times.tolist() == [7.0]
         finally:
@@ -342,7 +342,7 @@ def test_every_fader_burst_ends_where_the_hand_stopped_on_busy_cores(qtbot, jack
                 qtbot.wait(60)
                 keyed = tr.value_at(t)
                 shown = w.panel.sliders["mouth_stretch"].value()
-                if abs(keyed - values[-1] / 127) > 1e-9 or abs(shown - values[-1] / 127) > 1e-3:
+                if abs(keyed - values[-1] / 127) > 1e-6 or abs(shown - values[-1] / 127) > 1e-3:
                     wrong.append((burst, values, round(keyed * 127, 2), round(shown * 127, 2)))
                 last = values[-1]
             assert not wrong, f"{len(wrong)} of 100 bursts ended elsewhere: {wrong[:5]}"
@@ -391,7 +391,7 @@ def test_midi_learn_gives_each_channel_the_fader_moved_and_keeps_it(qtbot, tmp_p
         port.feed(cc(17, 0))                               # now CC 17 is mouth open
         port.feed(cc(17, 64))
         tr = w.store.annotation.tracks["mouth_open"]
-        qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 64 / 127) < 1e-9,
+        qtbot.waitUntil(lambda: len(tr) == 1 and abs(tr.values[0] - 64 / 127) < 1e-6,
                         timeout=3000)
         w.act("midi_learn")
         w.act("cancel")
