@@ -208,3 +208,53 @@ def test_glb_chunks_are_aligned(keyed, tmp_path):
     json_len, kind = struct.unpack("<I4s", data[12:20])
     assert (magic, version, length, kind) == (b"glTF", 2, len(data), b"JSON")
     assert json_len % 4 == 0 and data[20 + json_len + 4:20 + json_len + 8] == b"BIN\0"
+
+
+def _curves(tmp_path, text, name="c.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text,words", [
+    ("time_s,brows\n0,0.1\n0.1,nan\n0.2,0.3\n", "brows, line 3: nan is not a weight from 0 to 1"),
+    ("time_s,brows\n0,0.1\n0.1,1.5\n", "brows, line 3: 1.5 is not a weight"),
+    ("time_s,brows\n-5,0.1\n0.1,0.2\n", "time_s, line 2: -5 is not a time from 0"),
+    ("time_s,brows\n0,0.1\n0.000000001,0.2\n", "at most 1000 rows a second"),
+    ("time_s,brows\n0,0.1\n10000000,0.2\n", "is not a time from 0 to 86400 s"),
+    ("time_s,brows\n0,0.1\n0,0.2\n", "not after the one before"),
+    ('{"frames": {"time_s": [0, 1], "brows": [0.1, NaN]}}', "brows, frame 1"),
+    ("[" * 100000 + "]" * 100000, "not a curves file"),
+])
+def test_a_bad_curves_file_is_one_line_naming_what_and_where(tmp_path, text, words):
+    name = "c.json" if text.startswith(("{", "[")) else "c.csv"
+    r = run("anim", _curves(tmp_path, text, name), "-o", tmp_path / "out.csv")
+    assert r.returncode == 2, r.stderr
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "out.csv").exists()
+
+
+def test_unknown_columns_are_left_out_and_said(tmp_path):
+    p = _curves(tmp_path, "time_s,brows,my_notes\n0,0.1,7\n0.5,0.2,8\n")
+    r = run("anim", p, "-o", tmp_path / "out.csv")
+    assert r.returncode == 0, r.stderr
+    assert "my_notes left out: not a channel exertion knows" in r.stderr + r.stdout
+
+
+def test_predicts_own_long_take_at_120_fps_comes_back_exactly(tmp_path):
+    """predict -> anim: times at full precision, so a 120 fps take longer
+    than 100 s keeps 120 fps and no repeated times."""
+    from conftest import shared
+
+    bvh = shared("motion/cmu-01_01-jumps.bvh")
+    r = run("predict", bvh, "--age", "30", "--sex", "m", "--height", "1.78", "--weight", "75",
+            "--training-level", "5", "--repeat", "6", "-o", tmp_path / "curves.csv")
+    assert r.returncode == 0, r.stderr
+    import pandas as pd
+
+    t = pd.read_csv(tmp_path / "curves.csv")["time_s"].to_numpy()
+    assert t[-1] > 100 and np.all(np.diff(t) > 0)
+    assert np.allclose(np.diff(t), 1 / 120, atol=1e-9)
+    r = run("anim", tmp_path / "curves.csv", "-o", tmp_path / "take.csv")
+    assert r.returncode == 0, r.stderr
+    assert "at 120 fps" in r.stdout, r.stdout

@@ -233,3 +233,25 @@ def test_the_crowd_advances_as_predict_does_frame_by_frame(generated_motion):
     for j, ch in enumerate(m.channels):
         assert abs(W[:, 0, j].mean() - offline.curves[ch][1:].mean()) < 0.06, ch
     assert crowd.hr.shape == (3,) and np.all(crowd.hr > 60)
+
+
+@pytest.mark.parametrize("bad", ["inf", "-inf", "1e999"])
+def test_a_table_with_an_infinite_input_is_one_line_naming_column_and_row(trained, tmp_path,
+                                                                           bad):
+    d, _ = trained
+    table = pd.read_parquet(d / "t.parquet")
+    csv = tmp_path / "t.csv"
+    table.to_csv(csv, index=False)
+    lines = csv.read_text().splitlines()
+    names = lines[0].split(",")
+    col = names.index("rcn")
+    row = lines[7].split(",")
+    row[col] = bad
+    lines[7] = ",".join(row)
+    csv.write_text("\n".join(lines) + "\n")
+    r = run("train", csv, "-o", tmp_path / "m")
+    assert r.returncode == 2, r.stderr
+    err = r.stderr.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"{csv}: column rcn, row 7 (line 8)" in err and "not a finite number" in err
+    assert not (tmp_path / "m").exists()

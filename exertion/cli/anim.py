@@ -20,10 +20,11 @@ def _prediction_tracks(path: Path):
     from exertion.trainer.predict import STATE
     from exertion.track import Track
 
-    t, channels = read_curve_file(path, not_channels=STATE)
+    notes: list[str] = []
+    t, channels = read_curve_file(path, not_channels=STATE, notes=notes)
     fps = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 30.0
     return ({c: Track(t, v, "linear") for c, v in channels.items()}, round(fps, 6),
-            path.stem, [])
+            path.stem, notes)
 
 
 def target_weights(head) -> dict[str, list[tuple[str, float]]]:

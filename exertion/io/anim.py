@@ -23,10 +23,28 @@ MAYA_UNITS = {24.0: "film", 25.0: "pal", 30.0: "ntsc", 48.0: "show", 50.0: "palf
               60.0: "ntscf", 15.0: "game"}
 
 
-def read_curve_file(path, not_channels=()) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+MAX_FPS = 1000.0           # rows closer than a millisecond are no animation
+MAX_TAKE_S = 24 * 3600.0   # a take of at most a day (a frame per row of it must fit in memory)
+
+
+def curve_channels() -> set[str]:
+    """The channel names a curves file may hold: exertion's channels and the
+    variation's (blink, breath)."""
+    from exertion.arkit import CHANNELS
+    from exertion.channels import KNOWN_LABELS
+
+    return set(KNOWN_LABELS) | set(CHANNELS) | {"swallow"}
+
+
+def read_curve_file(path, not_channels=(), notes: list | None = None) \
+        -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """``exertion predict``'s curves.csv or curves.json: (time per frame,
     channel -> values); columns in ``not_channels`` (heart rate, rcn ...)
-    and time_s/frame are not channels."""
+    and time_s/frame are not channels. Every number is checked: a channel
+    value that is not in 0-1 (NaN included) or a time that is negative, not
+    increasing, too close to the last or too late is refused, naming its
+    column and row; a column that is no channel exertion knows is left out,
+    with a line in ``notes``."""
     import pandas as pd
 
     path = Path(path)
@@ -42,24 +60,62 @@ def read_curve_file(path, not_channels=()) -> tuple[np.ndarray, dict[str, np.nda
             table = pd.read_csv(path)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError,
+    except RecursionError:
+        raise InputError(f"{path}: not a curves file of exertion predict (nested too deeply)") \
+            from None
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError, OverflowError,
             pd.errors.ParserError) as e:
         raise InputError(f"{path}: not a curves file of exertion predict ({str(e)[:80]})") \
             from None
     if "time_s" not in table.columns:
         raise InputError(f"{path}: no time_s column (is it exertion predict's output?)")
+    row = 2 if path.suffix.lower() == ".csv" else 0      # CSV: the line; JSON: the index
+
+    def where(i):
+        return f"line {i + row}" if row else f"frame {i}"
+
+    def shown(x):
+        try:
+            return f"{float(x):.10g}"
+        except (TypeError, ValueError):
+            return repr(str(x))[:40]
     t = pd.to_numeric(table["time_s"], errors="coerce").to_numpy(float)
-    channels = {}
+    if len(t) == 0:
+        raise InputError(f"{path}: no rows")
+    bad = np.flatnonzero(~np.isfinite(t) | (t < 0) | (t > MAX_TAKE_S))
+    if len(bad):
+        i = int(bad[0])
+        raise InputError(f"{path}: time_s, {where(i)}: {shown(table['time_s'].iloc[i])} is not a "
+                         f"time from 0 to {MAX_TAKE_S:.0f} s")
+    steps = np.diff(t)
+    close = np.flatnonzero(steps < 1.0 / MAX_FPS)
+    if len(close):
+        i = int(close[0]) + 1
+        what = "not after the one before" if steps[i - 1] <= 0 else \
+            f"{steps[i - 1]:.3g} s after the one before (at most {MAX_FPS:g} rows a second)"
+        raise InputError(f"{path}: time_s, {where(i)}: {shown(t[i])} is {what}")
+    known = curve_channels()
+    channels, unknown = {}, []
     for c in table.columns:
         if c in skip:
             continue
+        if str(c) not in known:
+            unknown.append(str(c))
+            continue
         v = pd.to_numeric(table[c], errors="coerce").to_numpy(float)
-        if np.all(np.isfinite(v)) and len(v) and v.min() >= 0 and v.max() <= 1:
-            channels[str(c)] = v
-    if len(t) == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise InputError(f"{path}: time_s is not a strictly increasing list of numbers")
+        out = np.flatnonzero(~np.isfinite(v) | (v < 0) | (v > 1))
+        if len(out):
+            i = int(out[0])
+            raise InputError(f"{path}: {c}, {where(i)}: {shown(table[c].iloc[i])} is not a weight "
+                             f"from 0 to 1 ({len(out)} such value{'s' if len(out) != 1 else ''})")
+        channels[str(c)] = v
+    if unknown and notes is not None:
+        notes.append(f"{path.name}: column{'s' if len(unknown) > 1 else ''} "
+                     f"{', '.join(unknown[:6])}{' ...' if len(unknown) > 6 else ''} "
+                     "left out: not a channel exertion knows")
     if not channels:
-        raise InputError(f"{path}: no channel columns (values from 0 to 1)")
+        raise InputError(f"{path}: no channel columns (known channels: "
+                         f"{', '.join(sorted(known))})")
     return t, channels
 
 

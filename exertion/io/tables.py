@@ -84,6 +84,23 @@ def _table_meta(path: Path) -> dict:
         return {}
 
 
+def check_finite(frame, path: Path, csv: bool = False) -> None:
+    """No infinite number in a table's numeric columns (an empty cell, NaN,
+    marks a missing value and is fine): the first is named by column and row."""
+    numeric = frame.select_dtypes(include="number")
+    if numeric.empty:
+        return
+    bad = np.isinf(numeric.to_numpy(dtype=float))
+    if not bad.any():
+        return
+    r, c = map(int, np.argwhere(bad)[0])
+    col, value = numeric.columns[c], numeric.iat[r, c]
+    line = f" (line {r + 2})" if csv else ""
+    raise InputError(f"{path}: column {col}, row {r + 1}{line}: {value} is not a finite number "
+                     f"({int(bad.sum())} such cell{'s' if bad.sum() != 1 else ''}); a training "
+                     "table holds finite numbers, with an empty cell where a value is missing")
+
+
 def read_tables(paths) -> tuple["object", list[dict]]:
     """Training tables (CSV or Parquet) as one DataFrame, with the metadata of
     every part they were exported from (session, annotator, generated, ...)."""
@@ -96,10 +113,12 @@ def read_tables(paths) -> tuple["object", list[dict]]:
         if kind not in (".parquet", ".csv"):
             raise InputError(f"{p}: use a .parquet or .csv training table")
         try:
-            frames.append(pd.read_parquet(p) if kind == ".parquet" else pd.read_csv(p))
+            frame = pd.read_parquet(p) if kind == ".parquet" else pd.read_csv(p)
         except (OSError, ValueError, pa.ArrowException) as e:
             first = str(e).splitlines()[0] if str(e) else type(e).__name__
             raise InputError(f"{p}: not a readable training table ({first})") from None
+        check_finite(frame, p, csv=kind == ".csv")
+        frames.append(frame)
         meta = _table_meta(p)
         parts += [m for m in meta.get("parts", []) if isinstance(m, dict)] \
             if isinstance(meta, dict) else []

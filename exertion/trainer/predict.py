@@ -67,9 +67,10 @@ class Prediction:
         """The JSON document ``predict -o curves.json`` writes."""
         return {"motion": motion, "model": str(model.folder), "provenance": model.provenance,
                 "character": character, "units": UNITS,
-                "frames": {k: np.round(np.asarray(v, float), 5).tolist()
+                "frames": {k: (np.asarray(v, float) if k == "time_s" else
+                               np.round(np.asarray(v, float), 5)).tolist()
                            for k, v in self.columns().items()},
-                "events": [{"time_s": round(t, 5), "kind": k} for t, k in self.events]}
+                "events": [{"time_s": float(t), "kind": k} for t, k in self.events]}
 
     def summary(self) -> dict:
         """Heart rate and rcn from start to end; each channel's first and last
@@ -91,8 +92,12 @@ def write_prediction(pred: Prediction, path, motion: str, model: Model, characte
 
     path = Path(path)
     if path.suffix.lower() == ".csv":
-        atomic_write_text(path, pd.DataFrame(pred.columns()).to_csv(index=False,
-                                                                     float_format="%.5g"))
+        cols = pred.columns()
+        # times at full precision (the shortest text that reads back the same
+        # number): at 5 digits a 120 fps take came back at 120.482 fps, and
+        # past ~100 s neighbouring frames got the same time
+        cols["time_s"] = [repr(float(t)) for t in cols["time_s"]]
+        atomic_write_text(path, pd.DataFrame(cols).to_csv(index=False, float_format="%.5g"))
     else:
         atomic_write_text(path, dumps(pred.document(motion, model, character)) + "\n")
     return path
