@@ -1,9 +1,14 @@
 """Many participants (issue 16, part 4): a generated study of several
 participants whose sessions check, export and differ."""
 
+import shutil
 import subprocess
 import sys
 import tomllib
+
+import pytest
+
+from conftest import SAMPLES
 
 from exertion.io.poses import raters
 from exertion.io.session_file import load_session
@@ -98,3 +103,46 @@ def test_a_study_folder_reports_progress_opens_the_next_and_exports_and_agrees(t
     r = _run("study", out)
     assert r.returncode == 2 and "sessions[0].folder: nowhere: no session there" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def _study(tmp_path, text):
+    d = tmp_path / "st"
+    d.mkdir(exist_ok=True)
+    if not (d / "P01").exists():
+        shutil.copytree(SAMPLES / "cardio", d / "P01")
+    outside = tmp_path / "outside" / "P03"
+    if not outside.exists():
+        shutil.copytree(SAMPLES / "strength", outside)
+    (d / "study.toml").write_text(text)
+    return d
+
+
+@pytest.mark.parametrize("text,words", [
+    ('[[sessions]]\nfolder = "../outside/P03"\n', "outside the study folder"),
+    ('[[sessions]]\nfolder = "{outside}"\n', "outside the study folder"),
+    ('[[sesions]]\nfolder = "P01"\n', "sesions: not a table or field of a study (did you mean "
+                                      "sessions?)"),
+    ('[[sessions]]\nfolder = "P01"\n[[sessions]]\nfolder = "P01/"\n', "listed twice"),
+    ('title = "empty"\n', "no [[sessions]]"),
+    ('[[sessions]]\nfolde = "P01"\n', "folde: not a field here (did you mean folder?)"),
+    ('[[sessions]]\nfolder = "P01"\n[[annotators]]\nname = "a"\n[[assignments]]\n'
+     'session = "P01"\nannotator = "a"\n[[assignments]]\nsession = "P01"\nannotator = "a"\n',
+     "the same as assignments[0]"),
+])
+def test_a_study_file_names_what_it_should_refuse(tmp_path, text, words):
+    d = _study(tmp_path, text.replace("{outside}", str(tmp_path / "outside" / "P03")))
+    for cmd in (("study", d), ("export", "--study", d, "-o", tmp_path / "t.csv")):
+        r = _run(*cmd)
+        assert r.returncode == 2, (cmd, r.stdout, r.stderr)
+        assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "t.csv").exists()
+
+
+def test_study_json_is_strict_json(tmp_path):
+    import json
+
+    d = _study(tmp_path, '[[sessions]]\nfolder = "P01"\n[[annotators]]\nname = "keyer"\n'
+                         '[[assignments]]\nsession = "P01"\nannotator = "keyer"\n')
+    r = _run("study", d, "--json")
+    assert r.returncode == 0, r.stderr
+    json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"{c} in --json"))

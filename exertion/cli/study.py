@@ -23,15 +23,14 @@ def study(study_dir, as_json):
     except InputError as e:
         ag, why = None, str(e)
     if as_json:
-        import json
+        from exertion.cli.params import to_json
 
-        click.echo(json.dumps({"study": str(s.folder), "title": s.title, "assignments": [
+        click.echo(to_json({"study": str(s.folder), "title": s.title, "assignments": [
             {"session": p.session, "annotator": p.annotator, "kind": p.kind,
              "pose_set": p.pose_set, "share": {k: round(v, 3) for k, v in p.share.items()},
              "keys": p.keys, "modified": p.modified, "done": p.done} for p in rows],
             "agreement": None if ag is None else {
-                k: {m: round(v, 4) for m, v in r.items()} for k, r in ag.rows.items()}},
-            indent=1))
+                k: {m: round(v, 4) for m, v in r.items()} for k, r in ag.rows.items()}}))
         return
     done = sum(p.done for p in rows)
     click.echo(f"{s.title or s.folder}: {len(s.sessions)} sessions, {len(s.annotators)} "

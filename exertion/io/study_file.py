@@ -17,6 +17,7 @@ Every problem is reported at once, each naming ``study.toml`` and the field.
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +48,18 @@ class Study:
         return self.folder / name
 
 
+KEYS = ("title", "sessions", "annotators", "assignments")
+
+
+def _unknown_fields(problems: list, where: str, table: dict, fields) -> None:
+    for k in table:
+        if k not in fields:
+            near = difflib.get_close_matches(k, fields, n=1)
+            problems.append(f"{where}.{k}: not a field here"
+                            + (f" (did you mean {near[0]}?)" if near else
+                               f" (fields: {', '.join(fields)})"))
+
+
 def load_study(folder) -> Study:
     folder = Path(folder)
     path = folder / STUDY_FILE
@@ -58,6 +71,12 @@ def load_study(folder) -> Study:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: not valid TOML: {e}") from None
     problems = []
+    for key in data:
+        if key not in KEYS:
+            near = difflib.get_close_matches(key, KEYS, n=1)
+            problems.append(f"{STUDY_FILE}: {key}: not a table or field of a study"
+                            + (f" (did you mean {near[0]}?)" if near else
+                               f" (it has {', '.join(KEYS)})"))
 
     def table_list(key):
         v = data.get(key, [])
@@ -67,22 +86,43 @@ def load_study(folder) -> Study:
         return v
 
     study = Study(folder, str(data.get("title", "")))
+    home = folder.resolve()
+    seen: dict = {}
     for i, s in enumerate(table_list("sessions")):
         name = s.get("folder")
+        where = f"{STUDY_FILE}: sessions[{i}].folder"
+        _unknown_fields(problems, f"{STUDY_FILE}: sessions[{i}]", s, ("folder",))
         if not isinstance(name, str) or not name:
-            problems.append(f"{STUDY_FILE}: sessions[{i}].folder: expected a folder name")
+            problems.append(f"{where}: expected a folder name")
+        elif Path(name).is_absolute() or ".." in Path(name).parts or \
+                not (folder / name).resolve().is_relative_to(home):
+            problems.append(f"{where}: {name}: outside the study folder (a study holds its "
+                            "sessions: a folder name inside it)")
         elif not (folder / name / "session.toml").is_file():
-            problems.append(f"{STUDY_FILE}: sessions[{i}].folder: {name}: no session there")
+            problems.append(f"{where}: {name}: no session there")
+        elif (folder / name).resolve() in seen:
+            problems.append(f"{where}: {name}: listed twice (also sessions"
+                            f"[{seen[(folder / name).resolve()]}])")
         else:
+            seen[(folder / name).resolve()] = i
             study.sessions.append(name)
+    if not problems and not study.sessions:
+        problems.append(f"{STUDY_FILE}: no [[sessions]]: a study lists at least one session "
+                        "folder")
     for i, a in enumerate(table_list("annotators")):
         name = a.get("name")
+        _unknown_fields(problems, f"{STUDY_FILE}: annotators[{i}]", a, ("name",))
         if not isinstance(name, str) or not name:
             problems.append(f"{STUDY_FILE}: annotators[{i}].name: expected a name")
+        elif name in study.annotators:
+            problems.append(f"{STUDY_FILE}: annotators[{i}].name: {name!r} listed twice")
         else:
             study.annotators.append(name)
+    given = {}
     for i, a in enumerate(table_list("assignments")):
         where = f"{STUDY_FILE}: assignments[{i}]"
+        _unknown_fields(problems, where, a, ("session", "annotator", "kind", "pose_set",
+                                             "blind"))
         s, who, kind = a.get("session"), a.get("annotator"), a.get("kind", "keys")
         if s not in study.sessions:
             problems.append(f"{where}.session: {s!r} is not one of the study's sessions")
@@ -102,8 +142,13 @@ def load_study(folder) -> Study:
         if not isinstance(blind, bool):
             problems.append(f"{where}.blind: expected true or false")
             continue
-        study.assignments.append(Assignment(s, who, kind, pose_set if kind == "poses" else None,
-                                            blind))
+        item = Assignment(s, who, kind, pose_set if kind == "poses" else None, blind)
+        same = (item.session, item.annotator, item.kind, item.pose_set)
+        if same in given:
+            problems.append(f"{where}: the same as assignments[{given[same]}]")
+            continue
+        given[same] = i
+        study.assignments.append(item)
     if problems:
         raise InputError("; ".join(problems[:5]) + (f" (and {len(problems) - 5} more)"
                                                      if len(problems) > 5 else ""))
