@@ -48,7 +48,7 @@ class Study:
         return self.folder / name
 
 
-KEYS = ("title", "sessions", "annotators", "assignments")
+KEYS = ("title", "generated", "sessions", "annotators", "assignments")
 
 
 def _unknown_fields(problems: list, where: str, table: dict, fields) -> None:
