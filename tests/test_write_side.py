@@ -356,3 +356,87 @@ def test_info_check_and_export_see_unsaved_journal_edits(capsys, keyed, tmp_path
     t = pd.read_csv(tmp_path / "t.csv")
     late = t[t.video_time_s >= 170.0]
     assert np.allclose(late.brows.iloc[:3 * 30:30], 0.9)
+
+
+def _with_camera_and_avatar(d):
+    """A session with a second camera and a remembered .gltf avatar."""
+    shutil.copy(d / "video.mp4", d / "side.mp4")
+    (d / "avatars").mkdir()
+    (d / "avatars" / "me.gltf").write_text(json.dumps({
+        "asset": {"version": "2.0"}, "images": [{"uri": "skin%20tex.png"}],
+        "buffers": [{"uri": "me.bin", "byteLength": 4}]}))
+    text = (d / "session.toml").read_text()
+    text = text.replace("[media]", '[media]\n', 1)
+    text += '\n[[media.cameras]]\nname = "side"\nfile = "side.mp4"\n' \
+            '\n[avatar]\nhead = "avatars/me.gltf"\n'
+    (d / "session.toml").write_text(text)
+    assert load_session(d).cameras[0].file == d / "side.mp4"
+    return d
+
+
+@pytest.mark.parametrize("target", ["side.mp4", "avatars/me.gltf", "avatars/skin tex.png",
+                                    "avatars/me.bin"])
+def test_outputs_never_land_on_cameras_avatars_or_their_textures(capsys, sample, target):
+    from exertion.io.guard import check_output
+
+    d = _with_camera_and_avatar(sample)
+    with pytest.raises(Exception) as e:
+        check_output(d / target)
+    assert "the session's own" in str(e.value), e.value
+
+
+def test_preview_render_onto_a_camera_is_refused_and_anim_onto_the_avatar(capsys, sample):
+    d = _with_camera_and_avatar(sample)
+    bvh = shared("motion/cmu-01_01-jumps.bvh")
+    before = (d / "side.mp4").read_bytes()
+    code, _, err = cli(capsys, "preview", bvh, "--age", "30", "--sex", "f", "--height", "1.7",
+                       "--weight", "60", "--training-level", "5", "--render", d / "side.mp4")
+    assert code == 2 and "the session's own side.mp4" in _one_line(err)
+    assert (d / "side.mp4").read_bytes() == before
+    code, _, err = cli(capsys, "anim", d, "--annotator", "keyer", "-o", d / "avatars" / "me.gltf")
+    assert code == 2 and "the session's own me.gltf" in _one_line(err)
+
+
+def test_a_studys_own_file_is_never_an_output(capsys, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "study"
+    r = subprocess.run([sys.executable, "-m", "exertion.samples.study", str(out),
+                        "--participants", "1"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    before = (out / "study.toml").read_bytes()
+    code, _, err = cli(capsys, "export", "--study", out, "-o", out / "study.toml")
+    assert code == 2 and "the study's own study.toml" in _one_line(err)
+    assert (out / "study.toml").read_bytes() == before
+    code, _, err = cli(capsys, "agree", "--study", out, "-o", out)
+    assert code == 2 and "holds the study" in _one_line(err)
+
+
+def test_a_killed_preview_render_leaves_the_old_video_whole(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import av
+
+    bvh = shared("motion/cmu-01_01-jumps.bvh")
+    target = tmp_path / "take.mp4"
+    shutil.copy(SAMPLES / "cardio" / "video.mp4", target)
+    before = target.read_bytes()
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    p = subprocess.Popen([sys.executable, "-m", "exertion", "preview", str(bvh), "--age", "30",
+                          "--sex", "f", "--height", "1.7", "--weight", "60",
+                          "--training-level", "5", "--render", str(target)], env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    end = time.monotonic() + 120
+    while time.monotonic() < end and not list(tmp_path.glob(".take.mp4.*.tmp")):
+        time.sleep(0.1)                              # rendering has begun
+    time.sleep(1.0)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert target.read_bytes() == before             # the old video, whole
+    with av.open(str(target)) as c:
+        assert c.streams.video[0].frames > 0

@@ -291,16 +291,10 @@ def grab_rgb(widget) -> np.ndarray:
     return buf.reshape(h, img.bytesPerLine())[:, :3 * w].reshape(h, w, 3).copy()
 
 
-def render_video(window: PreviewWindow, path, fps: float = 30.0, app=None,
-                 progress=None) -> int:
-    """The window's view, frame by frame, as H.264 (PyAV); returns frames."""
+def _encode(window, out, n, size, fps, app, progress, HeadRenderer) -> int:
+    """Every frame of the window into the opened container ``out``."""
     import av
 
-    from exertion.viewer.render import HeadRenderer
-
-    n = int(np.floor(window.duration * fps + 1e-9)) + 1
-    size = window.face.target_size()
-    out = av.open(str(path), "w")
     frames = 0
     try:
         with HeadRenderer(window.head, max(size[1], 64), max(size[1], 64), samples=4) as r:
@@ -327,6 +321,23 @@ def render_video(window: PreviewWindow, path, fps: float = 30.0, app=None,
                 out.mux(packet)
     finally:
         out.close()
+    return frames
+
+
+def render_video(window: PreviewWindow, path, fps: float = 30.0, app=None,
+                 progress=None) -> int:
+    """The window's view, frame by frame, as H.264 (PyAV), written beside
+    ``path`` and renamed over it when whole; returns frames."""
+    import av
+
+    from exertion.io.atomic import atomic_output
+    from exertion.viewer.render import HeadRenderer
+
+    n = int(np.floor(window.duration * fps + 1e-9)) + 1
+    size = window.face.target_size()
+    with atomic_output(path) as tmp:          # killed part way: the old file stays whole
+        frames = _encode(window, av.open(str(tmp), "w", format="mp4"), n, size, fps, app,
+                         progress, HeadRenderer)
     return frames
 
 

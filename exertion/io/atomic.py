@@ -7,6 +7,7 @@ target, then fsync the folder so the rename itself is durable.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -62,6 +63,28 @@ def _set_mode(fd: int, path: Path) -> None:
         os.umask(umask)
         mode = 0o666 & ~umask
     os.fchmod(fd, mode)
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike):
+    """For writers that need a file name (a video encoder): yields a
+    temporary path beside ``path``; when the block ends, the finished file
+    is made durable and renamed over ``path``. Killed or failed part way,
+    ``path`` is as it was (the temporary is removed, or left for
+    ``remove_stale_temporaries``)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
+    try:
+        _set_mode(fd, path)
+        os.close(fd)
+        yield Path(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        discard(tmp)
+        raise
+    fsync_folder(path.parent)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
