@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import sys
 import time
 
@@ -12,6 +11,9 @@ import numpy as np
 from exertion.cli.model import BUNDLED, person_options, predict_person, variation_options
 from exertion.cli.params import Number
 from exertion.errors import InputError
+from exertion.io.live import UdpOut
+
+MAX_SUBJECT = 255      # bytes of a Live Link subject name (a packet stays one datagram)
 
 
 @click.command()
@@ -62,6 +64,9 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
                                   parse_address, shape_values, stream_names)
     from exertion.pacing import Pacer
 
+    if len(subject.encode("utf-8")) > MAX_SUBJECT:
+        raise click.BadParameter(f"at most {MAX_SUBJECT} bytes (a Live Link subject name)",
+                                 param_hint="--subject")
     if sum(x is not None for x in (motion_file, power_from, motion_from)) > 1:
         raise click.UsageError("give one of MOTION.bvh, --power-from and --motion-from")
     if motion_from is not None:
@@ -98,10 +103,7 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
                          f"({', '.join(channels)}) has a name there")
     encoder = VmcEncoder(shape_names)
     arkit = shape_array({c: curves[:, i] for i, c in enumerate(channels)})
-    try:
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    except OSError as e:
-        raise InputError(f"cannot open a UDP socket: {e}") from None
+    sock = UdpOut(lambda line: click.echo(line, err=True))
     if model_dir is None:
         click.echo(BUNDLED, err=True)
     where = ", ".join(f"{k} {h}:{p}" for k, (h, p) in targets)
@@ -111,7 +113,6 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
     tty = sys.stderr.isatty()
     i = 0
     last_status = time.perf_counter()
-    errors = 0
     try:
         while loop or i < n:
             frame = i % n
@@ -124,10 +125,7 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
                     data = encoder.bundle([row[k] for k in shape_names])
                 else:
                     data = livelink_packet(arkit[frame], i, fps, subject)
-                try:
-                    sock.sendto(data, addr)
-                except OSError:
-                    errors += 1     # nobody listening yet (ICMP refused): keep going
+                sock.send(data, addr)       # nobody listening yet: counted, keeps going
             i += 1
             now = time.perf_counter()
             if tty and now - last_status > 0.5:
@@ -142,7 +140,8 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
     if tty:
         sys.stderr.write("\n")
     click.echo(f"{pacer.sent} frames sent, {pacer.rate():.1f}/s (asked {fps * speed:.4g}), "
-               f"{pacer.late} late" + (f", {errors} not delivered" if errors else ""), err=True)
+               f"{pacer.late} late" + (f", {sock.errors} not delivered" if sock.errors else ""),
+               err=True)
 
 
 def _crowd(characters, model_dir, expressivity, training_level, age, sex, height, weight,
@@ -190,7 +189,7 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
     except OSError as e:
         raise InputError(f"--motion-from {motion_from}: cannot listen there ({e.strerror})") \
             from None
-    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    out = UdpOut(lambda line: click.echo(line, err=True))
     click.echo(f"listening on {host}:{rx.port} for a VMC performer's bones; face to "
                f"{', '.join(str(a) for a in (vmc_addr, ll_addr) if a)}", err=True)
     poses = sent = 0
@@ -212,10 +211,10 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
                 values = dict(zip(model.channels, w))
                 if vmc_addr is not None:
                     row = shape_values(name_map, values)
-                    out.sendto(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
+                    out.send(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
                 if ll_addr is not None:
-                    out.sendto(livelink_packet(shape_array(values), sent, 1.0 / dt, subject),
-                               ll_addr)
+                    out.send(livelink_packet(shape_array(values), sent, 1.0 / dt, subject),
+                             ll_addr)
                 sent += 1
     except KeyboardInterrupt:
         pass
@@ -224,7 +223,11 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
         out.close()
     for note in power.notes:
         click.echo(f"  {note}", err=True)
-    click.echo(f"{poses} poses received, {sent} faces sent", err=True)
+    click.echo(f"{poses} poses received, {sent} faces sent"
+               + (f", {rx.dropped} malformed packets dropped" if rx.dropped else "")
+               + (f", {rx.bad_values} messages with numbers that are no pose left out"
+                  if rx.bad_values else "")
+               + (f", {out.errors} not delivered" if out.errors else ""), err=True)
 
 
 def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, subject,
@@ -239,6 +242,7 @@ def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, su
     if not power_from.startswith("osc://"):
         raise InputError(f"--power-from {power_from}: expected osc://[HOST]:PORT")
     host, port = parse_address(power_from[len("osc://"):], 0, "--power-from")
+    name_map = stream_names(names)                 # a bad names file: one line, before listening
     model, crowd = _crowd(characters, model_dir, expressivity, training_level, age, sex,
                           height, weight, rcn0)
     try:
@@ -248,12 +252,11 @@ def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, su
             from None
     vmc_addr = parse_address(vmc, VMC_PORT, "--vmc") if vmc else None
     ll_addr = parse_address(livelink, LIVELINK_PORT, "--livelink") if livelink else None
-    name_map = stream_names(names)
     shape_names = list(shape_values(name_map, {c: 0.5 for c in model.channels}))
     encoder = VmcEncoder(shape_names)
     width = len(str(characters - 1))
     subjects = [f"{subject}{k:0{width}d}" for k in range(characters)]
-    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    out = UdpOut(lambda line: click.echo(line, err=True))
     click.echo(f"listening on {host}:{link.sock.getsockname()[1]} for /exertion/power "
                f"({characters} characters, {rate:g} Hz); channels {', '.join(model.channels)}",
                err=True)
@@ -274,10 +277,10 @@ def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, su
             cols = {c: w[:, i] for i, c in enumerate(model.channels)}
             if vmc_addr is not None:
                 row = shape_values(name_map, {c: v[0] for c, v in cols.items()})
-                out.sendto(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
+                out.send(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
             if ll_addr is not None:
                 for row in livelink_packets(shape_array(cols), tick, rate, subjects):
-                    out.sendto(row.tobytes(), ll_addr)
+                    out.send(row.tobytes(), ll_addr)
             tick += 1
     except KeyboardInterrupt:
         pass
@@ -285,7 +288,9 @@ def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, su
         link.close()
         out.close()
     click.echo(f"{tick} ticks for {characters} characters, {pacer.rate():.1f}/s (asked "
-               f"{rate:g}), {pacer.late} late", err=True)
+               f"{rate:g}), {pacer.late} late"
+               + (f", {link.dropped} malformed packets dropped" if link.dropped else "")
+               + (f", {out.errors} not delivered" if out.errors else ""), err=True)
 
 
 COMMANDS = [live]

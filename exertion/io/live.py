@@ -12,6 +12,7 @@ frame costs a float per shape: 1000 characters fit in a 60 Hz frame.
 
 from __future__ import annotations
 
+import socket
 import struct
 from fractions import Fraction
 from pathlib import Path
@@ -48,6 +49,10 @@ def stream_names(kind: str) -> dict[str, list[tuple[str, float]]]:
                 isinstance(w, (int, float)) and not isinstance(w, bool)
                 for w in names.values()):
             raise InputError(f"{path}: names.{channel}: expected {{ name = weight, ... }}")
+        bad = [n for n, w in names.items() if not (np.isfinite(w) and abs(w) <= 100)]
+        if bad:
+            raise InputError(f"{path}: names.{channel}.{bad[0]}: {names[bad[0]]} is not a "
+                             "weight (a finite number, at most 100 either way)")
         out[channel] = [(str(n), float(w)) for n, w in names.items()]
     return out
 
@@ -149,10 +154,24 @@ def livelink_packets(values: np.ndarray, frame: int, fps: float,
 
 
 def parse_address(text: str, default_port: int, what: str) -> tuple[str, int]:
-    """``HOST:PORT``, ``HOST``, ``:PORT`` -> (host, port)."""
+    """``HOST:PORT``, ``HOST``, ``:PORT``, ``[IPv6]:PORT``, ``[IPv6]`` -> (host, port)."""
+    if text.startswith("["):
+        inside, close, rest = text[1:].partition("]")
+        if not close or (rest and not rest.startswith(":")):
+            raise InputError(f"{what} {text}: expected [IPv6 address]:PORT")
+        host, port = inside, rest[1:] if rest else str(default_port)
+        if not host:
+            raise InputError(f"{what} {text}: expected [IPv6 address]:PORT")
+        return _port(host, port, text, what)
     host, sep, port = text.rpartition(":")
     if not sep:
         host, port = text, str(default_port)
+    elif ":" in host:                     # a bare IPv6 address: no port given
+        host, port = text, str(default_port)
+    return _port(host or "127.0.0.1", port, text, what)
+
+
+def _port(host: str, port: str, text: str, what: str) -> tuple[str, int]:
     try:
         p = int(port)
         if not 0 < p < 65536:
@@ -160,4 +179,46 @@ def parse_address(text: str, default_port: int, what: str) -> tuple[str, int]:
     except ValueError:
         raise InputError(f"{what} {text}: expected HOST:PORT with a port from 1 to 65535") \
             from None
-    return host or "127.0.0.1", p
+    return host, p
+
+
+class UdpOut:
+    """UDP datagrams to a stream's targets: one socket per address family
+    (IPv4 ones may broadcast). A target that cannot be sent to (nobody
+    listening, no route, a message too long) costs a count and, the first
+    time, one line through ``say``; never the stream."""
+
+    def __init__(self, say=None):
+        self.say = say
+        self.socks: dict[int, socket.socket] = {}
+        self.failed: dict[tuple, int] = {}
+
+    def _sock(self, host: str) -> socket.socket:
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        sock = self.socks.get(family)
+        if sock is None:
+            sock = socket.socket(family, socket.SOCK_DGRAM)
+            if family == socket.AF_INET:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
+            self.socks[family] = sock
+        return sock
+
+    def send(self, data: bytes, addr: tuple[str, int]) -> bool:
+        try:
+            self._sock(addr[0]).sendto(data, addr)
+            return True
+        except OSError as e:
+            n = self.failed.get(addr, 0)
+            self.failed[addr] = n + 1
+            if n == 0 and self.say is not None:
+                self.say(f"cannot send to {addr[0]}:{addr[1]} ({e.strerror or e}); "
+                         "counted, still trying")
+            return False
+
+    @property
+    def errors(self) -> int:
+        return sum(self.failed.values())
+
+    def close(self) -> None:
+        for s in self.socks.values():
+            s.close()

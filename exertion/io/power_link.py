@@ -18,37 +18,43 @@ import struct
 
 import numpy as np
 
+from exertion.io import osc
 from exertion.io.live import _osc_string
+
+
+MAX_POWER_W = 1e5       # a character's power above this is no body's (refused, counted)
 
 
 def parse_power(dgram: bytes, power: np.ndarray) -> tuple[bool, bool]:
     """Apply a datagram's power messages to ``power`` (in place); returns
-    (any power given, hello asked). Anything else is ignored."""
-    from pythonosc.osc_packet import OscPacket, ParseError
-
-    try:
-        messages = OscPacket(dgram).messages
-    except (ParseError, ValueError, IndexError, struct.error):
-        return False, False
+    (any power given, hello asked). Anything else is ignored; a packet that
+    is not well-formed OSC raises ``osc.OscError``, and a value that is not a
+    power (NaN, infinite, beyond MAX_POWER_W) is left out; a negative one is 0."""
     got = hello = False
-    for m in messages:
-        msg = m.message
-        if msg.address == "/exertion/hello":
+    for address, args in osc.messages(dgram):
+        if address == "/exertion/hello":
             hello = True
-        if msg.address != "/exertion/power":
+        if address != "/exertion/power":
             continue
-        args = list(msg.params)
-        if len(args) == 2 and isinstance(args[0], int) and isinstance(args[1], (int, float)):
-            k = args[0]
-            if 0 <= k < len(power) and np.isfinite(args[1]):
-                power[k] = max(float(args[1]), 0.0)
+        nums = [a for a in args if isinstance(a, (int, float)) and not isinstance(a, bool)]
+        if len(nums) != len(args) or not args:
+            continue
+        if len(args) == 2 and isinstance(args[0], int):
+            k, v = args[0], float(args[1])
+            if 0 <= k < len(power) and _is_power(v):
+                power[k] = max(v, 0.0)
                 got = True
-        elif args and all(isinstance(a, (int, float)) for a in args):
+        else:
             v = np.asarray(args[:len(power)], float)
-            ok = np.isfinite(v)
+            ok = np.isfinite(v) & (np.abs(v) <= MAX_POWER_W)
             power[:len(v)][ok] = np.maximum(v[ok], 0.0)
-            got = True
+            got = got or bool(ok.any())
     return got, hello
+
+
+def _is_power(v: float) -> bool:
+    """A number a power can be (negative ones count as 0: the body gives no work back)."""
+    return bool(np.isfinite(v)) and abs(v) <= MAX_POWER_W
 
 
 def channels_message(channels) -> bytes:
@@ -75,11 +81,15 @@ class PowerLink:
 
     def __init__(self, host: str, port: int, characters: int, reply=None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # room for a burst of datagrams (the system may grant less): a flood
+        # of junk should not push out the game's power
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind((host, port))
         self.sock.setblocking(False)
         self.power = np.zeros(characters)
         self.reply = reply
         self.heard = False
+        self.dropped = 0            # malformed packets
 
     def poll(self) -> bool:
         """Read every waiting datagram; True when a hello was asked."""
@@ -91,7 +101,11 @@ class PowerLink:
                 return hello
             except OSError:
                 return hello
-            got, asked = parse_power(data, self.power)
+            try:
+                got, asked = parse_power(data, self.power)
+            except osc.OscError:
+                self.dropped += 1            # malformed: dropped, counted, never fatal
+                continue
             if got or asked:
                 if self.reply is None or not self.heard:
                     self.answer_to = self.reply or addr

@@ -14,11 +14,11 @@ speed and spin).
 from __future__ import annotations
 
 import socket
-import struct
 import time
 
 import numpy as np
 
+from exertion.io import osc
 from exertion.io.bvh import Joint, Motion
 
 # Unity's HumanBodyBones: bone -> parent (the body; fingers are left out)
@@ -51,13 +51,25 @@ class Pose:
         self.time: float | None = None
 
 
-def _parse(dgram: bytes):
-    from pythonosc.osc_packet import OscPacket, ParseError
+MAX_POSITION_M = 1000.0     # a bone or root farther than this from the origin is no body
 
+
+def _pose_values(args):
+    """(position, unit quaternion) of a Bone/Root message, or None when its
+    numbers are not a pose: not finite, too far, or a quaternion of zero
+    length."""
     try:
-        return [m.message for m in OscPacket(dgram).messages]
-    except (ParseError, ValueError, IndexError, struct.error):
-        return []
+        p = np.array(args[1:4], float)
+        q = np.array(args[4:8], float)
+    except (TypeError, ValueError):
+        return None
+    if p.shape != (3,) or q.shape != (4,) or not (np.all(np.isfinite(p)) and
+                                                   np.all(np.isfinite(q))):
+        return None
+    n = float(np.linalg.norm(q))
+    if not (1e-6 < n < 1e6) or np.any(np.abs(p) > MAX_POSITION_M):
+        return None
+    return p, q / n
 
 
 class VmcReceiver:
@@ -74,6 +86,8 @@ class VmcReceiver:
         self.sock.setblocking(False)
         self.clock = clock
         self._pose = Pose()
+        self.dropped = 0            # malformed packets, dropped
+        self.bad_values = 0         # messages whose numbers are no pose (NaN, zero quaternion)
 
     @property
     def port(self) -> int:
@@ -87,23 +101,30 @@ class VmcReceiver:
             except (BlockingIOError, InterruptedError, OSError):
                 return done
             bones = False
-            for m in _parse(data):
-                a, args = m.address, list(m.params)
+            try:
+                msgs = osc.messages(data)
+            except osc.OscError:
+                self.dropped += 1            # malformed: dropped, counted, never fatal
+                continue
+            for a, args in msgs:
                 if a in ("/VMC/Ext/Bone/Pos", "/VMC/Ext/Root/Pos") and len(args) >= 8:
-                    try:
-                        p = np.array(args[1:4], float)
-                        q = np.array(args[4:8], float)
-                    except (TypeError, ValueError):
+                    got = _pose_values(args)
+                    if got is None or not isinstance(args[0], str):
+                        self.bad_values += 1
                         continue
-                    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
-                        continue
+                    p, q = got
                     if a == "/VMC/Ext/Root/Pos":
                         self._pose.root, self._pose.root_q = p, q
                     elif args[0] in UNITY_PARENT:
-                        self._pose.bones[str(args[0])] = (p, q)
+                        self._pose.bones[args[0]] = (p, q)
                         bones = True
-                elif a == "/VMC/Ext/T" and args and isinstance(args[0], (int, float)):
-                    self._pose.time = float(args[0])
+                elif a == "/VMC/Ext/T" and args and isinstance(args[0], (int, float)) \
+                        and not isinstance(args[0], bool):
+                    t = float(args[0])
+                    if np.isfinite(t) and abs(t) < 1e9:
+                        self._pose.time = t
+                    else:
+                        self.bad_values += 1
                 elif a == "/VMC/Ext/OK" and bones:
                     bones = False
                     done.append(self._finish())

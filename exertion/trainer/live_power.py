@@ -32,6 +32,7 @@ class LivePower:
         self.window_s = window_s
         self.poses: list = []
         self.skeleton = None
+        self.bones: set[str] = set()     # the skeleton's bones, fixed by the first poses
         self.notes: list[str] = []
         # the derivative filters' module takes half a second to import: here,
         # before the performer starts, not on the first pose (which it would delay)
@@ -39,6 +40,12 @@ class LivePower:
 
     def push(self, pose) -> tuple[float, float]:
         """(power W at this pose, seconds since the previous pose)."""
+        if self.skeleton is not None:
+            # the skeleton is fixed by the first poses: a bone that first
+            # appears later is left out (it would change the joints mid-stream)
+            pose.bones = {b: v for b, v in pose.bones.items() if b in self.bones}
+            if not all(b in pose.bones for b in self.bones):
+                return 0.0, 0.0              # a pose missing a bone of the skeleton: skipped
         self.poses.append(pose)
         t = np.array([p.time for p in self.poses])
         while len(self.poses) > 8 and t[-1] - t[1] >= self.window_s:
@@ -52,6 +59,9 @@ class LivePower:
         if self.skeleton is None:
             self.skeleton = map_skeleton(motion)
             self.notes = list(self.skeleton.notes)
+            self.bones = {j.name for j in motion.joints}
+            for p in self.poses:             # the window's poses hold the same bones
+                p.bones = {b: v for b, v in p.bones.items() if b in self.bones}
         e = energies(motion, self.height_m, self.weight_kg, self.sex, self.loads,
                      skeleton=self.skeleton)
         total = sum(e.pe[n] + e.ke_t[n] + e.ke_r[n] for n in e.pe)
