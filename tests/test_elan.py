@@ -112,3 +112,63 @@ def test_the_elan_reader_raises_only_its_own_errors(tmp_path):
         except ExertionError as e:
             assert "\n" not in str(e)
     run_one()
+
+
+def _raw_eaf(path, spans, tier="exercises"):
+    """An .eaf written by hand (pympi refuses to make the hostile ones)."""
+    from xml.sax.saxutils import escape
+
+    slots, anns = [], []
+    for k, (a, b, v) in enumerate(spans):
+        slots += [f'<TIME_SLOT TIME_SLOT_ID="ts{2 * k}" TIME_VALUE="{a}"/>',
+                  f'<TIME_SLOT TIME_SLOT_ID="ts{2 * k + 1}" TIME_VALUE="{b}"/>']
+        anns.append(f'<ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a{k}" '
+                    f'TIME_SLOT_REF1="ts{2 * k}" TIME_SLOT_REF2="ts{2 * k + 1}">'
+                    f'<ANNOTATION_VALUE>{escape(v)}</ANNOTATION_VALUE>'
+                    '</ALIGNABLE_ANNOTATION></ANNOTATION>')
+    path.write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n<ANNOTATION_DOCUMENT AUTHOR="t" '
+        'DATE="2026-01-01T00:00:00+00:00" FORMAT="3.0" VERSION="3.0" '
+        'xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" '
+        'xsi:noNamespaceSchemaLocation="http://www.mpi.nl/tools/elan/EAFv3.0.xsd">'
+        '<HEADER MEDIA_FILE="" TIME_UNITS="milliseconds"/>'
+        f'<TIME_ORDER>{"".join(slots)}</TIME_ORDER>'
+        f'<TIER LINGUISTIC_TYPE_REF="default-lt" TIER_ID="{tier}">{"".join(anns)}</TIER>'
+        '<LINGUISTIC_TYPE GRAPHIC_REFERENCES="false" LINGUISTIC_TYPE_ID="default-lt" '
+        'TIME_ALIGNABLE="true"/></ANNOTATION_DOCUMENT>\n')
+    return path
+
+
+@pytest.mark.parametrize("spans,words", [
+    ([(5000, 2000, "backwards")], "ends (2 s) before it starts (5 s)"),
+    ([(1000, 10 ** 400, "forever")], "digits): spans lie from 0 to 24 h"),
+    ([(1000, 10 ** 20, "far")], "spans lie from 0 to 24 h"),
+    ([(1000, 900_000, "past the end")], "runs past the end of the session's video"),
+    ([(1000, 2000, "bell\x85")], "control character (U+0085)"),
+])
+def test_hostile_elan_spans_are_refused_in_one_line(strength, tmp_path, spans, words):
+    f = _raw_eaf(tmp_path / "x.eaf", spans)
+    before = (strength / "session.toml").read_text()
+    r = run("elan", "import", strength, f, "--replace")
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert (strength / "session.toml").read_text() == before
+
+
+def test_spans_of_no_length_are_left_out_and_said(strength, tmp_path):
+    f = _raw_eaf(tmp_path / "x.eaf", [(1000, 1000, "blip"), (2000, 4000, "walk")])
+    r = run("elan", "import", strength, f, "--replace")
+    assert r.returncode == 0, r.stderr
+    assert "1 span of no length left out (the first at 1 s)" in r.stderr
+    assert [e.name for e in load_session(strength).exercises] == ["walk"]
+
+
+def test_an_exercise_name_with_a_control_character_still_exports_well_formed(strength,
+                                                                             tmp_path):
+    from xml.etree import ElementTree
+
+    toml = strength / "session.toml"
+    toml.write_text(toml.read_text().replace('name = "', 'name = "\\u0007', 1))
+    r = run("elan", "export", strength, "-o", tmp_path / "x.eaf")
+    assert r.returncode == 0, r.stderr
+    ElementTree.parse(tmp_path / "x.eaf")                 # well-formed XML

@@ -61,7 +61,15 @@ def import_(session_dir, eaf, tier, kind, replace):
     from exertion.io.session_file import load_session, replace_exercises
 
     session = load_session(session_dir)
-    new = read_tier_as_exercises(eaf, tier, kind)
+    notes: list[str] = []
+    new = read_tier_as_exercises(eaf, tier, kind, notes)
+    duration = _video_duration(session)
+    if duration is not None:
+        late = [e for e in new if e.end_s > duration + LATE_S]
+        if late:
+            e = late[0]
+            raise InputError(f"{eaf}: {e.name!r} ({e.start_s:g}-{e.end_s:g} s) runs past the "
+                             f"end of the session's video ({duration:.3f} s)")
     keep = [] if replace else list(session.exercises)
     for e in new:
         for k in keep:
@@ -72,6 +80,19 @@ def import_(session_dir, eaf, tier, kind, replace):
     replace_exercises(session_dir, sorted(keep + new, key=lambda e: e.start_s))
     click.echo(f"{Path(session_dir) / 'session.toml'}: {len(new)} exercises from {eaf}"
                + (" (the old ones replaced)" if replace else ""))
+    for n in notes:
+        click.echo(f"warning: {n}", err=True)
+
+
+LATE_S = 1.0        # an exercise may end this far past the video's last frame
+
+
+def _video_duration(session) -> float | None:
+    if session.video is None:
+        return None
+    from exertion.io.inspect import video_info
+
+    return video_info(session).duration_s
 
 
 COMMANDS = [elan]

@@ -11,10 +11,18 @@ as in session.toml; each pose set is a tier of one-frame spans
 
 from __future__ import annotations
 
+import unicodedata
 from pathlib import Path
 
 from exertion.errors import InputError
 from exertion.session import Exercise
+
+
+def plain(text: str) -> str:
+    """``text`` with the characters XML 1.0 cannot hold (control characters)
+    as spaces: an .eaf stays well-formed whatever a session's names hold."""
+    return "".join(" " if (unicodedata.category(c) == "Cc" and c not in "\t\n\r")
+                   or unicodedata.category(c) == "Cs" else c for c in text)
 
 
 def _ms(t: float) -> int:
@@ -35,7 +43,7 @@ def write_eaf(path, session, tracks: dict, annotator: str, frame_rate: float,
         eaf.add_linked_file(rel, relpath=rel, mimetype="video/mp4")
     eaf.add_tier("exercises")
     for e in session.exercises:
-        eaf.add_annotation("exercises", _ms(e.start_s), _ms(e.end_s), e.name)
+        eaf.add_annotation("exercises", _ms(e.start_s), _ms(e.end_s), plain(e.name))
     for name, times in (pose_sets or {}).items():
         tier = f"poses:{name}"
         eaf.add_tier(tier)
@@ -54,9 +62,21 @@ def write_eaf(path, session, tracks: dict, annotator: str, frame_rate: float,
     return Path(path)
 
 
-def read_tier_as_exercises(path, tier: str | None, kind: str) -> list[Exercise]:
+MAX_MS = 24 * 3_600_000      # a session of at most a day
+
+
+def _shown_ms(t: int) -> str:
+    text = str(t)
+    return f"{text[:12]}... ms ({len(text)} digits)" if len(text) > 15 else f"{t} ms"
+
+
+def read_tier_as_exercises(path, tier: str | None, kind: str,
+                           notes: list | None = None) -> list[Exercise]:
     """An ELAN tier's spans as exercises (their values are the names). With
-    no tier named, the file's only tier, or one called ``exercises``."""
+    no tier named, the file's only tier, or one called ``exercises``. A
+    span that ends before it starts, lies beyond a day, or is named with a
+    control character is refused in one line; a span of no length is left
+    out, said in ``notes``."""
     from pympi import Eaf
 
     import warnings
@@ -89,10 +109,29 @@ def read_tier_as_exercises(path, tier: str | None, kind: str) -> list[Exercise]:
     except Exception as e:   # time slots without times, references to nowhere ...
         raise InputError(f"{path}: tier {tier!r} cannot be read ({type(e).__name__}: "
                          f"{str(e)[:80]})") from None
+    empty = []
     for start, end, value in spans:
-        name = value.strip() or f"exercise {len(out) + 1}"
-        if end > start:
-            out.append(Exercise(start / 1000.0, end / 1000.0, name, kind))
+        where = f"{path}: tier {tier!r}, {value.strip()[:40]!r}"
+        for t in (start, end):
+            if not 0 <= t <= MAX_MS:
+                raise InputError(f"{where}: a time of {_shown_ms(t)}: spans lie from 0 to "
+                                 f"{MAX_MS // 3_600_000} h")
+        if end < start:
+            raise InputError(f"{where}: ends ({end / 1000:g} s) before it starts "
+                             f"({start / 1000:g} s)")
+        bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Cs", "Co", "Cn")
+                    and c not in "\t\n"), None)
+        if bad is not None:
+            raise InputError(f"{where}: its name holds a control character "
+                             f"(U+{ord(bad):04X}); name exercises in plain text")
+        name = " ".join(value.split()) or f"exercise {len(out) + 1}"
+        if end == start:
+            empty.append(start)
+            continue
+        out.append(Exercise(start / 1000.0, end / 1000.0, name, kind))
+    if empty and notes is not None:
+        notes.append(f"{path.name}: {len(empty)} span{'s' if len(empty) != 1 else ''} of no "
+                     f"length left out (the first at {empty[0] / 1000:g} s)")
     if not out:
         raise InputError(f"{path}: tier {tier!r} holds no spans")
     for a, b in zip(out, out[1:]):

@@ -57,6 +57,13 @@ def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
             fps, duration = v.fps, v.duration_s
         except InputError as e:
             problems.append(f"media.video: {e}")
+    if duration:
+        late = [e for e in session.exercises if e.end_s > duration + 1.0]
+        if late:
+            notes.append(f"exercises: {late[0].name!r} ends at {late[0].end_s:g} s, past the "
+                         f"video's end ({duration:.3f} s)"
+                         + (f"; {len(late) - 1} more" if len(late) > 1 else "")
+                         + ": no training rows there")
     if session.hr_log is not None:
         try:
             log = read_hr_log(session.hr_log, session.hr_format)

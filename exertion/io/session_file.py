@@ -182,6 +182,9 @@ def parse_session(data: dict, folder: Path, check_files: bool = True) -> Session
                    format_version=version, title=title)
 
 
+MAX_SESSION_S = 86400.0      # a session of at most a day
+
+
 def _exercises(c: Checker, items) -> list[Exercise]:
     if not isinstance(items, list):
         c.problem("exercises", f"expected a list of [[exercises]] tables, got {shown(items)}")
@@ -193,8 +196,8 @@ def _exercises(c: Checker, items) -> list[Exercise]:
             c.problem(f, f"expected a table, got {shown(e)}")
             continue
         c.unknown(e, _EXERCISE, f)
-        start = c.number(e, "start_s", f + ".start_s", lo=0)
-        end = c.number(e, "end_s", f + ".end_s", lo=0)
+        start = c.number(e, "start_s", f + ".start_s", lo=0, hi=MAX_SESSION_S)
+        end = c.number(e, "end_s", f + ".end_s", lo=0, hi=MAX_SESSION_S)
         name = c.string(e, "name", f + ".name")
         kind = c.string(e, "kind", f + ".kind", choices=EXERCISE_KINDS)
         load = c.number(e, "load_kg", f + ".load_kg", 0, 500, required=False, default=0.0)
