@@ -38,7 +38,7 @@ CASES = [
      "session.toml: sync.method: expected one of none, auto, manual, got 'guess'"),
     ("hr_offset_s = 2.5\n", "", "session.toml: sync.hr_offset_s: missing (required)"),
     ("end_s = 60\nname", "end_s = -1\nname",
-     "session.toml: exercises[0].end_s: expected a number of at least 0, got -1"),
+     "session.toml: exercises[0].end_s: expected a number from 0 to 86400, got -1"),
     ("end_s = 120", "end_s = 50",
      "session.toml: exercises[1].end_s: must be after start_s (60), got 50"),
     ('kind = "cardio"', 'kind = "yoga"',
