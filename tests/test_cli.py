@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from exertion import __version__
 from exertion.io.session_file import load_session
@@ -69,3 +70,17 @@ def test_info_reports_participant_log_sync_and_annotators(tmp_path):
     assert info["annotators"]["alice"]["keys"] == 5
     text = run("info", folder).stdout
     assert "annotator    alice: 5 keys" in text and "beep at 2.5000 s (manual)" in text
+
+
+@pytest.mark.parametrize("option", ["--smooth", "--peak-percentile"])
+@pytest.mark.parametrize("value", ["nan", "inf", "-1"])
+def test_assist_refuses_numbers_that_are_none_before_any_work(option, value):
+    import subprocess
+    import sys
+
+    from conftest import SAMPLES
+
+    r = subprocess.run([sys.executable, "-m", "exertion", "assist", str(SAMPLES / "cardio"),
+                        option, value], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and f"Invalid value for '{option}'" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -11,7 +11,7 @@ import click
 import numpy as np
 from tqdm import tqdm
 
-from exertion.cli.params import OutputPath
+from exertion.cli.params import Number, OutputPath
 from exertion.errors import ExertionError, InputError
 from exertion.io.atomic import atomic_write_text
 from exertion.io.guard import check_output
@@ -43,9 +43,9 @@ def _channels(text: str | None, session) -> list[str]:
 @click.option("-o", "--output", type=OutputPath((".csv",)), default=None,
               help="Also write the per-frame proposals (time, frame, one column per channel).")
 @click.option("--peak-percentile", default=99.0, show_default=True,
-              type=click.FloatRange(50, 100), help="The session's share that is full intensity.")
+              type=Number(50, 100, "%"), help="The session's share that is full intensity.")
 @click.option("--smooth", "smooth_s", default=0.2, show_default=True,
-              type=click.FloatRange(0, 2), help="Smoothing (Gaussian sigma, s).")
+              type=Number(0, 2, "s"), help="Smoothing (Gaussian sigma, s).")
 def assist(session, channels, layer, output, peak_percentile, smooth_s):
     """Propose keys from the participant's face (a face-landmark model inside
     the [assist] extra): mouth aperture and width, eye aperture (blinks
