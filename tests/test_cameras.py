@@ -100,3 +100,24 @@ def test_v_shows_the_camera_seeking_with_the_main_video_and_a_nudge_is_saved(qtb
         qtbot.waitUntil(lambda: w._shown_frame == 600, timeout=20000)
     finally:
         w.shutdown()
+
+
+def test_check_names_a_truncated_camera_and_one_outside_the_folder(tmp_path):
+    import subprocess
+    import sys
+
+    from conftest import SAMPLES
+
+    d = tmp_path / "cardio"
+    shutil.copytree(SAMPLES / "cardio", d)
+    (d / "side.mp4").write_bytes((d / "video.mp4").read_bytes()[:300000])      # cut short
+    outside = tmp_path / "elsewhere.mp4"
+    shutil.copy(d / "video.mp4", outside)
+    with open(d / "session.toml", "a") as f:
+        f.write(f'\n[[media.cameras]]\nname = "side"\nfile = "side.mp4"\n'
+                f'\n[[media.cameras]]\nname = "far"\nfile = "{outside}"\n')
+    r = subprocess.run([sys.executable, "-m", "exertion", "check", str(d)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2
+    assert "media.cameras[0] (side)" in r.stderr and "truncated" in r.stderr
+    assert "media.cameras[1] (far)" in r.stderr and "outside the session folder" in r.stderr

@@ -57,6 +57,18 @@ def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
             fps, duration = v.fps, v.duration_s
         except InputError as e:
             problems.append(f"media.video: {e}")
+    home = Path(session.folder).resolve()
+    for i, cam in enumerate(session.cameras):
+        where = f"media.cameras[{i}] ({cam.name})"
+        if not Path(cam.file).resolve().is_relative_to(home):
+            notes.append(f"{where}: {cam.file} lies outside the session folder: copy it in, "
+                         "or the session is incomplete wherever it is moved")
+        try:
+            with VideoSource(cam.file, prefetch=False, cache_mb=16) as v:
+                if not v.info.frame_count:
+                    problems.append(f"{where}: {cam.file.name}: no video frames")
+        except InputError as e:
+            problems.append(f"{where}: {e}")
     if duration:
         late = [e for e in session.exercises if e.end_s > duration + 1.0]
         if late:
