@@ -17,7 +17,7 @@ from exertion.viewer.gltf import load_gltf
 from exertion.viewer.head import HeadError
 from exertion.viewer.load import open_head
 from exertion.viewer.render import HeadRenderer
-from conftest import shared
+from conftest import SAMPLES, shared
 from gltf_maker import FACES, JAW, QUAD, UV, Maker, image_bytes, textured_quad
 from test_fuzz import FUZZ, mutated
 
@@ -491,3 +491,84 @@ def test_sizes_are_checked_against_the_file_before_allocating(tmp_path):
     Image.fromarray(big).save(buf, format="PNG")
     with pytest.raises(HeadError, match="too large|does not decode"):
         load_gltf(textured_quad(tmp_path / "huge.glb", image=buf.getvalue()))
+
+
+PLACE = 11111.125          # a number placed in a node, then its text replaced
+
+
+def _hostile_glb(tmp_path, edit, values):
+    """The quad with ``edit(gltf, PLACE)`` applied, then each PLACE in the
+    JSON written as the next of ``values`` (NaN, Infinity ...: pygltflib
+    writes only valid JSON numbers), the chunk's length kept."""
+    import pygltflib
+
+    src = textured_quad(tmp_path / "quad.glb")
+    gl = pygltflib.GLTF2().load(str(src))
+    edit(gl, PLACE)
+    out = tmp_path / "hostile.glb"
+    gl.save(str(out))
+    data = bytearray(out.read_bytes())
+    place = repr(PLACE).encode()
+    for v in values:
+        i = data.index(place)
+        text = v.encode()
+        assert len(text) <= len(place)
+        data[i:i + len(place)] = text + b" " * (len(place) - len(text))
+    out.write_bytes(bytes(data))
+    return out
+
+
+def _with_node(tmp_path, **node):
+    values = [v for vs in node.values() for v in vs if isinstance(v, str)]
+
+    def edit(gl, place):
+        for k, vs in node.items():
+            setattr(gl.nodes[0], k, [place if isinstance(v, str) else v for v in vs])
+    return _hostile_glb(tmp_path, edit, values)
+
+
+@pytest.mark.parametrize("node,words", [
+    ({"translation": ["NaN", 0, 0]}, "not finite numbers"),
+    ({"scale": ["Infinity", 1, 1]}, "not finite numbers"),
+    ({"scale": [0, 0, 0]}, "no size as placed"),
+    ({"translation": [1e300, 0, 0]}, "from the origin"),
+    ({"matrix": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, "NaN", 0, 0, 1]}, "not finite"),
+])
+def test_hostile_node_transforms_are_one_line_and_the_annotator_falls_back(tmp_path, node,
+                                                                           words):
+    import subprocess
+    import sys
+
+    from exertion.annotator.avatar import session_head
+    from exertion.io.session_file import load_session
+
+    f = _with_node(tmp_path, **node)
+    r = subprocess.run([sys.executable, "-m", "exertion", "head", str(f)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2 and words in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    d = tmp_path / "s"
+    shutil.copytree(SAMPLES / "cardio", d, ignore=shutil.ignore_patterns("annotations"))
+    with open(d / "session.toml", "a") as fh:
+        fh.write(f'\n[avatar]\nhead = "{f}"\n')
+    head, note = session_head(load_session(d))
+    assert head.name != "hostile" and "showing the built-in head" in note
+
+
+def test_nan_weights_and_factors_are_refused_or_defaulted(tmp_path):
+    from exertion.viewer.gltf import load_gltf
+    from exertion.viewer.head import HeadError
+
+    def edit(gl, place):
+        gl.materials[0].pbrMetallicRoughness.baseColorFactor = [place, 1, 1, 1]
+        gl.materials[0].pbrMetallicRoughness.roughnessFactor = place
+    f = _hostile_glb(tmp_path, edit, ["NaN", "Infinity"])
+    (tmp_path / "f.glb").write_bytes(f.read_bytes())
+    head = load_gltf(tmp_path / "f.glb")
+    part = head.parts[0]
+    assert np.all(np.isfinite(part.base_colour)) and np.isfinite(part.roughness)
+    m = tmp_path / "map.toml"
+    for bad in ("nan", "inf", "1e300"):
+        m.write_text(f"[channels]\nmouth_open = {{ jawOpen = {bad} }}\n")
+        with pytest.raises(HeadError, match="is not a weight"):
+            load_gltf(tmp_path / "f.glb", m)

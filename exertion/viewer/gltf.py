@@ -134,6 +134,11 @@ def _drop_still_targets(specs) -> None:
 
 
 def node_matrix(node) -> np.ndarray:
+    for key in ("matrix", "scale", "rotation", "translation"):
+        value = getattr(node, key, None)
+        if value and not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                             and np.isfinite(x) for x in value):
+            raise ValueError(f"a node {key} that is not finite numbers")
     if node.matrix:
         if len(node.matrix) != 16:
             raise ValueError("a node matrix without 16 numbers")
@@ -366,14 +371,39 @@ def _mesh_parts(data, materials, mesh_index, node_index, world, joint_m, budget,
             flip = np.linalg.det(lin) < 0
         if flip:
             faces = faces[:, ::-1]
+        _check_placed(data, node_name, vw, deltas)
         if normals is not None:
-            length = np.linalg.norm(normals, axis=1, keepdims=True)
-            normals = None if np.any(length < 1e-9) else normals / length
+            with np.errstate(all="ignore"):
+                length = np.linalg.norm(normals, axis=1, keepdims=True)
+            normals = None if (np.any(length < 1e-9) or not np.all(np.isfinite(length))) \
+                else normals / length
         out.append(PartSpec(_part_name(g, mesh, pi, prim, node_name), mesh_index,
                             node_index, vw, np.ascontiguousarray(faces, np.uint32), normals, uv,
                             colours, look, {k: d.astype(np.float32) for k, d in deltas.items()},
                             order))
     return out
+
+
+MAX_EXTENT_M = 1e4      # a head larger than this (or placed this far off) is no head
+
+
+def _check_placed(data, node_name, vertices, deltas) -> None:
+    """A part as placed in the scene is finite, of some size and not absurdly
+    large or far: a node transform of NaN, infinity, zero scale or 1e300
+    made the renderer fail later (LinAlgError, a camera's zfar of NaN)."""
+    with np.errstate(all="ignore"):
+        ok = np.all(np.isfinite(vertices)) and all(np.all(np.isfinite(d))
+                                                   for d in deltas.values())
+        span = np.ptp(vertices, axis=0) if len(vertices) else np.zeros(3)
+        far = float(np.max(np.abs(vertices))) if len(vertices) else 0.0
+    if not ok:
+        raise data.fail(f"node {node_name!r}: its vertices are not finite numbers as placed "
+                        "(a node transform, a skin or a morph target of NaN or infinity)")
+    if far > MAX_EXTENT_M:
+        raise data.fail(f"node {node_name!r}: placed {far:.3g} m from the origin (a transform "
+                        f"too large: a head lies within {MAX_EXTENT_M:g} m)")
+    if len(vertices) > 2 and np.sort(span)[-2] < 1e-9:
+        raise data.fail(f"node {node_name!r}: it has no size as placed (a scale of zero)")
 
 
 def _draco(data: GltfData, ext: dict) -> tuple[dict, np.ndarray]:

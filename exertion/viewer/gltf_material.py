@@ -75,11 +75,11 @@ class Materials:
         pbr = m.pbrMetallicRoughness
         if pbr is not None:
             if pbr.baseColorFactor and len(pbr.baseColorFactor) == 4:
-                out.base_colour = tuple(float(np.clip(c, 0, 1)) for c in pbr.baseColorFactor)
+                out.base_colour = tuple(_unit(c, 1.0) for c in pbr.baseColorFactor)
             else:
                 out.base_colour = (1.0, 1.0, 1.0, 1.0)
             if pbr.roughnessFactor is not None:
-                out.roughness = float(np.clip(pbr.roughnessFactor, 0.0, 1.0))
+                out.roughness = _unit(pbr.roughnessFactor, out.roughness)
             info = pbr.baseColorTexture
             if info is not None and info.index is not None:
                 out.texture = self.texture(info.index)
@@ -92,12 +92,12 @@ class Materials:
         self._normal_map(m, out)
         mode = m.alphaMode or "OPAQUE"
         out.alpha_mode = mode if mode in ("OPAQUE", "MASK", "BLEND") else "OPAQUE"
-        out.alpha_cutoff = float(m.alphaCutoff) if m.alphaCutoff is not None else 0.5
+        out.alpha_cutoff = _unit(m.alphaCutoff, 0.5) if m.alphaCutoff is not None else 0.5
         if m.emissiveFactor and len(m.emissiveFactor) == 3:
             strength = ((m.extensions or {}).get("KHR_materials_emissive_strength") or {}).get(
                 "emissiveStrength", 1.0)
-            out.emissive = tuple(float(np.clip(c * float(strength), 0, 1))
-                                 for c in m.emissiveFactor)
+            s_ = _unit(strength, 1.0, hi=1e4)
+            out.emissive = tuple(_unit(_unit(c, 0.0) * s_, 0.0) for c in m.emissiveFactor)
         return out
 
     def _normal_map(self, m, out: Look) -> None:
@@ -203,3 +203,13 @@ def uv_transform(t: dict | None) -> np.ndarray | None:
     rotation = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]], float)
     scale = np.diag([sx, sy, 1.0])
     return translation @ rotation @ scale
+
+
+def _unit(x, default: float, hi: float = 1.0) -> float:
+    """A material factor on 0..hi; one that is no finite number (NaN,
+    infinity, text) is the glTF default."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return default
+    return float(np.clip(v, 0.0, hi)) if np.isfinite(v) else default

@@ -7,6 +7,8 @@ the lower teeth); a channel drives every part's target of that name.
 
 from __future__ import annotations
 
+import math
+
 import re
 from dataclasses import dataclass, field
 
@@ -14,6 +16,9 @@ import numpy as np
 
 from exertion.errors import InputError
 from exertion.tomlfile import read_toml
+
+
+MAX_WEIGHT = 10.0      # a channel drives a morph target at most ten times over
 
 
 class HeadError(InputError):
@@ -332,7 +337,11 @@ class Head:
 
     def check_mapping(self, mapping: Mapping, where: str | None = None) -> None:
         for channel, entries in mapping.items():
-            for target, _ in entries:
+            for target, weight in entries:
+                if not (math.isfinite(weight) and abs(weight) <= MAX_WEIGHT):
+                    raise HeadError(f"{where or self.source}: channel {channel}: weight "
+                                    f"{weight!r} for {target!r} is not a weight (a finite "
+                                    f"number, at most {MAX_WEIGHT:g} either way)")
                 if target not in self.target_names:
                     raise HeadError(f"{where or self.source}: channel {channel} maps to morph "
                                     f"target {target!r}, which the head does not have; "
@@ -394,6 +403,9 @@ def load_mapping(path, head: Head) -> Mapping:
             if not isinstance(weight, (int, float)) or isinstance(weight, bool):
                 raise HeadError(f"{path}: channels.{channel}.{target}: expected a number, "
                                 f"got {weight!r}")
+            if not (math.isfinite(weight) and abs(weight) <= MAX_WEIGHT):
+                raise HeadError(f"{path}: channels.{channel}.{target}: {weight!r} is not a "
+                                f"weight (a finite number, at most {MAX_WEIGHT:g} either way)")
             found = head.find_target(target)
             if found is None:
                 raise HeadError(f"{path}: channels.{channel}: the head has no morph target "

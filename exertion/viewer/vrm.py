@@ -11,6 +11,8 @@ where present, are ordinary targets and are preferred by the mapping.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 PREFIX = "VRM:"
@@ -34,10 +36,9 @@ def expressions(gltf) -> dict[str, list[tuple[str, int, int, float]]]:
             for b in grp.get("binds") or []:
                 if isinstance(b, dict) and isinstance(b.get("mesh"), int) and \
                         isinstance(b.get("index"), int):
-                    w = b.get("weight", 100)
-                    out.setdefault(name, []).append(
-                        ("mesh", b["mesh"], b["index"],
-                         float(w) / 100.0 if isinstance(w, (int, float)) else 1.0))
+                    w = _weight(b.get("weight", 100), 100.0)
+                    if w is not None:
+                        out.setdefault(name, []).append(("mesh", b["mesh"], b["index"], w))
     vrm1 = ext.get("VRMC_vrm")
     if isinstance(vrm1, dict):
         table = vrm1.get("expressions") or {}
@@ -49,11 +50,19 @@ def expressions(gltf) -> dict[str, list[tuple[str, int, int, float]]]:
                 for b in e.get("morphTargetBinds") or []:
                     if isinstance(b, dict) and isinstance(b.get("node"), int) and \
                             isinstance(b.get("index"), int):
-                        w = b.get("weight", 1.0)
-                        out.setdefault(str(name), []).append(
-                            ("node", b["node"], b["index"],
-                             float(w) if isinstance(w, (int, float)) else 1.0))
+                        w = _weight(b.get("weight", 1.0), 1.0)
+                        if w is not None:
+                            out.setdefault(str(name), []).append(
+                                ("node", b["node"], b["index"], w))
     return out
+
+
+def _weight(w, full: float) -> float | None:
+    """A bind's weight on 0-1 (VRM 0 counts to 100, VRM 1 to 1), or None for
+    one that is no number (NaN, infinity, text): that bind is left out."""
+    if not isinstance(w, (int, float)) or isinstance(w, bool) or not math.isfinite(w):
+        return None
+    return min(max(float(w) / full, 0.0), 1.0)
 
 
 def add_expressions(gltf, specs) -> None:
