@@ -468,3 +468,89 @@ def test_malformed_model_folders_are_refused_by_name(tmp_path):
     (folder / "arrays.npz").mkdir()
     with pytest.raises(ModelError, match="arrays.npz: cannot read"):
         load_model(folder)
+
+
+STUDY = b"""title = "t"
+[[sessions]]
+folder = "s"
+[[annotators]]
+name = "a"
+[[assignments]]
+session = "s"
+annotator = "a"
+kind = "keys"
+"""
+
+
+def test_study_reader_raises_only_its_own_errors():
+    from exertion.io.study_file import load_study
+
+    d = Path(tempfile.mkdtemp())
+    make_session(d / "s")
+
+    @FUZZ
+    @given(mutated(STUDY))
+    def run(data):
+        (d / "study.toml").write_bytes(data)
+        _only_ours(load_study, d)
+    run()
+    shutil.rmtree(d)
+
+
+CURVES = b"""time_s,frame,mouth_stretch,mouth_open,eye_squint,brows,hr
+0.0,0,0.1,0.2,0.3,0.4,80
+0.008333333333333333,1,0.11,0.2,0.3,0.4,80
+0.016666666666666666,2,0.12,0.21,0.3,0.41,81
+0.025,3,0.13,0.22,0.31,0.42,81
+"""
+
+
+def test_curves_reader_raises_only_its_own_errors_and_returns_only_weights():
+    import numpy as np
+
+    from exertion.io.anim import read_curve_file
+
+    d = Path(tempfile.mkdtemp())
+
+    @FUZZ
+    @given(mutated(CURVES), st.sampled_from([".csv", ".json"]))
+    def run(data, suffix):
+        p = d / f"c{suffix}"
+        if suffix == ".json":
+            rows = data.decode("utf-8", "replace").splitlines()
+            names = rows[0].split(",") if rows else []
+            cols = {n: [r.split(",")[i] if i < len(r.split(",")) else "" for r in rows[1:]]
+                    for i, n in enumerate(names)}
+            data = ('{"frames": {' + ",".join(
+                f'"{n}": [{",".join(v or "null" for v in vs)}]' for n, vs in cols.items())
+                + "}}").encode()
+        p.write_bytes(data)
+        got = _only_ours(read_curve_file, p)
+        if got is not None:
+            t, channels = got
+            assert np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)
+            for v in channels.values():
+                assert np.all((v >= 0) & (v <= 1))
+    run()
+    shutil.rmtree(d)
+
+
+def test_mapping_reader_raises_only_its_own_errors():
+    from exertion.viewer.head import load_mapping
+    from exertion.viewer.procedural import build_head
+
+    head = build_head()
+    seed = b"[channels]\nmouth_open = { " + head.target_names[0].encode() + b" = 1.0 }\n"
+    d = Path(tempfile.mkdtemp())
+
+    @FUZZ
+    @given(mutated(seed))
+    def run(data):
+        (d / "m.toml").write_bytes(data)
+        got = _only_ours(load_mapping, d / "m.toml", head)
+        if got is not None:
+            import math
+
+            assert all(math.isfinite(w) for e in got.values() for _, w in e)
+    run()
+    shutil.rmtree(d)

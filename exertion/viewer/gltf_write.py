@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
 from exertion.keyframes import KeySet
 from exertion.viewer.head import Head, corner_sums, vertex_normals
@@ -217,13 +218,24 @@ def write_head(head: Head, path, extras: dict | None = None) -> Path:
     return _write(Path(path), doc, data)
 
 
+def _json(doc: dict, path: Path) -> str:
+    """The document as strict JSON: a number that is not finite never reaches
+    a file (glTF readers refuse NaN and Infinity)."""
+    try:
+        return json.dumps(doc, separators=(",", ":"), allow_nan=False)
+    except ValueError:
+        raise InputError(f"{path}: not written: the animation or the head holds a number "
+                         "that is not finite") from None
+
+
 def _write(path: Path, doc: dict, data: bytes) -> Path:
+    text = _json(doc, path)
     if path.suffix.lower() == ".gltf":
         doc["buffers"][0]["uri"] = ("data:application/octet-stream;base64," +
                                     base64.b64encode(data).decode("ascii"))
-        atomic_write_text(path, json.dumps(doc, separators=(",", ":")))
+        atomic_write_text(path, _json(doc, path))
         return path
-    text = json.dumps(doc, separators=(",", ":")).encode("utf-8")
+    text = text.encode("utf-8")
     text += b" " * (-len(text) % 4)
     body = (len(text).to_bytes(4, "little") + b"JSON" + text +
             len(data).to_bytes(4, "little") + b"BIN\0" + data)
