@@ -339,7 +339,7 @@ def run(session_dir, annotator: str | None = None, poses_name: str | None = None
     if quit_after is not None:
         def finish():
             if screenshot:
-                window.grab().save(screenshot)
+                save_png(window.grab(), screenshot)
                 print(f"{'no screen: ' if offscreen else ''}saved a screenshot of the "
                       f"annotator to {screenshot}")
             window.close()
@@ -374,6 +374,15 @@ def ask_annotator(default: str = "") -> str | None:
         except InputError as e:
             default = name
             QMessageBox.warning(None, "exertion", str(e))
+
+
+def save_png(pixmap, path) -> None:
+    """A screenshot, written beside ``path`` and renamed over it when whole."""
+    from exertion.io.atomic import atomic_output
+
+    with atomic_output(path) as tmp:
+        if not pixmap.save(str(tmp), "PNG"):
+            raise InputError(f"{path}: the screenshot could not be written")
 
 
 def demo_folder() -> Path:

@@ -394,7 +394,9 @@ def run_preview(prediction, motion, skeleton, head, title: str, size, render_pat
         while time.perf_counter() < end:        # the first face arrives
             app.processEvents()
             time.sleep(0.01)
-        window.grab().save(shot)
+        from exertion.annotator.app import save_png
+
+        save_png(window.grab(), shot)
         window.close()
         return f"no screen: saved a screenshot of the preview to {shot}"
     window.toggle()

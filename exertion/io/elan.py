@@ -58,7 +58,10 @@ def write_eaf(path, session, tracks: dict, annotator: str, frame_rate: float,
             if end <= start:
                 end = start + 1
             eaf.add_annotation(tier, start, end, f"{float(value):.4f}")
-    eaf.to_file(str(path))
+    from exertion.io.atomic import atomic_output
+
+    with atomic_output(path) as tmp:        # a crash leaves the old .eaf whole
+        eaf.to_file(str(tmp))
     return Path(path)
 
 
