@@ -149,10 +149,13 @@ def _hostile():
 
 
 def _faces(rx) -> int:
+    """How many faces arrived; each a well-formed bundle of weights in 0-1."""
     n = 0
     try:
         while True:
-            osc.messages(rx.recv(65536))
+            msgs = osc.messages(rx.recv(65536))
+            vals = [a[1] for addr, a in msgs if addr == "/VMC/Ext/Blend/Val"]
+            assert vals and all(np.isfinite(v) and 0 <= v <= 1 for v in vals), msgs[:3]
             n += 1
     except (BlockingIOError, socket.timeout):
         return n
@@ -256,3 +259,70 @@ def test_a_names_file_with_nan_is_refused(tmp_path):
                        text=True, timeout=120)
     assert r.returncode == 2 and "names.mouth_open.JawOpen: nan is not a weight" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def _encode(address: str, args) -> bytes:
+    """An OSC message of any argument types (floats may be NaN or infinite)."""
+    tags, payload = "", b""
+    for a in args:
+        if isinstance(a, bool):
+            tags += "T" if a else "F"
+        elif isinstance(a, int):
+            tags += "i"
+            payload += struct.pack(">i", a)
+        elif isinstance(a, float):
+            tags += "f"
+            payload += struct.pack(">f", a)
+        elif isinstance(a, str):
+            tags += "s"
+            payload += _s(a)
+        else:
+            tags += "b"
+            payload += struct.pack(">i", len(a)) + a + b"\0" * (-len(a) % 4)
+    return _msg(address, tags, payload)
+
+
+ARG = st.one_of(st.floats(width=32), st.integers(-2 ** 31, 2 ** 31 - 1), st.booleans(),
+                st.sampled_from(["Hips", "Spine", "LeftUpperLeg", "LeftEye", "", "root"]),
+                st.binary(max_size=8))
+ADDRESS = st.sampled_from(["/VMC/Ext/Bone/Pos", "/VMC/Ext/Root/Pos", "/VMC/Ext/T",
+                           "/VMC/Ext/OK", "/exertion/power", "/exertion/hello", "/x"])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.lists(st.tuples(ADDRESS, st.lists(ARG, max_size=10)), min_size=1, max_size=12),
+       st.booleans())
+def test_receivers_take_any_well_formed_messages(messages, bundled):
+    """VMC poses and game power from messages of any types and values: the
+    receivers raise nothing, and what they keep is finite."""
+    from vmc_performer import bundles
+
+    from exertion.io.power_link import parse_power
+    from exertion.io.vmc_in import VmcReceiver
+    from exertion.trainer.live_power import LivePower
+
+    packets = [_encode(a, args) for a, args in messages]
+    if bundled:
+        packets = [_bundle(*packets)]
+    power = np.zeros(3)
+    for p in packets:
+        parse_power(p, power)
+    assert np.all(np.isfinite(power)) and np.all(power >= 0)
+    rx = VmcReceiver("127.0.0.1", 0)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    lp = LivePower(1.7, 60, "female")
+    try:
+        got = []
+        for k in range(8):                 # a performer, with the fuzz in between
+            tx.sendto(bundles(k / 60, 0.5), ("127.0.0.1", rx.port))
+            for p in packets:
+                tx.sendto(p, ("127.0.0.1", rx.port))
+            time.sleep(0.002)
+            got += rx.poll()
+        for pose in got:
+            assert all(np.all(np.isfinite(v)) for pq in pose.bones.values() for v in pq)
+            watts, dt = lp.push(pose)
+            assert np.isfinite(watts) and np.isfinite(dt)
+    finally:
+        rx.close()
+        tx.close()
