@@ -146,3 +146,15 @@ def test_study_json_is_strict_json(tmp_path):
     r = _run("study", d, "--json")
     assert r.returncode == 0, r.stderr
     json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"{c} in --json"))
+
+
+@pytest.mark.parametrize("text,words", [
+    ('[[sessions]]\nfolder = "P01"\n[[annotators]]\nname = "../x"\n', "annotator name '../x'"),
+    ('[[sessions]]\nfolder = "P01"\n[[annotators]]\nname = "a"\n[[assignments]]\n'
+     'session = "P01"\nannotator = "a"\nkind = "poses"\npose_set = "../../poses/poses18"\n',
+     "not a pose set's name"),
+])
+def test_study_names_that_would_reach_other_files_are_refused(tmp_path, text, words):
+    d = _study(tmp_path, text)
+    r = _run("study", d)
+    assert r.returncode == 2 and words in r.stderr, r.stderr

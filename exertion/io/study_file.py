@@ -23,6 +23,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from exertion.errors import InputError
+from exertion.io.poses import POSE_SET_NAME
+
+
+def _bad_name(name: str) -> str | None:
+    """Why ``name`` cannot be an annotator's (it names their files), or None."""
+    from exertion.io.annotation_file import check_annotator_name
+
+    try:
+        check_annotator_name(name)
+        return None
+    except InputError as e:
+        return str(e)
 
 STUDY_FILE = "study.toml"
 
@@ -114,6 +126,8 @@ def load_study(folder) -> Study:
         _unknown_fields(problems, f"{STUDY_FILE}: annotators[{i}]", a, ("name",))
         if not isinstance(name, str) or not name:
             problems.append(f"{STUDY_FILE}: annotators[{i}].name: expected a name")
+        elif _bad_name(name):
+            problems.append(f"{STUDY_FILE}: annotators[{i}].name: {_bad_name(name)}")
         elif name in study.annotators:
             problems.append(f"{STUDY_FILE}: annotators[{i}].name: {name!r} listed twice")
         else:
@@ -134,6 +148,10 @@ def load_study(folder) -> Study:
             problems.append(f"{where}.kind: {kind!r}: expected keys or poses")
             continue
         pose_set = a.get("pose_set")
+        if kind == "poses" and not (isinstance(pose_set, str) and POSE_SET_NAME.match(pose_set)):
+            problems.append(f"{where}.pose_set: {str(pose_set)[:40]!r}: not a pose set's name "
+                            "(letters, digits, '_', '-' or '.'; no folders)")
+            continue
         if kind == "poses" and not (isinstance(pose_set, str) and (
                 folder / s / "poses" / f"{pose_set}.json").is_file()):
             problems.append(f"{where}.pose_set: {pose_set!r}: no such pose set in {s}")
