@@ -125,6 +125,7 @@ def _study(tmp_path, text):
     ('[[sessions]]\nfolder = "P01"\n[[sessions]]\nfolder = "P01/"\n', "listed twice"),
     ('title = "empty"\n', "no [[sessions]]"),
     ('[[sessions]]\nfolde = "P01"\n', "folde: not a field here (did you mean folder?)"),
+    ('title = 5\n[[sessions]]\nfolder = "P01"\n', "title: expected text"),
     ('[[sessions]]\nfolder = "P01"\n[[annotators]]\nname = "a"\n[[assignments]]\n'
      'session = "P01"\nannotator = "a"\n[[assignments]]\nsession = "P01"\nannotator = "a"\n',
      "the same as assignments[0]"),

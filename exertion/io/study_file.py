@@ -97,7 +97,11 @@ def load_study(folder) -> Study:
             return []
         return v
 
-    study = Study(folder, str(data.get("title", "")))
+    title = data.get("title", "")
+    if not isinstance(title, str):
+        problems.append(f"{STUDY_FILE}: title: expected text, got {str(title)[:40]}")
+        title = ""
+    study = Study(folder, title)
     home = folder.resolve()
     seen: dict = {}
     for i, s in enumerate(table_list("sessions")):
