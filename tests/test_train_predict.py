@@ -255,3 +255,37 @@ def test_a_table_with_an_infinite_input_is_one_line_naming_column_and_row(traine
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert f"{csv}: column rcn, row 7 (line 8)" in err and "not a finite number" in err
     assert not (tmp_path / "m").exists()
+
+
+def test_onnx_export_loads_in_an_older_onnxruntime_with_the_same_output(tmp_path):
+    """IR version 8 for opset 17: onnxruntime 1.17.3 (which reads IR 9 at
+    most) loads the model and computes what this onnxruntime does."""
+    import os
+
+    onnx = pytest.importorskip("onnx")
+    ort = pytest.importorskip("onnxruntime")
+    from pathlib import Path
+
+    r = run("onnx", "-o", tmp_path / "m.onnx")
+    assert r.returncode == 0, r.stderr
+    assert onnx.load(str(tmp_path / "m.onnx")).ir_version == 8
+    old = Path(os.environ.get("EXERTION_ORT117",
+                              Path(__file__).resolve().parents[1] / ".ci" / "ort117" / "bin" /
+                              "python"))
+    if not old.exists():
+        pytest.skip(f"no Python with onnxruntime 1.17.3 at {old} (.ci/run installs one)")
+    X = np.random.default_rng(2).uniform(0, 1, (50, 4)).astype(np.float32)
+    gain = np.ones(4, np.float32)
+    np.save(tmp_path / "x.npy", X)
+    code = ("import sys, numpy as np, onnxruntime as ort\n"
+            "s = ort.InferenceSession(sys.argv[1], providers=['CPUExecutionProvider'])\n"
+            "y = s.run(None, {'inputs': np.load(sys.argv[2]), "
+            "'expressivity': np.ones(4, np.float32)})[0]\n"
+            "np.save(sys.argv[3], y); print(ort.__version__)\n")
+    r = subprocess.run([str(old), "-c", code, str(tmp_path / "m.onnx"), str(tmp_path / "x.npy"),
+                        str(tmp_path / "y.npy")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "1.17.3"
+    s = ort.InferenceSession(str(tmp_path / "m.onnx"), providers=["CPUExecutionProvider"])
+    want = s.run(None, {"inputs": X, "expressivity": gain})[0]
+    assert np.abs(np.load(tmp_path / "y.npy") - want).max() < 1e-6

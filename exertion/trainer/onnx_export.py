@@ -79,6 +79,10 @@ def to_onnx(model) -> bytes:
         [helper.make_tensor_value_info("channels", TensorProto.FLOAT, ["N", c])], inits)
     m = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
                           producer_name="exertion")
+    # the lowest IR version the opset needs (8 for opset 17), not the newest
+    # onnx knows: a runtime embedded in an engine a year or more old refuses
+    # a newer IR ("Unsupported model IR version: 14, max supported IR version: 9")
+    m.ir_version = helper.find_min_ir_version_for(list(m.opset_import))
     meta = {"inputs": ",".join(model.inputs), "channels": ",".join(model.channels),
             "provenance": str(model.provenance)}
     for k_, v in meta.items():
