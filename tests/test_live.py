@@ -6,6 +6,7 @@ receiver on loopback, with the names in order and the values of
 
 import socket
 import struct
+import uuid
 import subprocess
 import sys
 import threading
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 from exertion.arkit import ALL, shape_weights
-from exertion.io.live import VmcEncoder, livelink_packet, shape_values, stream_names
+from exertion.io.live import DEVICE_ID, VmcEncoder, livelink_packet, shape_values, stream_names
 from exertion.pacing import Pacer
 from conftest import shared
 
@@ -177,13 +178,18 @@ def test_live_link_packets_decode_with_arkits_order():
     res = _expected(bvh)
     parsed = [_parse_livelink(p) for p in packets]
     assert len(parsed) == len(res.time_s)
-    assert {p[:3] for p in parsed} == {(6, "exertion", "runner")}
+    assert {p[:3] for p in parsed} == {(6, DEVICE_ID, "runner")}
+    assert len(DEVICE_ID) == 36 and str(uuid.UUID(DEVICE_ID)).upper() == DEVICE_ID
+    for raw in packets[:5]:             # as PyLiveLinkFace reads them: the name's length at 41
+        (n,) = struct.unpack("!i", raw[41:45])
+        assert raw[45:45 + n].decode("utf-8") == "runner"
+        assert raw[5:41].decode("utf-8") == DEVICE_ID
     assert [p[3] for p in parsed] == list(range(len(parsed)))
     assert {(p[4], p[5], p[6]) for p in parsed} == {(120, 1, 61)}
     jaw = np.array([p[7][ALL.index("JawOpen")] for p in parsed])
     assert np.abs(jaw - np.clip(res.curves["mouth_open"], 0, 1)).max() < 1e-6
     assert all(p[7][ALL.index("TongueOut")] == 0 for p in parsed)
-    assert len(livelink_packet(np.zeros(61), 0, 30)) == 1 + 4 + 8 + 4 + 8 + 17 + 61 * 4
+    assert len(livelink_packet(np.zeros(61), 0, 30)) == 1 + 4 + 36 + 4 + 8 + 17 + 61 * 4
 
 
 def test_the_pacer_keeps_to_its_clock_without_drift():

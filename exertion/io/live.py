@@ -120,8 +120,14 @@ class VmcEncoder:
         return out
 
 
+# The device id: the iPhone app sends a 36-character UUID, and common
+# receivers (PyLiveLinkFace and ports of it) read it as one: the subject's
+# length at byte 41. Unreal's own path takes any length. One fixed id.
+DEVICE_ID = "E22E64F1-7EF8-50A0-BFA4-090024D8533C"
+
+
 def livelink_packet(values61, frame: int, fps: float, subject: str = "exertion",
-                    device: str = "exertion") -> bytes:
+                    device: str = DEVICE_ID) -> bytes:
     """A Live Link Face packet (version 6): ARKit's 61 values in order."""
     values61 = np.asarray(values61, dtype=">f4")
     if values61.shape != (len(ALL),):
@@ -135,7 +141,7 @@ def livelink_packet(values61, frame: int, fps: float, subject: str = "exertion",
 
 
 def livelink_packets(values: np.ndarray, frame: int, fps: float,
-                     subjects: list[str], device: str = "exertion") -> np.ndarray:
+                     subjects: list[str], device: str = DEVICE_ID) -> np.ndarray:
     """Many characters' packets at once (subjects of one length, such as
     ``c0001``): (characters, packet bytes) uint8."""
     lengths = {len(s.encode("utf-8")) for s in subjects}
