@@ -48,7 +48,9 @@ def test_keys_exercises_and_poses_become_tiers_pympi_reads_back(strength, tmp_pa
         assert all(b[0] == a[1] for a, b in zip(spans, spans[1:]))    # each to the next key
     poses = sorted(eaf.get_annotation_data_for_tier("poses:poses18"))
     assert [a[0] for a in poses] == [round(t * 1000) for t in load_pose_set(session, "poses18")]
-    assert eaf.get_linked_files()[0]["RELATIVE_MEDIA_URL"] == "video.mp4"
+    linked = eaf.get_linked_files()[0]
+    assert (out.parent / linked["RELATIVE_MEDIA_URL"]).resolve() == \
+        (strength / "video.mp4").resolve()                   # found from where the .eaf is
 
 
 def _eaf(path, tier, spans):
@@ -172,3 +174,17 @@ def test_an_exercise_name_with_a_control_character_still_exports_well_formed(str
     r = run("elan", "export", strength, "-o", tmp_path / "x.eaf")
     assert r.returncode == 0, r.stderr
     ElementTree.parse(tmp_path / "x.eaf")                 # well-formed XML
+
+
+@pytest.mark.parametrize("where", ["inside", "elsewhere"])
+def test_elan_finds_the_video_wherever_the_eaf_is_written(strength, tmp_path, where):
+    from xml.etree import ElementTree
+
+    out = (strength if where == "inside" else tmp_path / "exports") / "x.eaf"
+    out.parent.mkdir(exist_ok=True)
+    r = run("elan", "export", strength, "-o", out)
+    assert r.returncode == 0, r.stderr
+    md = ElementTree.parse(out).getroot().find("HEADER/MEDIA_DESCRIPTOR")
+    video = (strength / "video.mp4").resolve()
+    assert md.get("MEDIA_URL") == video.as_uri()
+    assert (out.parent / md.get("RELATIVE_MEDIA_URL")).resolve() == video

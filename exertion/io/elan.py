@@ -11,6 +11,7 @@ as in session.toml; each pose set is a tier of one-frame spans
 
 from __future__ import annotations
 
+import os
 import unicodedata
 from pathlib import Path
 
@@ -39,8 +40,13 @@ def write_eaf(path, session, tracks: dict, annotator: str, frame_rate: float,
     eaf = Eaf(author="exertion")
     eaf.remove_tier("default")
     if session.video is not None:
-        rel = Path(session.video).name
-        eaf.add_linked_file(rel, relpath=rel, mimetype="video/mp4")
+        # ELAN finds the video by MEDIA_URL (an absolute file URL) or, when
+        # the folders moved together, by RELATIVE_MEDIA_URL from the .eaf
+        video = Path(session.video).resolve()
+        rel = os.path.relpath(video, Path(path).resolve().parent)
+        rel = rel if rel.startswith("..") else f"./{rel}"
+        eaf.add_linked_file(video.as_uri(), relpath=Path(rel).as_posix(),
+                            mimetype="video/mp4")
     eaf.add_tier("exercises")
     for e in session.exercises:
         eaf.add_annotation("exercises", _ms(e.start_s), _ms(e.end_s), plain(e.name))
