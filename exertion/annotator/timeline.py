@@ -549,7 +549,7 @@ def _active_pen(colour: str):
     return pg.mkPen(c, width=3)
 
 
-def _dim_pen(colour: str, i: int):
+def _dim_pen(colour: str):
     """Another channel's curve: one pixel, dimmed (solid: a dashed curve is
     stroked whole at every playhead strip, ``_Curve``)."""
     c = QColor(colour).darker(115)
@@ -615,7 +615,7 @@ class Timeline(pg.PlotWidget):
         self._drawn = {}            # channel -> what its curve and keys show
         self._pens = {ch.id: (_active_pen(ch.colour), pg.mkPen(ch.colour, width=1))
                       for ch in channels}
-        self._dim = {ch.id: _dim_pen(ch.colour, i) for i, ch in enumerate(channels)}
+        self._dim = {ch.id: _dim_pen(ch.colour) for ch in channels}
         self.active_channel = None      # set_active: drawn on top, thicker; others dimmed
         for ch in channels:
             self.curves[ch.id] = _Curve(duration, pen=self._pens[ch.id][0])
@@ -1041,20 +1041,23 @@ class Timeline(pg.PlotWidget):
         dt = round(dt * self.fps) / self.fps
         f = 1.0 / self.fps
         lo, hi = -np.inf, np.inf
-        for c in {c for c, _ in self.selection}:
+        for c, moved in self._selected_by_channel().items():
             tr = self._tracks.get(c)
             if tr is None or not len(tr):
                 continue
             times = tr.times
-            sel = np.isin(np.round(times * self.fps), [round(t * self.fps)
-                                                       for cc, t in self.selection if cc == c])
-            for i in np.flatnonzero(sel):
-                before = times[:i][~sel[:i]]
-                after = times[i + 1:][~sel[i + 1:]]
-                if len(before):
-                    lo = max(lo, before[-1] + f - times[i])
-                if len(after):
-                    hi = min(hi, after[0] - f - times[i])
+            sel = np.isin(np.round(times * self.fps), np.round(np.asarray(moved) * self.fps))
+            idx = np.arange(len(times))
+            # for each key, the nearest key not moved before and after it
+            before = np.maximum.accumulate(np.where(~sel, idx, -1))
+            after = np.minimum.accumulate(np.where(~sel, idx, len(times))[::-1])[::-1]
+            i = np.flatnonzero(sel)
+            b, a = before[i], after[i]
+            if np.any(b >= 0):
+                lo = max(lo, float(np.max(times[b[b >= 0]] + f - times[i[b >= 0]])))
+            if np.any(a < len(times)):
+                hi = min(hi, float(np.min(times[a[a < len(times)]] - f
+                                          - times[i[a < len(times)]])))
         limited = float(np.clip(dt, lo, hi)) if lo <= hi else 0.0
         return round(limited * self.fps) / self.fps, abs(limited - dt) > 1e-9
 
@@ -1063,12 +1066,12 @@ class Timeline(pg.PlotWidget):
         would put them."""
         dt, limited = self._limit_move(dt)
         self._show_selection(dt, dv)
-        for c in {c for c, _ in self.selection}:
+        x0, x1 = self.getPlotItem().getViewBox().viewRange()[0]
+        for c, times in self._selected_by_channel().items():
             tr = self._tracks.get(c)
             if tr is None or c not in self.curves:
                 continue
-            moved = _moved(tr, [t for cc, t in self.selection if cc == c], dt, dv)
-            x0, x1 = self.getPlotItem().getViewBox().viewRange()[0]
+            moved = _moved(tr, times, dt, dv)
             x = np.union1d(np.linspace(x0, x1, 400), moved.times[(moved.times >= x0)
                                                                   & (moved.times <= x1)])
             self.curves[c].setData(x, moved.sample(x), pen=self._pen_of(c))
@@ -1076,13 +1079,16 @@ class Timeline(pg.PlotWidget):
         if limited:
             self.said.emit("a key stops a frame before its neighbour: keys keep their order")
 
-    def finish_move(self, dt: float, dv: float):
+    def _selected_by_channel(self) -> dict[str, list[float]]:
         by_channel: dict[str, list[float]] = {}
         for c, t in self.selection:
             by_channel.setdefault(c, []).append(t)
+        return by_channel
+
+    def finish_move(self, dt: float, dv: float):
         dt, _ = self._limit_move(dt)
         moved = set()
-        for c, times in by_channel.items():
+        for c, times in self._selected_by_channel().items():
             self.move_requested.emit(c, times, dt, dv)
             moved |= {(c, round((t + dt) * self.fps) / self.fps) for t in times}
         self.selection = moved
