@@ -10,7 +10,7 @@ from exertion.cli.params import Number, OutputPath, fmt_s, to_json
 from exertion.errors import InputError, SessionError
 from exertion.io.audio import read_audio
 from exertion.io.inspect import check_session, session_info
-from exertion.io.poses import pose_sets, raters
+from exertion.io.poses import rating_files
 from exertion.io.session_file import load_session
 from exertion.io.sync import sync_session
 from exertion.io.sync_plot import plot_beep
@@ -33,7 +33,7 @@ def check(session):
     if problems:
         sys.exit(2)
     n = len(s.annotators())
-    r = len({name for p in pose_sets(s) for name in raters(s, p)})
+    r = len({name for _, name in rating_files(s)})
     rated = f", {r} with blind pose ratings" if r else ""
     click.echo(f"{session}: ok ({n} annotator{'s' if n != 1 else ''}{rated})")
 

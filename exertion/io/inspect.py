@@ -10,7 +10,7 @@ from exertion.errors import InputError, SessionError
 from exertion.io.store import current_keys
 from exertion.io.bvh import read_bvh
 from exertion.io.hr import read_hr_log
-from exertion.io.poses import pose_sets, raters
+from exertion.io.poses import rating_files
 from exertion.io.proposal_file import read_layer
 from exertion.io.ratings import mixed_keyings
 from exertion.io.session_file import load_session
@@ -96,32 +96,22 @@ def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
             read_bvh(session.motion)
         except InputError as e:
             problems.append(f"motion.bvh: {e}")
+    keyings = {}
     for name in session.annotators():
-        try:
-            keys = current_keys(session, name, fps)
-        except SessionError as e:
-            problems.extend(e.problems)
+        keys = _checked_keys(problems, session, name, fps)
+        if keys is None:
             continue
-        except InputError as e:
-            problems.append(str(e))
-            continue
+        keyings[name] = keys.annotation
         if keys.journal_edits:
             notes.append(f"annotations/{name}.json: {keys.journal_edits} edit"
                          f"{'s' if keys.journal_edits != 1 else ''} in the journal not yet "
                          "saved (exertion annotate saves them; export includes them)")
         notes += [f"annotations/{name}.json: {n}" for n in keys.notes]
-    for pose_set, name in _ratings(session):
-        where = f"annotations/poses/{pose_set}/{name}.json"
-        try:
-            keys = current_keys(session, name, fps, pose_set=pose_set)
-        except SessionError as e:
-            problems.extend(e.problems)
-            continue
-        except InputError as e:
-            problems.append(str(e))
-            continue
-        notes += [f"{where}: {n}" for n in keys.notes]
-    notes += mixed_keyings(session, fps)
+    for pose_set, name in rating_files(session):
+        keys = _checked_keys(problems, session, name, fps, pose_set)
+        if keys is not None:
+            notes += [f"annotations/poses/{pose_set}/{name}.json: {n}" for n in keys.notes]
+    notes += mixed_keyings(session, keyings)
     for name in session.proposal_layers():
         try:
             read_layer(session.annotation_path(name), session.channels)
@@ -132,9 +122,16 @@ def check_session(folder: str | Path) -> tuple[Session, list[str], list[str]]:
     return session, problems, notes
 
 
-def _ratings(session) -> list[tuple[str, str]]:
-    """(pose set, annotator) for every blind ratings file of the session."""
-    return [(p, n) for p in pose_sets(session) for n in raters(session, p)]
+def _checked_keys(problems: list, session, name: str, fps, pose_set: str | None = None):
+    """An annotator's keys (or ratings of ``pose_set``), or None with the
+    file's problems added to ``problems``."""
+    try:
+        return current_keys(session, name, fps, pose_set=pose_set)
+    except SessionError as e:
+        problems.extend(e.problems)
+    except InputError as e:
+        problems.append(str(e))
+    return None
 
 
 def session_info(folder: str | Path) -> dict:
@@ -175,19 +172,20 @@ def session_info(folder: str | Path) -> dict:
                              else None)
         if w:
             info["warnings"].append(w)
+    keyings = {}
     for name in session.annotators():
         keys = current_keys(session, name, fps)
-        a = keys.annotation
+        a = keyings[name] = keys.annotation
         info["annotators"][name] = {"keys": a.key_count, "by_channel": a.key_counts(),
                                     "modified": a.modified,
                                     "journal_edits": keys.journal_edits}
         info["warnings"] += [f"annotations/{name}.json: {n}" for n in keys.notes]
     info["pose_ratings"] = {}
-    for pose_set, name in _ratings(session):
+    for pose_set, name in rating_files(session):
         a = current_keys(session, name, fps, pose_set=pose_set).annotation
         info["pose_ratings"].setdefault(pose_set, {})[name] = {
             "keys": a.key_count, "modified": a.modified}
-    info["warnings"] += mixed_keyings(session, fps)
+    info["warnings"] += mixed_keyings(session, keyings)
     info["proposal_layers"] = {}
     for name in session.proposal_layers():
         try:

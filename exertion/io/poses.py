@@ -43,6 +43,11 @@ def raters(session, name: str) -> list[str]:
     return sorted(p.stem for p in folder.glob("*.json")) if folder.is_dir() else []
 
 
+def rating_files(session) -> list[tuple[str, str]]:
+    """(pose set, annotator) for every blind ratings file of the session."""
+    return [(p, n) for p in pose_sets(session) for n in raters(session, p)]
+
+
 def pose_sets(session) -> list[str]:
     """The names of the session's pose sets."""
     folder = session.folder / "poses"

@@ -58,23 +58,22 @@ def rating_of(session, pose_set: str, annotator: str, fps: float | None = None) 
     return None
 
 
-def mixed_keyings(session, fps: float | None = None) -> list[str]:
-    """One line per full keying in ``annotations/`` that also holds blind
-    keys of a pose set (keys at most of its poses and keys between them):
-    a session keyed blind before ratings were kept apart."""
-    lines = []
-    for name in session.annotators():
+def mixed_keyings(session, keyings: dict[str, Annotation]) -> list[str]:
+    """One line per full keying (``keyings``: annotator -> the keys of
+    ``annotations/<annotator>.json``, as the caller read them) that also
+    holds blind keys of a pose set (keys at most of its poses and keys
+    between them): a session keyed blind before ratings were kept apart."""
+    sets = {}
+    for pose_set in pose_sets(session):
         try:
-            ann = current_keys(session, name, fps).annotation
-        except InputError:         # a damaged file: check names it elsewhere
+            sets[pose_set] = load_pose_set(session, pose_set)
+        except InputError:
             continue
+    lines = []
+    for name, ann in keyings.items():
         times = np.concatenate([tr.times for tr in ann.tracks.values()]) if ann.tracks \
             else np.zeros(0)
-        for pose_set in pose_sets(session):
-            try:
-                poses = load_pose_set(session, pose_set)
-            except InputError:
-                continue
+        for pose_set, poses in sets.items():
             n = keyed_poses(ann, poses)
             if n < KEYED_SHARE * len(poses) or on_poses(times, poses).all():
                 continue               # not keyed there, or a pose-only keying: as meant
