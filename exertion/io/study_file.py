@@ -63,11 +63,14 @@ class Study:
 KEYS = ("title", "generated", "sessions", "annotators", "assignments")
 
 
-def _unknown_fields(problems: list, where: str, table: dict, fields) -> None:
+def _unknown_fields(problems: list, prefix: str, table: dict, fields,
+                    what: str = "not a field here") -> None:
+    """A problem for each key of ``table`` not in ``fields``, with the field
+    it was probably meant to be."""
     for k in table:
         if k not in fields:
             near = difflib.get_close_matches(k, fields, n=1)
-            problems.append(f"{where}.{k}: not a field here"
+            problems.append(f"{prefix}{k}: {what}"
                             + (f" (did you mean {near[0]}?)" if near else
                                f" (fields: {', '.join(fields)})"))
 
@@ -83,12 +86,7 @@ def load_study(folder) -> Study:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: not valid TOML: {e}") from None
     problems = []
-    for key in data:
-        if key not in KEYS:
-            near = difflib.get_close_matches(key, KEYS, n=1)
-            problems.append(f"{STUDY_FILE}: {key}: not a table or field of a study"
-                            + (f" (did you mean {near[0]}?)" if near else
-                               f" (it has {', '.join(KEYS)})"))
+    _unknown_fields(problems, f"{STUDY_FILE}: ", data, KEYS, "not a table or field of a study")
 
     def table_list(key):
         v = data.get(key, [])
@@ -107,7 +105,7 @@ def load_study(folder) -> Study:
     for i, s in enumerate(table_list("sessions")):
         name = s.get("folder")
         where = f"{STUDY_FILE}: sessions[{i}].folder"
-        _unknown_fields(problems, f"{STUDY_FILE}: sessions[{i}]", s, ("folder",))
+        _unknown_fields(problems, f"{STUDY_FILE}: sessions[{i}].", s, ("folder",))
         if not isinstance(name, str) or not name:
             problems.append(f"{where}: expected a folder name")
         elif Path(name).is_absolute() or ".." in Path(name).parts or \
@@ -116,22 +114,21 @@ def load_study(folder) -> Study:
                             "sessions: a folder name inside it)")
         elif not (folder / name / "session.toml").is_file():
             problems.append(f"{where}: {name}: no session there")
-        elif (folder / name).resolve() in seen:
-            problems.append(f"{where}: {name}: listed twice (also sessions"
-                            f"[{seen[(folder / name).resolve()]}])")
+        elif (real := (folder / name).resolve()) in seen:
+            problems.append(f"{where}: {name}: listed twice (also sessions[{seen[real]}])")
         else:
-            seen[(folder / name).resolve()] = i
+            seen[real] = i
             study.sessions.append(name)
     if not problems and not study.sessions:
         problems.append(f"{STUDY_FILE}: no [[sessions]]: a study lists at least one session "
                         "folder")
     for i, a in enumerate(table_list("annotators")):
         name = a.get("name")
-        _unknown_fields(problems, f"{STUDY_FILE}: annotators[{i}]", a, ("name",))
+        _unknown_fields(problems, f"{STUDY_FILE}: annotators[{i}].", a, ("name",))
         if not isinstance(name, str) or not name:
             problems.append(f"{STUDY_FILE}: annotators[{i}].name: expected a name")
-        elif _bad_name(name):
-            problems.append(f"{STUDY_FILE}: annotators[{i}].name: {_bad_name(name)}")
+        elif why := _bad_name(name):
+            problems.append(f"{STUDY_FILE}: annotators[{i}].name: {why}")
         elif name in study.annotators:
             problems.append(f"{STUDY_FILE}: annotators[{i}].name: {name!r} listed twice")
         else:
@@ -139,8 +136,8 @@ def load_study(folder) -> Study:
     given = {}
     for i, a in enumerate(table_list("assignments")):
         where = f"{STUDY_FILE}: assignments[{i}]"
-        _unknown_fields(problems, where, a, ("session", "annotator", "kind", "pose_set",
-                                             "blind"))
+        _unknown_fields(problems, f"{where}.", a, ("session", "annotator", "kind",
+                                                   "pose_set", "blind"))
         s, who, kind = a.get("session"), a.get("annotator"), a.get("kind", "keys")
         if s not in study.sessions:
             problems.append(f"{where}.session: {s!r} is not one of the study's sessions")
