@@ -176,3 +176,47 @@ def test_poses_and_agree_commands(tmp_path, sessions):
     (sessions[0] / "annotations" / "poses" / "poses18" / "ann_c.json").unlink()
     r = run("agree", sessions[0], "--poses", "poses18", "-o", tmp_path / "rep2")
     assert r.returncode == 2 and "at least two annotators" in r.stderr
+
+
+WEKA = SAMPLES.parent / ".ci" / "weka" / "weka.jar"
+
+
+def test_the_arff_export_reads_the_same_in_scipy_and_in_weka(tmp_path, sessions):
+    """Two independent ARFF readers see the table the CSV export holds: scipy
+    (which guesses quoting from the first row and reads no string attribute)
+    and Weka itself (its CSV saver, run by java)."""
+    import pandas as pd
+    from scipy.io import arff as scipy_arff
+
+    assert run("export", *sessions, "-o", tmp_path / "t.arff").returncode == 0
+    assert run("export", *sessions, "-o", tmp_path / "t.csv").returncode == 0
+    csv = pd.read_csv(tmp_path / "t.csv")
+    data, meta = scipy_arff.loadarff(tmp_path / "t.arff")
+    assert meta.names() == list(csv.columns) and len(data) == len(csv)
+    for name in csv.columns:
+        if not pd.api.types.is_numeric_dtype(csv[name]):
+            got = [None if v == b"?" else v.decode() for v in data[name]]
+            want = [None if pd.isna(v) else str(v) for v in csv[name]]
+            assert got == want, name
+        else:
+            np.testing.assert_allclose(data[name], csv[name], rtol=1e-8, equal_nan=True)
+    # fixed label sets are declared whole: a cardio-only and a strength-only
+    # table share those attributes' headers, as a Weka train/test pair must
+    assert meta["sex"][1] == ("female", "male")
+    assert meta["exercise_kind"][1] == ("cardio", "strength", "rest")
+    assert "" not in meta["exercise"][1] and "" not in meta["load_where"][1]
+    if not WEKA.is_file() or shutil.which("java") is None:
+        pytest.skip("Weka (.ci/weka/weka.jar, installed by .ci/run) or java missing")
+    out = subprocess.run(["java", "--add-opens", "java.base/java.lang=ALL-UNNAMED", "-cp",
+                          str(WEKA), "weka.core.converters.CSVSaver", "-i",
+                          str(tmp_path / "t.arff"), "-o", str(tmp_path / "weka.csv")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    weka = pd.read_csv(tmp_path / "weka.csv", na_values="?", quotechar="'")
+    assert list(weka.columns) == list(csv.columns) and len(weka) == len(csv)
+    for name in csv.columns:
+        if not pd.api.types.is_numeric_dtype(csv[name]):
+            assert weka[name].fillna("").tolist() == csv[name].fillna("").tolist(), name
+        else:
+            np.testing.assert_allclose(weka[name], csv[name], rtol=1e-5, atol=1e-6,
+                                       equal_nan=True)

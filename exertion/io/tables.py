@@ -12,6 +12,7 @@ import numpy as np
 from exertion.errors import InputError
 from exertion.io.atomic import atomic_write_bytes, atomic_write_text
 from exertion.io.jsonsafe import dumps
+from exertion.session import EXERCISE_KINDS, LOAD_PLACES, SEXES
 
 FORMATS = ("csv", "parquet", "arff")
 
@@ -51,23 +52,51 @@ def write_table(table, path: str | Path, fmt: str | None = None) -> list[Path]:
         atomic_write_bytes(path, sink.getvalue().to_pybytes())
         return [path]
     if fmt == "arff":
-        import arff
-
-        attrs, data_cols = [], []
-        for name, col in table.columns.items():
-            if col.dtype == object:
-                values = sorted({str(v) for v in col})
-                attrs.append((name, values))
-                data_cols.append([str(v) for v in col])
-            else:
-                attrs.append((name, "NUMERIC"))
-                data_cols.append([None if not np.isfinite(v) else float(v) for v in col])
-        rows = [list(r) for r in zip(*data_cols)]
-        text = arff.dumps({"relation": "exertion", "attributes": attrs, "data": rows,
-                           "description": "exertion training table\n" + meta})
-        atomic_write_text(path, text)
+        atomic_write_text(path, arff_text(table.columns, meta))
         return [path]
     raise InputError(f"unknown format {fmt!r} (csv, parquet or arff)")
+
+
+# Text columns whose values come from a fixed set: every export declares the
+# whole set, so two files (a training and a test table) share one header, as
+# Weka requires of a train/test pair.
+FIXED_LABELS = {"sex": SEXES, "exercise_kind": EXERCISE_KINDS + ("rest",),
+                "load_where": LOAD_PLACES}
+
+
+def _arff_quote(value: str) -> str:
+    """One ARFF label, always double-quoted: scipy.io.arff guesses its quoting
+    from the first data row, so a value is quoted whether or not it needs it.
+    Readers disagree on escapes (Weka undoes a backslash, scipy keeps it), so
+    a label holds none: a backslash becomes '/', a double quote "'"."""
+    text = " ".join(str(value).replace("\\", "/").replace('"', "'").split())
+    return f'"{text}"'
+
+
+def arff_text(columns: dict, description: str) -> str:
+    """An ARFF table Weka and scipy.io.arff both read: text columns nominal
+    (scipy reads no string attribute), every label quoted, an empty text
+    value (no exercise, no load) missing ('?'), non-finite numbers missing."""
+    lines = ["% exertion training table"] + [f"% {ln}" for ln in description.splitlines()]
+    lines += ["@RELATION exertion", ""]
+    cells = []
+    for name, col in columns.items():
+        if col.dtype == object:
+            texts = [str(v) for v in col]
+            labels = list(FIXED_LABELS.get(name, ()))
+            labels += sorted({v for v in texts if v and v not in labels})
+            if not labels:                 # nothing but empty values: still a valid nominal
+                labels = ["none"]
+            lines.append(f"@ATTRIBUTE {name} "
+                         f"{{{','.join(_arff_quote(v) for v in labels)}}}")
+            cells.append([_arff_quote(v) if v else "?" for v in texts])
+        else:
+            lines.append(f"@ATTRIBUTE {name} NUMERIC")
+            v = np.asarray(col, float)
+            cells.append([f"{x:.9g}" if np.isfinite(x) else "?" for x in v])
+    lines += ["", "@DATA"]
+    lines += [",".join(row) for row in zip(*cells)]
+    return "\n".join(lines) + "\n"
 
 
 def _table_meta(path: Path) -> dict:
