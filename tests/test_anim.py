@@ -133,12 +133,40 @@ def test_live_link_face_csv_rows_follow_the_curves(keyed, tmp_path):
     rows = [line.split(",") for line in lines[1:]]
     assert all(len(row) == 2 + 61 and row[1] == "61" for row in rows)
     assert rows[0][0] == "00:00:00:00.000" and rows[60][0] == "00:00:01:00.000"
+    assert rows[1][0] == "00:00:00:01.000" and rows[59][0] == "00:00:00:59.000"
     t = np.arange(len(rows)) / 60.0
     jaw = np.array([float(row[2 + ALL.index("JawOpen")]) for row in rows])
     mo = tracks["mouth_open"]
     assert np.allclose(jaw, sample(mo.times, mo.values, t, "monotone"), atol=1e-5)
     blink = {row[2 + ALL.index("EyeBlinkLeft")] for row in rows}
     assert blink == {"0"}
+
+
+def _unreal_now(stamps):
+    """Unreal 5's LiveLinkFaceImporterFactory: hh:mm:ss:frame.zzz, the rate 60
+    when any frame field exceeds 30, else 30; time = h:m:s + frame / rate."""
+    parts = [[float(x) for x in s.split(":")] for s in stamps]
+    rate = 60 if any(p[3] > 30 for p in parts) else 30
+    return np.array([p[0] * 3600 + p[1] * 60 + p[2] + p[3] / rate for p in parts])
+
+
+def _at_sixty(stamps):
+    """The older Unreal importer and Maya's Live Link CSV plug-in: the frame
+    field is in sixtieths."""
+    parts = [[float(x) for x in s.split(":")] for s in stamps]
+    return np.array([p[0] * 3600 + p[1] * 60 + p[2] + p[3] / 60 for p in parts])
+
+
+@pytest.mark.parametrize("fps", [24, 25, 29.97, 30, 60])
+def test_live_link_face_csv_rows_land_at_their_times_in_every_importer(keyed, tmp_path, fps):
+    out = tmp_path / "take.csv"
+    assert run("anim", keyed[0], "-o", out, "--fps", fps).returncode == 0
+    stamps = [line.split(",", 1)[0] for line in out.read_text().splitlines()[1:]]
+    want = np.arange(len(stamps)) / fps
+    assert len(stamps) > 2 * fps                      # long enough to drift if it would
+    for placed in (_unreal_now(stamps), _at_sixty(stamps)):
+        assert np.max(np.abs(placed - want)) < 1e-4    # a tenth of a millisecond; a frame is 17-42
+    assert 30 < max(float(s.split(":")[3]) for s in stamps) < 60     # sixtieths
 
 
 def test_maya_anim_keys_are_the_keys(keyed, tmp_path):

@@ -87,7 +87,7 @@ def anim(source, output, head_path, mapping, annotator, fps, every_frame):
         times = frame_times(lo, hi, fps, end=False)
         curves = {c: sample(tr.times, tr.values, times, tr.interpolation)
                   for c, tr in keyed.items()}
-        write_livelink_csv(times, curves, out, fps)
+        write_livelink_csv(times, curves, out)
         click.echo(f"{out}: {len(times)} frames at {fps:g} fps, Live Link Face CSV ({name})")
     else:
         from exertion.viewer.load import open_head

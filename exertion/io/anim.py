@@ -119,25 +119,27 @@ def read_curve_file(path, not_channels=(), notes: list | None = None) \
     return t, channels
 
 
-def timecode(t: float, fps: float) -> str:
-    """The Live Link Face app's timecode: hours:minutes:seconds:frame.fraction."""
-    frames_total = t * fps
-    whole = int(np.floor(frames_total + 1e-9))
-    frac = frames_total - whole
-    per_s = int(round(fps))
-    s, f = divmod(whole, per_s)
-    h, s = divmod(s, 3600)
-    m, s = divmod(s, 60)
-    return f"{h:02d}:{m:02d}:{s:02d}:{f:02d}.{int(round(frac * 1000)) % 1000:03d}"
+def timecode(t: float) -> str:
+    """The Live Link Face app's timecode, hours:minutes:seconds:frame.fraction,
+    with the frame field in sixtieths of a second whatever the row rate (as the
+    app's own recordings count it, 0-59): Unreal's importers (the current one
+    infers 60 from a field above 30, older ones assume 60) and Maya's Live Link
+    plug-in then place every row at its time, at 24, 25, 29.97, 30 or 60 fps."""
+    ticks = int(round(t * 60_000))                 # thousandths of a sixtieth
+    whole_s, sub = divmod(ticks, 60_000)
+    frame, frac = divmod(sub, 1000)
+    m, s = divmod(whole_s, 60)
+    h, m = divmod(m, 60)
+    return f"{h:02d}:{m:02d}:{s:02d}:{frame:02d}.{frac:03d}"
 
 
-def write_livelink_csv(times: np.ndarray, channels: dict[str, np.ndarray], path,
-                       fps: float) -> Path:
-    """One row per frame time; ARKit shapes the channels drive, the rest 0."""
+def write_livelink_csv(times: np.ndarray, channels: dict[str, np.ndarray], path) -> Path:
+    """One row per frame time, its timecode that time (see timecode); ARKit
+    shapes the channels drive, the rest 0."""
     rows = shape_array(channels)
     lines = ["Timecode,BlendShapeCount," + ",".join(ALL)]
     for t, row in zip(times, rows):
-        lines.append(f"{timecode(float(t), fps)},{len(ALL)}," +
+        lines.append(f"{timecode(float(t))},{len(ALL)}," +
                      ",".join(f"{v:.6g}" for v in row))
     atomic_write_text(path, "\n".join(lines) + "\n")
     return Path(path)
