@@ -72,10 +72,12 @@ class Maker:
 
 def textured_quad(path, *, image=None, image_uri=None, mime="image/png", alpha_mode=None,
                   cutoff=None, transform=None, sampler=None, required=None, base=None,
-                  save_json=False, buffer_uri=None, normal_map=None, normal=None):
+                  save_json=False, buffer_uri=None, normal_map=None, normal=None,
+                  glow=None, material_ext=None):
     """The quad with its texture embedded (or at ``image_uri``); returns path.
     ``normal_map``: PNG bytes of a normal texture; ``normal``: one vertex
-    normal for all four corners."""
+    normal for all four corners; ``glow``: (emissive factor, image bytes of its
+    map or None); ``material_ext``: the material's extensions."""
     m = Maker()
     pos = m.accessor(QUAD, "VEC3")
     uv = m.accessor(UV, "VEC2")
@@ -99,6 +101,14 @@ def textured_quad(path, *, image=None, image_uri=None, mime="image/png", alpha_m
         images.append(g.Image(bufferView=m.view(normal_map), mimeType="image/png"))
         textures.append(g.Texture(source=1, sampler=0))
         material.normalTexture = g.NormalMaterialTexture(index=1)
+    if glow is not None:
+        material.emissiveFactor = glow[0]
+        if glow[1] is not None:
+            images.append(g.Image(bufferView=m.view(glow[1]), mimeType=mime))
+            textures.append(g.Texture(source=len(images) - 1, sampler=0))
+            material.emissiveTexture = g.TextureInfo(index=len(textures) - 1)
+    if material_ext:
+        material.extensions = material_ext
     attributes = g.Attributes(POSITION=pos, TEXCOORD_0=uv)
     if normal is not None:
         attributes.NORMAL = m.accessor(np.tile(np.asarray(normal, np.float32), (4, 1)), "VEC3")
@@ -109,7 +119,7 @@ def textured_quad(path, *, image=None, image_uri=None, mime="image/png", alpha_m
                  materials=[material], textures=textures,
                  samplers=[g.Sampler(**(sampler or {"magFilter": 9728, "minFilter": 9728}))],
                  images=images, extensionsRequired=required or [],
-                 extensionsUsed=sorted(set(required or []) | (
+                 extensionsUsed=sorted(set(required or []) | set(material_ext or ()) | (
                      {"KHR_texture_transform"} if transform else set())))
     if save_json or buffer_uri:
         blob = out.binary_blob()

@@ -123,6 +123,28 @@ def test_jpeg_and_webp_images_decode(tmp_path, fmt, mime):
     _quadrants_right(_render(load_gltf(f)))
 
 
+def test_a_vroid_style_hair_keeps_its_colour_under_an_emissive_map(tmp_path):
+    """VRoid's MToon materials come with an emissive factor of 1 and a mostly
+    black emission map (WebP here, as optimised avatars carry): the hair is
+    drawn in its base colour, not pure white; the glow is the map's."""
+    brown = np.full((16, 16, 3), (167, 138, 113), np.uint8)
+    black = np.zeros((16, 16, 3), np.uint8)
+    mtoon = {"VRMC_materials_mtoon": {"specVersion": "1.0", "shadeColorFactor": [0.6, 0.5, 0.4]}}
+    hair = textured_quad(tmp_path / "hair.glb", image=image_bytes(brown, "WEBP"),
+                         mime="image/webp", required=["EXT_texture_webp"], material_ext=mtoon,
+                         glow=([1.0, 1.0, 1.0], image_bytes(black, "WEBP")))
+    img = _render(load_gltf(hair))
+    middle = img[img.shape[0] // 2 - 5: img.shape[0] // 2 + 5,
+                 img.shape[1] // 2 - 5: img.shape[1] // 2 + 5].reshape(-1, 3).mean(0)
+    assert middle.min() < 200 and middle[0] > middle[1] > middle[2] + 10, middle   # brown
+    lit = _render(load_gltf(textured_quad(
+        tmp_path / "lit.glb", image=image_bytes(brown, "WEBP"), mime="image/webp",
+        required=["EXT_texture_webp"], glow=([1.0, 0.5, 0.0], image_bytes(
+            np.full((16, 16, 3), 255, np.uint8), "WEBP")))))
+    glowing = lit[lit.shape[0] // 2, lit.shape[1] // 2].astype(int)
+    assert glowing[0] > middle[0] + 40 and glowing[2] < glowing[0] - 60   # a white map glows
+
+
 def test_images_beside_a_gltf_and_in_data_uris(tmp_path):
     (tmp_path / "skin.png").write_bytes(image_bytes())
     _quadrants_right(_render(load_gltf(textured_quad(tmp_path / "a.gltf", image_uri="skin.png",

@@ -97,8 +97,23 @@ class Materials:
             strength = ((m.extensions or {}).get("KHR_materials_emissive_strength") or {}).get(
                 "emissiveStrength", 1.0)
             s_ = _unit(strength, 1.0, hi=1e4)
-            out.emissive = tuple(_unit(_unit(c, 0.0) * s_, 0.0) for c in m.emissiveFactor)
+            glow = np.array([_unit(c, 0.0) * s_ for c in m.emissiveFactor]) * self._glow_map(m)
+            out.emissive = tuple(_unit(float(c), 0.0) for c in glow)
         return out
+
+    def _glow_map(self, m) -> np.ndarray:
+        """What an emissive texture makes of the emissive factor (glTF: their
+        product), drawn as the map's mean colour: the shader glows evenly.
+        Character creators (VRoid's MToon among them) write a factor of 1 with a
+        mostly black map; the factor alone would draw the part pure white."""
+        info = m.emissiveTexture
+        if info is None or not isinstance(getattr(info, "index", None), int):
+            return np.ones(3)
+        tex = self.texture(info.index)
+        if tex is None:
+            self.warnings.append("an emissive map is not read: drawn without its glow")
+            return np.zeros(3)
+        return tex.pixels[..., :3].reshape(-1, 3).mean(0) / 255.0
 
     def _normal_map(self, m, out: Look) -> None:
         """The normal map, where it shares the base colour's texture
