@@ -176,13 +176,13 @@ def test_maya_anim_keys_are_the_keys(keyed, tmp_path):
     assert r.returncode == 0, r.stderr
     text = out.read_text()
     assert "timeUnit ntsc;" in text
-    block = text.split("anim blendShape1.jawOpen jawOpen blendShape1")[1].split("}")[0]
+    block = text.split("anim jawOpen jawOpen blendShape1 0 0 ")[1].split("}")[0]
     keys = [line.split() for line in block.splitlines() if line.strip().endswith("1 1 0;")]
     frames = [float(k[0]) for k in keys]
-    assert frames == [1 + 30 * t for t in tracks["mouth_open"].times]
+    assert frames == [30 * t for t in tracks["mouth_open"].times]      # 0 s: frame 0, as FBX
     assert [float(k[1]) for k in keys] == pytest.approx(list(tracks["mouth_open"].values))
     assert all(k[2] == "auto" for k in keys)
-    brow = text.split("anim blendShape1.browDownLeft browDownLeft")[1].split("}")[0]
+    brow = text.split("anim browDownLeft browDownLeft blendShape1")[1].split("}")[0]
     assert "linear linear" in brow
 
 

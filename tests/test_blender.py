@@ -4,6 +4,7 @@ and its shape-key F-curves equal the curves. Runs where a Python with PyPI
 ``bpy`` is found: ``$EXERTION_BLENDER``, or ``.ci/bpy`` (``.ci/run``
 installs bpy there when the machine's Python is 3.11)."""
 
+import io
 import json
 import os
 import subprocess
@@ -11,6 +12,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pygltflib
 import pytest
 
 from exertion.interpolation import sample
@@ -98,3 +100,52 @@ def test_the_fbx_written_through_blender_carries_the_curves(keyed, tmp_path):
     want = sample(t_mo, v_mo, frames / 30.0, "monotone")
     assert got["jawOpen"]["keys"] >= 60                 # baked on every frame
     assert np.abs(np.array(got["jawOpen"]["at"]) - want).max() < 1e-3
+
+
+TEXTURES = """
+import json, os, sys, bpy
+path = sys.argv[-1]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = 30, 1.0
+bpy.ops.import_scene.fbx(filepath=path, anim_offset=0.0)
+images = [{"name": im.name, "size": list(im.size), "packed": im.packed_file is not None}
+          for im in bpy.data.images if im.source == "FILE"]
+used = sorted({n.image.name for m in bpy.data.materials if m.node_tree
+               for n in m.node_tree.nodes if n.type == "TEX_IMAGE" and n.image})
+first = {o.name: o.data.shape_keys.animation_data.action.frame_range[0]
+         for o in bpy.data.objects if o.type == "MESH" and o.data.shape_keys
+         and o.data.shape_keys.animation_data and o.data.shape_keys.animation_data.action}
+print("RESULT" + json.dumps({"images": images, "used": used, "first": first}))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def test_a_textured_head_comes_into_blender_textured_from_the_fbx(keyed, tmp_path):
+    """Its textures embedded (Blender sees each at its size, packed), no path of
+    the exporting run in the file, and 0 s at frame 0 as in the .anim."""
+    from PIL import Image
+
+    from conftest import shared
+
+    folder, tracks = keyed
+    head = shared("head/rocketbox-style-asian-f1.glb")
+    out = tmp_path / "face.fbx"
+    _anim(folder, out, "--head", str(head), EXERTION_BLENDER=BLENDER, TMPDIR=str(tmp_path))
+    raw = out.read_bytes()
+    assert str(tmp_path).encode() not in raw and b"/tmp" not in raw
+    script = tmp_path / "read.py"
+    script.write_text(TEXTURES)
+    r = subprocess.run([BLENDER, str(script), str(out)], capture_output=True, text=True,
+                       timeout=600)
+    line = next((x for x in r.stdout.splitlines() if x.startswith("RESULT")), None)
+    assert line, r.stderr[-2000:]
+    got = json.loads(line[6:])
+    gl = pygltflib.GLTF2().load(str(head))
+    views = [gl.bufferViews[im.bufferView] for im in gl.images]
+    sizes = sorted(list(Image.open(io.BytesIO(gl.binary_blob()[
+        v.byteOffset or 0:(v.byteOffset or 0) + v.byteLength])).size) for v in views)
+    assert sorted(i["size"] for i in got["images"]) == sizes
+    assert all(i["packed"] for i in got["images"]) and got["used"]
+    start = min(tr[0][0] for tr in tracks.values() if len(tr[0]))
+    assert got["first"] and set(got["first"].values()) == {round(start * 30)}

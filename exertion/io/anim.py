@@ -151,7 +151,11 @@ _TANGENT = {"LINEAR": "linear", "STEP": "step", "CUBICSPLINE": "auto"}
 def write_maya_anim(keysets: dict[str, KeySet], path, fps: float,
                     node: str = "blendShape1") -> Path:
     """A Maya animImportExport file animating ``node``'s weights, one per
-    KeySet name (frames counted from 1 at time 0)."""
+    KeySet name. Time 0 is frame 0, as in the FBX export (both land on the
+    same frames in Maya). Each curve names its weight by its alias, as Maya's
+    animExport names an aliased attribute: ``anim jawOpen jawOpen blendShape1``
+    (attribute, leaf, node; a blend shape's target weights are aliased to the
+    target names)."""
     unit = MAYA_UNITS.get(float(fps))
     if unit is None:
         rates = ", ".join(f"{k:g}" for k in sorted(MAYA_UNITS))
@@ -159,16 +163,16 @@ def write_maya_anim(keysets: dict[str, KeySet], path, fps: float,
     starts = [ks.times[0] for ks in keysets.values()]
     ends = [ks.times[-1] for ks in keysets.values()]
     out = ["animVersion 1.1;", "mayaVersion 2024;", f"timeUnit {unit};", "linearUnit cm;",
-           "angularUnit deg;", f"startTime {1 + min(starts) * fps:.6g};",
-           f"endTime {1 + max(ends) * fps:.6g};"]
+           "angularUnit deg;", f"startTime {min(starts) * fps:.6g};",
+           f"endTime {max(ends) * fps:.6g};"]
     for i, (name, ks) in enumerate(keysets.items()):
         values = ks.values[name]
         tangent = _TANGENT[ks.interpolation]
-        out.append(f"anim {node}.{name} {name} {node} 0 0 {i};")
+        out.append(f"anim {name} {name} {node} 0 0 {i};")
         out += ["animData {", "  input time;", "  output unitless;", "  weighted 0;",
                 "  preInfinity constant;", "  postInfinity constant;", "  keys {"]
         for t, v in zip(ks.times, values):
-            out.append(f"    {1 + t * fps:.6g} {v:.6g} {tangent} {tangent} 1 1 0;")
+            out.append(f"    {t * fps:.6g} {v:.6g} {tangent} {tangent} 1 1 0;")
         out += ["  }", "}"]
     atomic_write_text(path, "\n".join(out) + "\n")
     return Path(path)

@@ -40,9 +40,22 @@ if ranges:
     scene.frame_end = math.ceil(max(r[1] for r in ranges))
 # the scene's timeline baked on every frame: the shape-key action is not an
 # object's, so "all actions" and NLA strips would leave it out
+# images embedded (COPY + embed: the file names them by their own names, no
+# folder of this run), every image with a file name a reader can show
+for i, im in enumerate(bpy.data.images):
+    if im.source == "FILE":
+        ext = ".jpg" if im.file_format == "JPEG" else ".png"
+        stem = bpy.path.clean_name(im.name) or f"texture{i}"
+        im.filepath_raw = im.filepath = stem if stem.lower().endswith(ext) else stem + ext
+# FBX names each image twice, FileName absolute (here, a folder of this run)
+# and RelativeFilename: both are given the relative one, <name>.fbm/<image>,
+# where the FBX SDK unpacks embedded media
+from io_scene_fbx import export_fbx_bin
+_video_path = export_fbx_bin._gen_vid_path
+export_fbx_bin._gen_vid_path = lambda img, data: (_video_path(img, data)[1],) * 2
 bpy.ops.export_scene.fbx(filepath=fbx, bake_anim=True, add_leaf_bones=False,
                          bake_anim_use_all_actions=False, bake_anim_use_nla_strips=False,
-                         bake_anim_simplify_factor=0.0)
+                         bake_anim_simplify_factor=0.0, path_mode="COPY", embed_textures=True)
 sys.stdout.flush()
 os._exit(0)
 """
@@ -89,7 +102,7 @@ def write_fbx(head, keys, path, name: str = "exertion", fps: float = 30.0) -> Pa
     path = Path(path)
     with tempfile.TemporaryDirectory() as d:
         glb = write_animation(head, keys, Path(d) / "head.glb", name)
-        out = Path(d) / "head.fbx"
+        out = Path(d) / f"{path.stem or 'head'}.fbx"     # its media folder: <stem>.fbm
         run_in_blender(SCRIPT, str(glb), str(out), f"{fps:g}")
         if not out.is_file():
             raise ExertionError("Blender wrote no FBX file")
