@@ -94,11 +94,9 @@ def test_a_keyed_session_becomes_a_valid_animated_head(keyed, tmp_path, suffix):
     r = run("anim", folder, "-o", out)
     assert r.returncode == 0, r.stderr
     assert "cubicspline" in r.stdout
-    issues = _khronos(out)
-    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
     if suffix == ".glb":
         times, kind, names, values, _ = _animation(out)
-        assert kind == "CUBICSPLINE"
+        assert kind == "CUBICSPLINE" and len(names) == 52      # the head's every target
         v = values.reshape(len(times), 3, len(names))[:, 1, :]
         want_t = np.unique(np.concatenate([tracks[c].times for c in ("mouth_open", "brows")]))
         assert np.allclose(times, want_t)
@@ -108,19 +106,118 @@ def test_a_keyed_session_becomes_a_valid_animated_head(keyed, tmp_path, suffix):
         brow = v[:, names.index("browDownLeft")]
         assert np.allclose(brow, np.interp(want_t, tracks["brows"].times,
                                            tracks["brows"].values), atol=1e-6)
+    issues = _khronos(out)          # last: it skips where the validator is not installed
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
 
 
-def test_a_textured_avatar_animates_valid_too(keyed, tmp_path):
-    head = shared("head/rocketbox-style-asian-f1.glb")
+def _accessor(gl, i):
+    """An accessor's floats as pygltflib's file holds them (dense, float32)."""
+    a = gl.accessors[i]
+    v = gl.bufferViews[a.bufferView]
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[a.type]
+    return np.frombuffer(gl.binary_blob(), np.float32, a.count * width,
+                         (v.byteOffset or 0) + (a.byteOffset or 0))
+
+
+def _json(path):
+    gl = g.GLTF2().load(str(path))
+    return json.loads(gl.to_json()), gl
+
+
+def test_the_users_avatar_comes_back_whole_with_the_animation_on_its_own_meshes(keyed,
+                                                                                 tmp_path):
+    """Rocketbox-style: 121 nodes, 7 skinned meshes, 96 targets; all of it in
+    the output, names kept, and the animation drives its own meshes."""
+    from exertion.cli.anim import target_weights
+    from exertion.viewer.load import open_head
+
+    folder, tracks = keyed
+    src = shared("head/rocketbox-style-asian-f1.glb")
     out = tmp_path / "rb.glb"
-    r = run("anim", keyed[0], "-o", out, "--head", head)
+    r = run("anim", folder, "-o", out, "--head", src, "--every-frame")
     assert r.returncode == 0, r.stderr
-    _, _, names, _, gl = _animation(out)
-    assert "h_expressions.MouthOpen_h" in names and "t_MouthOpen_h" in names
-    assert gl.images and gl.meshes[0].primitives[0].attributes.TEXCOORD_0 is not None
-    assert gl.materials[0].normalTexture is not None           # its normal map kept too
+    before, _ = _json(src)
+    after, gl = _json(out)
+    for key in ("scene", "scenes", "nodes", "meshes", "skins", "materials", "textures",
+                "samplers", "asset"):
+        assert after.get(key) == before.get(key), key
+    # its meshopt-compressed views come out decoded (Blender 4.2 reads no meshopt)
+    assert after["extensionsUsed"] == [e for e in before["extensionsUsed"]
+                                       if e != "EXT_meshopt_compression"]
+    assert not any("extensions" in v for v in after["bufferViews"])
+    assert len(after["images"]) == len(before["images"]) == 2
+    assert sum(len(p.get("targets", [])) for m in after["meshes"]
+               for p in m["primitives"][:1]) == 96
+    anim = after["animations"][-1]
+    head = open_head(src)
+    want = combine(tracks, {t: e for t, e in target_weights(head).items()}, 30.0)
+    frames = np.arange(round(want.times[-1] * 30) + 1) / 30.0 + want.times[0]
+    driven = set()
+    for ch in anim["channels"]:
+        node = after["nodes"][ch["target"]["node"]]
+        mesh = after["meshes"][node["mesh"]]
+        names = mesh["extras"]["targetNames"]
+        s = anim["samplers"][ch["sampler"]]
+        times = _accessor(gl, s["input"])
+        w = _accessor(gl, s["output"]).reshape(len(times), len(names))
+        assert ch["target"]["path"] == "weights" and s["interpolation"] == "LINEAR"
+        for i, name in enumerate(names):
+            if name in want.values:
+                driven.add(name)
+                assert np.allclose(w[:, i], hermite(want, name, times), atol=1e-6), name
+            else:
+                assert not np.any(w[:, i]), name         # held at its rest weight
+    assert driven == set(want.values) and {"h_expressions.MouthOpen_h",
+                                           "t_MouthOpen_h"} <= driven
+    assert len(times) >= len(frames) - 1
     issues = _khronos(out)
     assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+def test_an_avatar_with_files_beside_it_comes_out_standing_alone(keyed, tmp_path, suffix):
+    """Khronos MorphStressTest: a .gltf with its .bin and PNGs beside it;
+    the output embeds them, byte for byte."""
+    folder = shared("head/khronos-morphstresstest")
+    out = tmp_path / ("moved" + suffix)
+    r = run("anim", keyed[0], "-o", out, "--head", folder / "MorphStressTest.gltf")
+    assert r.returncode == 0, r.stderr
+    text = out.read_bytes()
+    assert b"MorphStressTest.bin" not in text and b".png" not in text
+    src = json.loads((folder / "MorphStressTest.gltf").read_text())
+    gl = g.GLTF2().load(str(out))
+    if suffix == ".gltf":
+        assert all(b.uri.startswith("data:") for b in gl.buffers)
+        gl.convert_buffers(g.BufferFormat.BINARYBLOB)
+    for before, image in zip(src["images"], gl.images):
+        v = gl.bufferViews[image.bufferView]
+        raw = gl.binary_blob()[v.byteOffset:v.byteOffset + v.byteLength]
+        assert raw == (folder / before["uri"]).read_bytes() and image.mimeType == "image/png"
+    assert [m.name for m in gl.meshes] == [m.get("name") for m in src["meshes"]]
+    pos = src["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+    a = gl.accessors[pos]
+    assert (a.count, a.min, a.max) == tuple(src["accessors"][pos][k]
+                                            for k in ("count", "min", "max"))
+    assert len(gl.animations) == len(src.get("animations", [])) + 1
+
+
+@pytest.mark.parametrize("version", [0, 1])
+def test_a_vrm_avatar_moves_the_targets_its_expressions_bind(keyed, tmp_path, version):
+    from test_gltf import _vrm
+
+    folder, tracks = keyed
+    out = tmp_path / "avatar.glb"
+    r = run("anim", folder, "-o", out, "--head", _vrm(tmp_path / "a.vrm", version),
+            "--every-frame")
+    assert r.returncode == 0, r.stderr
+    after, gl = _json(out)
+    assert ("VRM" if version == 0 else "VRMC_vrm") in after["extensions"]   # still a VRM
+    s = after["animations"][0]["samplers"][0]
+    times = _accessor(gl, s["input"])
+    w = _accessor(gl, s["output"]).reshape(len(times), 2)
+    mo = tracks["mouth_open"]
+    assert np.allclose(w[:, 0], sample(mo.times, mo.values, times, "monotone"), atol=1e-6)
+    assert not np.any(w[:, 1])                                  # blink: nothing keys it
 
 
 def test_live_link_face_csv_rows_follow_the_curves(keyed, tmp_path):
@@ -226,6 +323,15 @@ def test_bad_sources_and_outputs_say_why_in_one_line(keyed, tmp_path):
     r = run("anim", two, "-o", tmp_path / "x.glb")
     assert r.returncode == 2 and "amy, ben" in r.stderr and "--annotator" in r.stderr
     assert not (tmp_path / "x.glb").exists()
+
+
+@pytest.mark.skipif(shutil.which("blender") is not None, reason="a blender is on the PATH")
+def test_an_fbx_head_without_blender_is_one_line_saying_what_it_needs(keyed, tmp_path):
+    fbx = tmp_path / "character.fbx"
+    fbx.write_bytes(b"Kaydara FBX Binary  \x00")
+    r = run("anim", keyed[0], "-o", tmp_path / "x.glb", "--head", fbx)
+    assert r.returncode == 2 and "FBX needs Blender" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_glb_chunks_are_aligned(keyed, tmp_path):

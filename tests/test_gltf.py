@@ -594,3 +594,35 @@ def test_nan_weights_and_factors_are_refused_or_defaulted(tmp_path):
         m.write_text(f"[channels]\nmouth_open = {{ jawOpen = {bad} }}\n")
         with pytest.raises(HeadError, match="is not a weight"):
             load_gltf(tmp_path / "f.glb", m)
+
+
+def test_adding_the_animation_to_a_damaged_avatar_raises_only_its_own_errors(tmp_path):
+    """What the head reader accepts of a damaged VRM, the writer that keeps
+    the file whole must either animate or refuse in one line."""
+    from exertion.keyframes import KeySet
+    from exertion.viewer.gltf_animate import animate_asset
+
+    seed = _vrm(tmp_path / "seed.vrm", 0).read_bytes()
+    d = Path(tempfile.mkdtemp())
+    keys = KeySet(np.array([0.0, 1.0]), {"VRM:a": np.array([0.0, 1.0]),
+                                         "Fcl_EYE_Close": np.array([1.0, 0.0])}, "LINEAR")
+
+    @FUZZ
+    @given(mutated(seed))
+    def run(data):
+        p = d / "h.vrm"
+        p.write_bytes(data)
+        try:
+            head = load_gltf(p)
+        except ExertionError:
+            return
+        try:
+            out = animate_asset(head, keys, d / "out.glb")
+        except ExertionError as e:
+            assert "\n" not in str(e)
+            return
+        assert g.GLTF2().load(str(out)).animations
+    try:
+        run()
+    finally:
+        shutil.rmtree(d)

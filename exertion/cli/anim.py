@@ -42,8 +42,10 @@ def target_weights(head) -> dict[str, list[tuple[str, float]]]:
               help="What to write, by its ending: .glb/.gltf (the head with its morph-target "
                    "animation), .csv (Live Link Face), .anim (Maya), .fbx (through Blender).")
 @click.option("--head", "head_path", type=click.Path(dir_okay=False),
-              help="The head for .glb/.gltf/.fbx and the target names of .anim (default: the "
-                   "built-in head; .anim without it uses ARKit's names).")
+              help="The head for .glb/.gltf/.fbx and the target names of .anim: a .glb, "
+                   ".gltf or .vrm (written whole, the animation added on its own meshes) or, "
+                   "through Blender, an .fbx (default: the built-in head; .anim without it "
+                   "uses ARKit's names).")
 @click.option("--mapping", type=click.Path(dir_okay=False),
               help="Channel mapping file (TOML) for --head.")
 @click.option("--annotator", help="Whose keys, when SOURCE is a session keyed by several.")

@@ -108,7 +108,7 @@ def load_gltf(path: str | Path, mapping_file: str | Path | None = None) -> Head:
         raise HeadError(f"{path}: malformed glTF ({type(e).__name__}: {detail})") from None
     if not parts:
         raise HeadError(f"{path}: no triangle meshes in the scene")
-    head = Head(parts, mapping={}, name=path.stem, source=str(path))
+    head = Head(parts, mapping={}, name=path.stem, source=str(path), file=path)
     head.mapping = load_mapping(mapping_file, head) if mapping_file is not None else \
         head.default_mapping()
     return head

@@ -205,7 +205,13 @@ def head_document(head: Head, keys: KeySet | None, name: str = "exertion") -> tu
 
 
 def write_animation(head: Head, keys: KeySet, path, name: str = "exertion") -> Path:
-    """A .glb (binary) or .gltf (JSON, buffer embedded), atomically."""
+    """A .glb (binary) or .gltf (JSON, buffer embedded), atomically: the
+    head's own file whole with the animation added where it was read from
+    one (``gltf_animate``), else the head as exertion holds it."""
+    if head.file is not None:
+        from exertion.viewer.gltf_animate import animate_asset
+
+        return animate_asset(head, keys, path, name)
     return _write(Path(path), *head_document(head, keys, name))
 
 

@@ -11,6 +11,7 @@ import math
 
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -251,8 +252,9 @@ def canonical(name: str) -> str:
 
 class Head:
     def __init__(self, parts: list[Part], mapping: Mapping | None = None, name: str = "head",
-                 source: str = "built-in"):
+                 source: str = "built-in", file: Path | None = None):
         self.parts = parts
+        self.file = file            # the glTF it was read from: an export keeps it whole
         self.name = name
         self.source = source
         self.target_names = sorted({k for p in parts for k in p.targets})

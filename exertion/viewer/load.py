@@ -31,7 +31,12 @@ def open_head(path: str | Path | None = None, mapping: str | Path | None = None)
     path = Path(path)
     if path.suffix.lower() in HEAD_SUFFIXES:
         return load_gltf(path, mapping)
-    raise HeadError(f"{path}: heads are read from glTF 2.0 files (.glb, .gltf or .vrm)")
+    if path.suffix.lower() == ".fbx":
+        from exertion.viewer.fbx import read_fbx_head
+
+        return read_fbx_head(path, mapping)
+    raise HeadError(f"{path}: heads are read from glTF 2.0 files (.glb, .gltf or .vrm) or, "
+                    "through Blender, from .fbx")
 
 
 def parse_settings(items) -> dict[str, float]:
