@@ -51,6 +51,11 @@ def test_keys_exercises_and_poses_become_tiers_pympi_reads_back(strength, tmp_pa
     linked = eaf.get_linked_files()[0]
     assert (out.parent / linked["RELATIVE_MEDIA_URL"]).resolve() == \
         (strength / "video.mp4").resolve()                   # found from where the .eaf is
+    import xml.etree.ElementTree as ET
+    slots = ET.parse(out).getroot().find("TIME_ORDER")
+    values = [int(s.get("TIME_VALUE")) for s in slots]
+    assert [s.get("TIME_SLOT_ID") for s in slots] == [f"ts{i + 1}" for i in range(len(values))]
+    assert values == sorted(values) and len(values) > 100      # in time order, as ELAN's own
 
 
 def _eaf(path, tier, spans):

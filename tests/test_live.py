@@ -409,3 +409,26 @@ def test_ctrl_c_ends_a_looping_stream_cleanly_with_its_summary(tmp_path):
     assert proc.wait(20) == 0
     rest = proc.stderr.read()
     assert "Traceback" not in rest and " frames sent, " in rest and " late" in rest
+
+
+def test_a_timed_stream_reports_the_frames_it_sent():
+    """--duration ends the stream: the closing count is the packets that
+    left (it said one more, the frame it stopped at)."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.5)
+    try:
+        r = _live(shared("motion/cmu-12_01-walk.bvh"), "--livelink",
+                  f"127.0.0.1:{rx.getsockname()[1]}", "--duration", "0.25")
+        assert r.returncode == 0, r.stderr
+        got = 0
+        try:
+            while True:
+                rx.recv(65536)
+                got += 1
+        except socket.timeout:
+            pass
+    finally:
+        rx.close()
+    assert got > 100 and f"\n{got} frames sent, " in "\n" + r.stderr.splitlines()[-1]

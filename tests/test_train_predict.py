@@ -44,6 +44,9 @@ def test_train_writes_a_model_and_a_report_worth_reading(trained):
     assert man["inputs"] == ["work_j", "power_w", "rcn", "epoc"]
     assert set(man["channels"]) == {"mouth_stretch", "mouth_open", "eye_squint", "brows"}
     assert man["provenance"]["generated_data"] is True
+    import hashlib
+    digest = hashlib.sha256((d / "t.parquet").read_bytes()).hexdigest()[:16]
+    assert man["provenance"]["tables"] == [f"t.parquet (sha256 {digest})"]   # no folder
     ev = man["evaluation"]["cv_rmse_0_100"]
     for ch, by_model in ev.items():
         assert set(by_model) == {"svr", "game_rule", "boosted_trees", "multi_output"}
@@ -185,6 +188,9 @@ def test_onnx_export_computes_what_the_model_does(tmp_path):
     r = run("onnx", "-o", tmp_path / "m.onnx")
     assert r.returncode == 0, r.stderr
     assert "inputs [N, 4] float32 = work_j, power_w, rcn, epoc" in r.stdout
+    import onnx
+    meta = {p.key: p.value for p in onnx.load(str(tmp_path / "m.onnx")).metadata_props}
+    assert "sample_sessions/cardio" in meta["provenance"] and "/tmp" not in meta["provenance"]
     m = load_default_model()
     s = ort.InferenceSession(str(tmp_path / "m.onnx"), providers=["CPUExecutionProvider"])
     rng = np.random.default_rng(1)

@@ -116,9 +116,9 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
     try:
         while loop or i < n:
             frame = i % n
-            pacer.wait(i)
             if duration is not None and (i / (fps * speed)) >= duration:
-                break
+                break                       # before the wait: it counts the frame as sent
+            pacer.wait(i)
             for kind, addr in targets:
                 if kind == "vmc":
                     row = shape_values(name_map, dict(zip(channels, curves[frame])))

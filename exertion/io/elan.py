@@ -64,11 +64,23 @@ def write_eaf(path, session, tracks: dict, annotator: str, frame_rate: float,
             if end <= start:
                 end = start + 1
             eaf.add_annotation(tier, start, end, f"{float(value):.4f}")
+    _in_time_order(eaf)
     from exertion.io.atomic import atomic_output
 
     with atomic_output(path) as tmp:        # a crash leaves the old .eaf whole
         eaf.to_file(str(tmp))
     return Path(path)
+
+
+def _in_time_order(eaf) -> None:
+    """Time slots numbered in time order, as ELAN writes them (pympi numbers
+    them as annotations are added, tier by tier, and writes them by number)."""
+    order = sorted(eaf.timeslots, key=lambda k: (eaf.timeslots[k], int(k[2:])))
+    new = {old: f"ts{i + 1}" for i, old in enumerate(order)}
+    eaf.timeslots = {new[k]: eaf.timeslots[k] for k in order}
+    for aligned, *_ in eaf.tiers.values():
+        for aid, (begin, end, value, svg) in list(aligned.items()):
+            aligned[aid] = (new[begin], new[end], value, svg)
 
 
 MAX_MS = 24 * 3_600_000      # a session of at most a day

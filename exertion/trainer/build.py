@@ -26,12 +26,26 @@ class BuiltModel:
     report: Path
 
 
+def _table_id(path) -> str:
+    """A table by its file name and content hash, not its folder: a model
+    (and its ONNX file) is shared, and a path of the training machine, often
+    a temporary one, says nothing to whoever receives it."""
+    import hashlib
+
+    path = Path(path)
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return f"{path.name} (sha256 {digest.hexdigest()[:16]})"
+
+
 def provenance(df, parts: list[dict], res, tables) -> dict:
     """Where a model came from: tables, rows, participants, sessions, whether
     every session was generated (all parts say so; unknown counts as real)."""
     sessions = sorted(df["session"].astype(str).unique())
     generated = bool(parts) and all(p.get("generated") is True for p in parts)
-    return {"tables": [str(t) for t in tables], "rows": int(len(df)),
+    return {"tables": [_table_id(t) for t in tables], "rows": int(len(df)),
             "rows_used": int(len(res.rows["key"])),
             "participants": sorted(df["participant"].astype(str).unique()),
             "sessions": sessions, "generated_data": generated,

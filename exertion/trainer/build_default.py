@@ -11,6 +11,7 @@ sessions say so.
 
 from __future__ import annotations
 
+import json
 import shutil
 import sys
 import tempfile
@@ -23,6 +24,7 @@ from exertion.trainer.expression import DEFAULT_INPUTS
 from exertion.trainer.predict import default_model_path
 
 RATE = "2"
+TABLES = (f"sample_sessions/cardio and sample_sessions/strength, exported at {RATE} Hz",)
 JOBS = 2
 
 
@@ -36,8 +38,10 @@ def build(report_dir: Path | None = None) -> Path:
         write_table(table, table_path)
         build_model([table_path], model, list(DEFAULT_INPUTS), jobs=JOBS)
         target.mkdir(parents=True, exist_ok=True)
-        for name in ("manifest.json", "arrays.npz"):
-            shutil.copy2(model / name, target / name)
+        manifest = json.loads((model / "manifest.json").read_text())
+        manifest["provenance"]["tables"] = list(TABLES)       # not the temporary file
+        (target / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+        shutil.copy2(model / "arrays.npz", target / "arrays.npz")
         if report_dir is not None:
             shutil.copytree(model, report_dir, dirs_exist_ok=True)
     return target
