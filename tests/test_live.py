@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from exertion.arkit import ALL, shape_weights
-from exertion.io.live import DEVICE_ID, VmcEncoder, livelink_packet, shape_values, stream_names
+from exertion.io.live import VmcEncoder, machine_device_id, livelink_packet, shape_values, stream_names
 from exertion.pacing import Pacer
 from conftest import shared
 
@@ -178,12 +178,13 @@ def test_live_link_packets_decode_with_arkits_order():
     res = _expected(bvh)
     parsed = [_parse_livelink(p) for p in packets]
     assert len(parsed) == len(res.time_s)
-    assert {p[:3] for p in parsed} == {(6, DEVICE_ID, "runner")}
-    assert len(DEVICE_ID) == 36 and str(uuid.UUID(DEVICE_ID)).upper() == DEVICE_ID
+    device = machine_device_id()               # this machine's, the same every run
+    assert {p[:3] for p in parsed} == {(6, device, "runner")}
+    assert len(device) == 36 and str(uuid.UUID(device)).upper() == device
     for raw in packets[:5]:             # as PyLiveLinkFace reads them: the name's length at 41
         (n,) = struct.unpack("!i", raw[41:45])
         assert raw[45:45 + n].decode("utf-8") == "runner"
-        assert raw[5:41].decode("utf-8") == DEVICE_ID
+        assert raw[5:41].decode("utf-8") == device
     assert [p[3] for p in parsed] == list(range(len(parsed)))
     assert {(p[4], p[5], p[6]) for p in parsed} == {(120, 1, 61)}
     jaw = np.array([p[7][ALL.index("JawOpen")] for p in parsed])
@@ -432,3 +433,22 @@ def test_a_timed_stream_reports_the_frames_it_sent():
     finally:
         rx.close()
     assert got > 100 and f"\n{got} frames sent, " in "\n" + r.stderr.splitlines()[-1]
+
+
+def test_the_live_link_device_id_is_the_one_given_or_refused_in_one_line(tmp_path):
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(5)
+    try:
+        r = _live(shared("motion/cmu-12_01-walk.bvh"), "--livelink",
+                  f"127.0.0.1:{rx.getsockname()[1]}", "--duration", "0.05",
+                  "--device-id", "{6ba7b810-9dad-11d1-80b4-00c04fd430c8}")
+        assert r.returncode == 0, r.stderr
+        raw = rx.recv(4096)
+    finally:
+        rx.close()
+    assert _parse_livelink(raw)[1] == "6BA7B810-9DAD-11D1-80B4-00C04FD430C8"
+    r = _live(shared("motion/cmu-12_01-walk.bvh"), "--livelink", "127.0.0.1:9",
+              "--device-id", "my-phone")
+    assert r.returncode == 2 and "--device-id my-phone: not a UUID" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

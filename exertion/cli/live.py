@@ -31,6 +31,9 @@ MAX_SUBJECT = 255      # bytes of a Live Link subject name (a packet stays one d
                    "file's [names] table.")
 @click.option("--subject", default="exertion", show_default=True,
               help="The Live Link subject name.")
+@click.option("--device-id", metavar="UUID", default=None,
+              help="The Live Link source's device id (default: this machine's, the same "
+                   "every run).")
 @click.option("--speed", default=1.0, show_default=True, type=Number(0.01, 100, "x"),
               help="Play faster or slower than real time.")
 @click.option("--loop", is_flag=True, help="Start the motion over at its end.")
@@ -49,8 +52,8 @@ MAX_SUBJECT = 255      # bytes of a Live Link subject name (a packet stays one d
 @click.option("--rate", default=60.0, show_default=True, type=Number(1, 1000, "Hz"),
               help="With --power-from: ticks per second.")
 def live(motion_file, model_dir, age, sex, height, weight, training_level, expressivity,
-         loads, rcn0, mapping, vmc, livelink, names, subject, speed, loop, duration, variation,
-         seed, power_from, motion_from, characters, rate):
+         loads, rcn0, mapping, vmc, livelink, names, subject, device_id, speed, loop, duration,
+         variation, seed, power_from, motion_from, characters, rate):
     """Stream a motion's blend-shape weights frame by frame, paced by a clock:
     VMC (VSeeFace, Warudo, EVMC4U, VMC4UE, VMC4B) and/or Live Link Face
     (Unreal). Ctrl+C ends it.
@@ -61,21 +64,24 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
     """
     from exertion.arkit import shape_array
     from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packet,
-                                  parse_address, shape_values, stream_names)
+                                  machine_device_id, parse_address, parse_device_id,
+                                  shape_values, stream_names)
     from exertion.pacing import Pacer
 
+    device = parse_device_id(device_id) if device_id is not None else machine_device_id()
     if len(subject.encode("utf-8")) > MAX_SUBJECT:
         raise click.BadParameter(f"at most {MAX_SUBJECT} bytes (a Live Link subject name)",
                                  param_hint="--subject")
     if sum(x is not None for x in (motion_file, power_from, motion_from)) > 1:
         raise click.UsageError("give one of MOTION.bvh, --power-from and --motion-from")
     if motion_from is not None:
-        return _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir,
+        return _motion_mode(motion_from, duration, vmc, livelink, names, (subject, device),
+                            model_dir,
                             age, sex, height, weight, training_level, expressivity, loads,
                             rcn0)
     if power_from is not None:
         return _power_mode(power_from, characters, rate, duration, vmc, livelink, names,
-                           subject, model_dir, age, sex, height, weight, training_level,
+                           (subject, device), model_dir, age, sex, height, weight, training_level,
                            expressivity, rcn0)
     if motion_file is None:
         raise click.UsageError("give a MOTION.bvh (or --power-from osc://HOST:PORT)")
@@ -124,7 +130,7 @@ def live(motion_file, model_dir, age, sex, height, weight, training_level, expre
                     row = shape_values(name_map, dict(zip(channels, curves[frame])))
                     data = encoder.bundle([row[k] for k in shape_names])
                 else:
-                    data = livelink_packet(arkit[frame], i, fps, subject)
+                    data = livelink_packet(arkit[frame], i, fps, subject, device)
                 sock.send(data, addr)       # nobody listening yet: counted, keeps going
             i += 1
             now = time.perf_counter()
@@ -159,9 +165,10 @@ def _crowd(characters, model_dir, expressivity, training_level, age, sex, height
                         sex in ("m", "male"), height_cm(height), weight, gain, rcn0)
 
 
-def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir, age, sex,
+def _motion_mode(motion_from, duration, vmc, livelink, names, source, model_dir, age, sex,
                  height, weight, training_level, expressivity, loads, rcn0):
-    """A VMC performer's skeleton in, the face out for every pose received."""
+    """A VMC performer's skeleton in, the face out for every pose received
+    (``source``: the Live Link subject and device id)."""
     from exertion.arkit import shape_array
     from exertion.cli.params import height_cm, parse_loads
     from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packet,
@@ -213,7 +220,7 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
                     row = shape_values(name_map, values)
                     out.send(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
                 if ll_addr is not None:
-                    out.send(livelink_packet(shape_array(values), sent, 1.0 / dt, subject),
+                    out.send(livelink_packet(shape_array(values), sent, 1.0 / dt, *source),
                              ll_addr)
                 sent += 1
     except KeyboardInterrupt:
@@ -230,9 +237,11 @@ def _motion_mode(motion_from, duration, vmc, livelink, names, subject, model_dir
                + (f", {out.errors} not delivered" if out.errors else ""), err=True)
 
 
-def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, subject,
+def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, source,
                 model_dir, age, sex, height, weight, training_level, expressivity, rcn0):
-    """A game's power in (OSC), every character's face out each tick."""
+    """A game's power in (OSC), every character's face out each tick
+    (``source``: the Live Link subject's stem and device id)."""
+    subject, device = source
     from exertion.arkit import shape_array
     from exertion.io.live import (LIVELINK_PORT, VMC_PORT, VmcEncoder, livelink_packets,
                                   parse_address, shape_values, stream_names)
@@ -279,7 +288,7 @@ def _power_mode(power_from, characters, rate, duration, vmc, livelink, names, su
                 row = shape_values(name_map, {c: v[0] for c, v in cols.items()})
                 out.send(encoder.bundle([row[k] for k in shape_names]), vmc_addr)
             if ll_addr is not None:
-                for row in livelink_packets(shape_array(cols), tick, rate, subjects):
+                for row in livelink_packets(shape_array(cols), tick, rate, subjects, device):
                     out.send(row.tobytes(), ll_addr)
             tick += 1
     except KeyboardInterrupt:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import socket
 import struct
+import uuid
 from fractions import Fraction
 from pathlib import Path
 
@@ -120,15 +121,30 @@ class VmcEncoder:
         return out
 
 
-# The device id: the iPhone app sends a 36-character UUID, and common
-# receivers (PyLiveLinkFace and ports of it) read it as one: the subject's
-# length at byte 41. Unreal's own path takes any length. One fixed id.
-DEVICE_ID = "E22E64F1-7EF8-50A0-BFA4-090024D8533C"
+def machine_device_id() -> str:
+    """This machine's Live Link device id: a UUID as the iPhone app sends (36
+    characters; common receivers such as PyLiveLinkFace read it as one, the
+    subject's length at byte 41; Unreal's own path takes any length), the
+    same every run (made from the host name), so Unreal lists one source per
+    machine and two machines streaming to one editor stay apart."""
+    return str(uuid.uuid5(uuid.NAMESPACE_DNS, f"{socket.gethostname()}.live.exertion")).upper()
+
+
+def parse_device_id(text: str) -> str:
+    """``--device-id``: a UUID in any of its spellings, sent as the app does
+    (36 characters, upper case)."""
+    try:
+        return str(uuid.UUID(text.strip())).upper()
+    except ValueError:
+        raise InputError(f"--device-id {text[:60]}: not a UUID (such as "
+                         f"{machine_device_id()}, this machine's)") from None
 
 
 def livelink_packet(values61, frame: int, fps: float, subject: str = "exertion",
-                    device: str = DEVICE_ID) -> bytes:
-    """A Live Link Face packet (version 6): ARKit's 61 values in order."""
+                    device: str | None = None) -> bytes:
+    """A Live Link Face packet (version 6): ARKit's 61 values in order, from
+    ``device`` (this machine's id by default)."""
+    device = device or machine_device_id()
     values61 = np.asarray(values61, dtype=">f4")
     if values61.shape != (len(ALL),):
         raise ValueError(f"a Live Link Face packet holds {len(ALL)} values")
@@ -141,9 +157,10 @@ def livelink_packet(values61, frame: int, fps: float, subject: str = "exertion",
 
 
 def livelink_packets(values: np.ndarray, frame: int, fps: float,
-                     subjects: list[str], device: str = DEVICE_ID) -> np.ndarray:
+                     subjects: list[str], device: str | None = None) -> np.ndarray:
     """Many characters' packets at once (subjects of one length, such as
     ``c0001``): (characters, packet bytes) uint8."""
+    device = device or machine_device_id()
     lengths = {len(s.encode("utf-8")) for s in subjects}
     if len(lengths) != 1:
         raise ValueError("subjects of one length (pad them: c0001, c0002 ...)")
