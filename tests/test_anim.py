@@ -170,6 +170,9 @@ def test_the_users_avatar_comes_back_whole_with_the_animation_on_its_own_meshes(
     assert driven == set(want.values) and {"h_expressions.MouthOpen_h",
                                            "t_MouthOpen_h"} <= driven
     assert len(times) >= len(frames) - 1
+    import trimesh                  # another reader: every mesh of the rig, by its name
+    scene = trimesh.load(out, force="scene")
+    assert sorted(scene.geometry) == sorted(m["name"] for m in before["meshes"])
     issues = _khronos(out)
     assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
 

@@ -7,6 +7,7 @@ installs bpy there when the machine's Python is 3.11)."""
 import io
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -291,3 +292,29 @@ def test_an_fbx_head_blender_cannot_read_is_one_line_naming_it(keyed, tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "broken.fbx" in r.stderr
     assert not (tmp_path / "x.glb").exists()
+
+
+@pytest.mark.skipif(shutil.which("assimp") is None, reason="no assimp (Debian's assimp-utils; "
+                                                           ".ci/run installs it)")
+def test_assimp_reads_the_fbx_with_its_meshes_and_textures_embedded(keyed, tmp_path):
+    """Open Asset Import's own reader (what many engines and converters use):
+    every mesh of the rig, both textures embedded, named beside the file."""
+    from conftest import shared
+
+    folder, _ = keyed
+    out = tmp_path / "rig.fbx"
+    _anim(folder, out, "--head", str(shared("head/rocketbox-style-asian-f1.glb")),
+          EXERTION_BLENDER=BLENDER)
+    r = subprocess.run(["assimp", "info", str(out)], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-500:]
+    info = dict(line.split(":", 1) for line in r.stdout.splitlines()
+                if ":" in line and not line.startswith(" "))
+    assert int(info["Textures (embed.)"]) == 2 and int(info["Animations"]) == 1
+    meshes = r.stdout.split("Meshes:  (name)")[1].split("\n\n")[0]
+    names = {line.split("(")[1].split(")")[0] for line in meshes.splitlines()[1:]}
+    assert names == {"H_DDS_HighRes", "h_L_eye", "h_L_gland", "h_R_eye", "h_R_gland",
+                     "h_TeethDown", "h_TeethUp"}
+    refs = r.stdout.split("Texture Refs:")[1].split("\n\n")[0].split()
+    assert sorted(refs) == ["'rig.fbm/A_F_Casual_1_color.png'",
+                            "'rig.fbm/A_F_Casual_1_high_nm.png'"]
