@@ -106,7 +106,9 @@ def main():
         c50, _ = timeit(loop, 5 if n > 100 else 20)
         gain = np.ones(len(m.channels), np.float32)
         X32 = X.astype(np.float32)
-        d50 = timeit(lambda: sess.run(None, {"inputs": X32, "expressivity": gain}))[0] \
+        state = {"face_in": np.zeros((n, len(m.channels)), np.float32),
+                 "dt": np.array([1 / 60], np.float32)}
+        d50 = timeit(lambda: sess.run(None, {"inputs": X32, "expressivity": gain, **state}))[0] \
             if sess else float("nan")
         check = max(float(np.max(np.abs(ours()[ch] - v))) for ch, v in zip(m.channels, sklearn()))
         crowd = Crowd(m, rng.integers(0, 11, n), rng.uniform(18, 70, n), rng.random(n) < 0.5,

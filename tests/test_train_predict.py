@@ -197,48 +197,86 @@ def test_onnx_export_computes_what_the_model_does(tmp_path):
     # inside and well outside the training span (held at its edge by both)
     X = (m.lo + rng.uniform(-0.5, 1.5, (300, 4)) * (m.hi - m.lo)).astype(np.float32)
     gain = np.array([1.0, 0.7, 1.16, 0.9], np.float32)
-    got = s.run(None, {"inputs": X, "expressivity": gain})[0]
+    first = {"face_in": np.zeros((300, 4), np.float32), "dt": np.array([1e9], np.float32)}
+    got, face = s.run(None, {"inputs": X, "expressivity": gain, **first})
     want = m.predict(X.astype(float), list(gain))
     assert got.shape == (300, 4)
     assert np.abs(got - np.column_stack([want[c] for c in m.channels])).max() < 1e-6
+    assert np.abs(face - got).max() < 1e-6                 # the first frame: the drive
     bad = run("onnx", tmp_path, "-o", tmp_path / "x.onnx")
     assert bad.returncode == 2 and "no manifest.json" in bad.stderr
 
 
-def test_the_crowd_advances_as_predict_does_frame_by_frame(generated_motion):
+def _offline(motion_file):
     from exertion.io.bvh import read_bvh
     from exertion.session import Participant
-    from exertion.trainer.biomech import energies, work
-    from exertion.trainer.crowd import Crowd
-    from exertion.trainer.predict import load_default_model, metabolic_rcn, predict_motion
+    from exertion.trainer.predict import load_default_model, predict_motion
 
     m = load_default_model()
-    motion = read_bvh(generated_motion)
-    p = Participant("c", "male", 30, 178, 75, 5)
-    offline = predict_motion(m, motion, p)
-    e = energies(motion, 1.78, 75, "male")
-    _, _, power_s, per_frame = work(e, 1.0, "between")
-    rcn_s = metabolic_rcn(m, power_s, 5, 0.05)
+    return m, predict_motion(m, read_bvh(motion_file), Participant("c", "male", 30, 178, 75, 5))
+
+
+def test_the_crowd_advances_as_predict_does_frame_by_frame(generated_motion):
+    """Given predict's power frame by frame (window 0), the crowd's faces
+    and metabolic state are predict's; with its trailing second on the raw
+    power it follows the same curves about half a second later."""
+    from exertion.io.bvh import read_bvh
+    from exertion.trainer.biomech import energies, work
+    from exertion.trainer.crowd import Crowd
+
+    m, offline = _offline(generated_motion)
+    power = offline.state["power_w"]
+    dt = offline.time_s[1] - offline.time_s[0]
     # three characters: the same body twice (one at half expressivity), and a fitter one
-    crowd = Crowd(m, [5, 5, 9], 30, True, 178, 75,
+    crowd = Crowd(m, [5, 5, 9], 30, True, 178, 75, window_s=0,
                   expressivity=[[1, 1, 1, 1], [0.5, 0.5, 0.5, 0.5], [1, 1, 1, 1]])
-    dt = e.time[1] - e.time[0]
-    frames, rcn_at_seconds = [], []
-    for i in range(1, len(e.time)):
-        frames.append(crowd.step(np.full(3, per_frame[i]), dt))
-        if crowd.seconds > len(rcn_at_seconds):
-            rcn_at_seconds.append(crowd.rcn.copy())
-    W = np.array(frames)
-    R = np.array(rcn_at_seconds)
-    n = min(len(R), len(rcn_s))
-    assert n >= len(rcn_s) - 1
-    assert np.abs(R[:n, 0] - rcn_s[:n]).max() < 1e-3      # the same metabolic state
+    frames, rcn = [], []
+    for p in power:
+        rcn.append(crowd.rcn.copy())
+        frames.append(crowd.step(np.full(3, p), dt))
+    W, R = np.array(frames), np.array(rcn)
+    assert np.abs(R[:, 0] - offline.state["rcn"]).max() < 1e-6     # the same metabolic state
+    for j, ch in enumerate(m.channels):
+        assert np.abs(W[:, 0, j] - offline.curves[ch]).max() < 1e-6, ch
+    n = len(R)
     assert (R[n // 2:, 2] < R[n // 2:, 0]).mean() > 0.8   # the fitter one works less hard
     assert np.all((W >= 0) & (W <= 1))
     assert np.allclose(W[:, 1], 0.5 * W[:, 0], atol=1e-9)   # gains below 1 never clip
-    for j, ch in enumerate(m.channels):
-        assert abs(W[:, 0, j].mean() - offline.curves[ch][1:].mean()) < 0.06, ch
     assert crowd.hr.shape == (3,) and np.all(crowd.hr > 60)
+    e = energies(read_bvh(generated_motion), 1.78, 75, "male")
+    _, _, _, per_frame = work(e, 1.0, "between")
+    live = Crowd(m, [5], 30, True, 178, 75)
+    L = np.array([live.step(per_frame[i:i + 1], dt)[0] for i in range(len(per_frame))])
+    late = int(round(0.5 / dt))
+    for j, ch in enumerate(m.channels):
+        assert abs(L[:, j].mean() - offline.curves[ch].mean()) < 0.03, ch
+        if np.std(offline.curves[ch]) > 0.02:
+            assert np.corrcoef(L[late:, j], offline.curves[ch][:-late])[0, 1] > 0.9, ch
+
+
+def test_the_onnx_graph_stepped_frame_by_frame_gives_predicts_curves(tmp_path,
+                                                                    generated_motion):
+    ort = pytest.importorskip("onnxruntime")
+    from exertion.trainer.onnx_export import export_onnx
+    from exertion.trainer.predict import expression_inputs
+
+    m, offline = _offline(generated_motion)
+    s = ort.InferenceSession(str(export_onnx(m, tmp_path / "m.onnx")),
+                             providers=["CPUExecutionProvider"])
+    row = m.manifest["provenance"]["row_step_s"]
+    cols = {**offline.state, "work_j": offline.state["power_w"] * row}
+    X = expression_inputs(m, cols).astype(np.float32)
+    dt = offline.time_s[1] - offline.time_s[0]
+    face, faces = np.zeros((1, 4), np.float32), []
+    gain = np.ones(4, np.float32)
+    for i in range(len(X)):
+        step = np.array([1e9 if i == 0 else dt], np.float32)
+        _, face = s.run(None, {"inputs": X[i:i + 1], "expressivity": gain, "face_in": face,
+                               "dt": step})
+        faces.append(face[0])
+    F = np.array(faces)
+    for j, ch in enumerate(m.channels):
+        assert np.abs(F[:, j] - offline.curves[ch]).max() < 1e-4, ch
 
 
 @pytest.mark.parametrize("bad", ["inf", "-inf", "1e999"])
@@ -286,12 +324,15 @@ def test_onnx_export_loads_in_an_older_onnxruntime_with_the_same_output(tmp_path
     code = ("import sys, numpy as np, onnxruntime as ort\n"
             "s = ort.InferenceSession(sys.argv[1], providers=['CPUExecutionProvider'])\n"
             "y = s.run(None, {'inputs': np.load(sys.argv[2]), "
-            "'expressivity': np.ones(4, np.float32)})[0]\n"
+            "'expressivity': np.ones(4, np.float32), 'face_in': np.zeros((50, 4), np.float32), "
+            "'dt': np.array([1e9], np.float32)})[0]\n"
             "np.save(sys.argv[3], y); print(ort.__version__)\n")
     r = subprocess.run([str(old), "-c", code, str(tmp_path / "m.onnx"), str(tmp_path / "x.npy"),
                         str(tmp_path / "y.npy")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "1.17.3"
     s = ort.InferenceSession(str(tmp_path / "m.onnx"), providers=["CPUExecutionProvider"])
-    want = s.run(None, {"inputs": X, "expressivity": gain})[0]
+    want = s.run(None, {"inputs": X, "expressivity": gain,
+                        "face_in": np.zeros((50, 4), np.float32),
+                        "dt": np.array([1e9], np.float32)})[0]
     assert np.abs(np.load(tmp_path / "y.npy") - want).max() < 1e-6

@@ -183,10 +183,13 @@ def onnx_cmd(model_dir, output):
     model = load_model(model_dir) if model_dir else load_default_model()
     path = export_onnx(model, output)
     click.echo(f"{path}: ONNX (opset 17), {path.stat().st_size // 1024} KB")
+    c = len(model.channels)
     click.echo(f"  in:  inputs [N, {len(model.inputs)}] float32 = {', '.join(model.inputs)}; "
-               f"expressivity [{len(model.channels)}] float32")
-    click.echo(f"  out: channels [N, {len(model.channels)}] float32 in [0, 1] = "
-               f"{', '.join(model.channels)}")
+               f"expressivity [{c}] float32; face_in [N, {c}] float32 (last frame's face); "
+               "dt [1] float32 (s)")
+    click.echo(f"  out: channels [N, {c}] float32 in [0, 1] = {', '.join(model.channels)} "
+               f"(the drive); face [N, {c}] float32 (to show, and to pass back as face_in; "
+               "first frame: face_in 0, dt 1e9)")
     if model.provenance.get("generated_data"):
         click.echo("  (this model was trained on generated sample sessions, not real participants)")
 

@@ -14,6 +14,46 @@ import numpy as np
 from exertion.errors import InputError
 
 
+def block_power(starts, work_j, t, step_s: float | None = None) -> np.ndarray:
+    """Power at any time from work per block, continuous and smooth, whose
+    mean over each block is that block's power: the derivative of the
+    natural cubic spline through the cumulative work at the blocks' edges
+    (the curve of least squared slope with those means). Where it would dip
+    below zero (a small block between large ones) it is held at zero, and
+    the block's excess taken back, as far as a bump inside the block (zero,
+    and flat, at its edges) can without going below zero: such a block's
+    mean is then a little above its power (a still second beside hard work
+    keeps up to a tenth of its neighbours'); every other block keeps its
+    mean. Times outside the blocks take the nearest edge's."""
+    from scipy.interpolate import CubicSpline
+
+    starts = np.asarray(starts, dtype=float)
+    work = np.where(np.isfinite(work_j), np.asarray(work_j, dtype=float), 0.0)
+    t = np.asarray(t, dtype=float)
+    if len(starts) == 0:
+        return np.full(t.shape, np.nan)
+    step = float(step_s) if step_s else (float(np.median(np.diff(starts)))
+                                         if len(starts) > 1 else 1.0)
+    if len(starts) == 1:
+        return np.full(t.shape, work[0] / step)
+    edges = np.concatenate([starts, [starts[-1] + step]])
+    width = np.diff(edges)
+    spline = CubicSpline(edges, np.concatenate([[0.0], np.cumsum(work)]),
+                         bc_type="natural").derivative()
+    # each block's mean once held at zero, and the bump that takes the excess back
+    u = (np.arange(64) + 0.5) / 64
+    bump = 2 * np.sin(np.pi * u) ** 2                         # mean 1 over a block
+    fine = np.maximum(spline(edges[:-1, None] + width[:, None] * u), 0.0)
+    held, weighted = fine.mean(axis=1), (fine * bump).mean(axis=1)
+    excess = held - work / width
+    take = np.clip(np.where(weighted > 0, excess / np.where(weighted > 0, weighted, 1), 0),
+                   0.0, 0.5)
+    tc = np.clip(t, edges[0], edges[-1])
+    k = np.clip(np.searchsorted(edges, tc, side="right") - 1, 0, len(width) - 1)
+    frac = (tc - edges[k]) / width[k]
+    return np.maximum(spline(tc), 0.0) * (1.0 - take[k] * 2 * np.sin(np.pi * frac) ** 2)
+
+
 @dataclass
 class WorkLog:
     """Step start times (s, the log's clock), work in each step (J), power (W)."""
@@ -33,6 +73,16 @@ class WorkLog:
         out = np.full(t.shape, np.nan)
         out[ok] = self.power_w[np.clip(i[ok], 0, len(self.times) - 1)]
         return out
+
+    def smooth_power_at(self, t) -> np.ndarray:
+        """Power at each time, continuous (``block_power``: each step's mean
+        is its power); NaN outside the log."""
+        t = np.asarray(t, dtype=float)
+        step = np.diff(self.times).min() if len(self.times) > 1 else 1.0
+        out = block_power(self.times, self.power_w * step, t, step)
+        outside = (t < self.times[0]) | (t >= self.times[-1] + step) if len(self.times) else \
+            np.ones(t.shape, bool)
+        return np.where(outside, np.nan, out)
 
 
 def read_work_log(path) -> WorkLog:

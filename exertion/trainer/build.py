@@ -84,6 +84,7 @@ def build_model(tables, output, inputs, channels=None, jobs: int = 1, max_rows: 
     res = train(df, inputs, channels, jobs, progress, max_rows, scheduler=scheduler)
     prov = provenance(df, parts, res, tables)
     save_model(output, res.fits, res.inputs, prov, metabolic_section(res, metabolic),
-               ranges=res.ranges, evaluation=evaluation(res))
+               ranges=res.ranges, evaluation=evaluation(res),
+               dynamics=res.dynamics.to_manifest() if res.dynamics else None)
     report = write_report(res, Path(output), prov)
     return BuiltModel(res, prov, Path(output), report)

@@ -2,8 +2,9 @@
 
     python -m exertion.trainer.build_default [--report DIR]
 
-It exports both samples at 2 Hz, trains with the defaults of `exertion
-train` (through the library, as the command does), and writes
+It exports both samples at 10 Hz, trains with the defaults of `exertion
+train` (through the library, as the command does; the search and the fit
+on 600 rows evenly, the face's dynamics on all), and writes
 exertion/trainer/default_model (manifest + arrays; the report goes to DIR
 if asked). The provenance says the data are generated, because the sample
 sessions say so.
@@ -23,7 +24,8 @@ from exertion.trainer.export import export_tables, plan_export
 from exertion.trainer.expression import DEFAULT_INPUTS
 from exertion.trainer.predict import default_model_path
 
-RATE = "2"
+RATE = "10"         # rows every 0.1 s: the face's dynamics are fitted on all of them
+ROWS = 600          # ... while the C/gamma search and the fit use this many (evenly)
 TABLES = (f"sample_sessions/cardio and sample_sessions/strength, exported at {RATE} Hz",)
 JOBS = 2
 
@@ -36,7 +38,7 @@ def build(report_dir: Path | None = None) -> Path:
         model = Path(tmp) / "model"
         table, _ = export_tables(plan_export([samples / "cardio", samples / "strength"]), RATE)
         write_table(table, table_path)
-        build_model([table_path], model, list(DEFAULT_INPUTS), jobs=JOBS)
+        build_model([table_path], model, list(DEFAULT_INPUTS), jobs=JOBS, max_rows=ROWS)
         target.mkdir(parents=True, exist_ok=True)
         manifest = json.loads((model / "manifest.json").read_text())
         manifest["provenance"]["tables"] = list(TABLES)       # not the temporary file

@@ -1,6 +1,7 @@
 """A model's prediction for a keyed session (the annotator's ghost curve):
 the session's own inputs (its motion work, the heart-rate log's rcn and
-EPOC, as the training tables have them) through the model, in the
+EPOC, as the training tables have them) through the model and the face's
+dynamics, as synthesis runs them, in the
 participant's normalised units. The view multiplies by the annotator's
 current maximum per channel (expressivity) when it draws."""
 
@@ -36,7 +37,7 @@ def session_ghost(session, annotation, log, fps: float, frames: int, model) -> G
         raise InputError(f"{session.folder}: no time has every model input "
                          f"({', '.join(model.inputs)}; work: {src or 'absent'})")
     t = np.asarray(cols["video_time_s"], dtype=float)
-    out = model.predict(np.where(ok[:, None], X, 0.0))
+    out = model.dynamics.run(model.predict(np.where(ok[:, None], X, 0.0)), 1.0 / RATE_HZ)
     normalised = {ch: np.where(ok, v, np.nan) for ch, v in out.items()}
     note = "" if ok.all() else \
         f"no prediction where inputs are missing ({100 * (~ok).mean():.0f} %)"

@@ -40,10 +40,12 @@ METABOLIC_DEFAULT = {
 
 
 def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = None,
-               ranges: dict | None = None, evaluation: dict | None = None) -> Path:
+               ranges: dict | None = None, evaluation: dict | None = None,
+               dynamics: dict | None = None) -> Path:
     """Write a model folder. ``ranges`` are the inputs' training spans
     (predictions hold inputs at their edges); ``evaluation`` is kept as
-    read-only information (CV tables)."""
+    read-only information (CV tables); ``dynamics`` the face's time
+    constants (``FaceDynamics.to_manifest``)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     arrays, channels = {}, {}
@@ -62,6 +64,7 @@ def save_model(folder, fits, inputs, provenance: dict, metabolic: dict | None = 
                 "input_ranges": ranges or {}, "channels": channels,
                 "metabolic": metabolic or METABOLIC_DEFAULT,
                 "provenance": provenance, "evaluation": evaluation or {},
+                **({"dynamics": dynamics} if dynamics else {}),
                 "arrays": {"file": "arrays.npz", "sha256": hashlib.sha256(data).hexdigest(),
                            "bytes": len(data)}}
     atomic_write_text(folder / "manifest.json", dumps(manifest, indent=2) + "\n")
@@ -115,6 +118,14 @@ class Model:
     @property
     def provenance(self) -> dict:
         return self.manifest.get("provenance", {})
+
+    @property
+    def dynamics(self):
+        """The face's rise and fall time constants (instant where the model
+        file has none)."""
+        from exertion.trainer.dynamics import FaceDynamics
+
+        return FaceDynamics.from_manifest(self.manifest)
 
     def outside(self, X) -> np.ndarray:
         """Rows with an input outside the training span."""
@@ -200,6 +211,16 @@ def check_manifest(m, mf: Path) -> None:
             t = trend.get(k)
             if not (isinstance(t, list) and len(t) == 2 and all(finite_number(x) for x in t)):
                 bad(f"metabolic.trend.{k}: expected [intercept, slope]")
+    dyn = m.get("dynamics", {})
+    per = dyn.get("channels", {}) if isinstance(dyn, dict) else None
+    if not isinstance(per, dict):
+        bad("dynamics: expected an object with channels")
+    for ch, c in per.items():
+        for k in ("rise_s", "fall_s"):
+            v = c.get(k, 0.0) if isinstance(c, dict) else None
+            if not (finite_number(v) and 0 <= v <= 600):
+                bad(f"dynamics.channels.{ch}.{k}: expected a time constant from 0 to 600 s, "
+                    f"got {v!r}")
     for k in ("provenance", "evaluation"):
         if not isinstance(m.get(k, {}), dict):
             bad(f"{k}: expected an object")

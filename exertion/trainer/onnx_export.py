@@ -6,12 +6,21 @@ and computes exactly what ``Model.predict`` does (float32 in and out, double
 inside: the dual coefficients reach C, and their sum cancels too much for
 single precision):
 
-    inputs      [N, d]  the model's inputs in manifest order
+    inputs      [N, d]  the model's inputs in manifest order, this frame
     expressivity [C]    per-channel gain (1 = the training participants')
-    channels    [N, C]  weights in [0, 1], in the manifest's channel order
+    face_in     [N, C]  the faces shown last frame (the dynamics' state)
+    dt          [1]     this frame's length in s
+    channels    [N, C]  the drive: weights in [0, 1], in the manifest's channel order
+    face        [N, C]  the faces to show: face_in moved toward the drive by
+                        the model's rise / fall constants (dynamics.py);
+                        feed it back as next frame's face_in
 
 Inputs are held inside the training span, scaled per channel, passed
-through each RBF expansion, multiplied by the expressivity and clipped.
+through each RBF expansion, multiplied by the expressivity and clipped;
+then ``face = face_in + (channels - face_in) (1 - exp(-dt / tau))``, tau
+the channel's rise constant where the drive is above the face, else its
+fall constant. On the first frame pass ``face_in`` = 0 and a ``dt`` of
+1e9 (the face starts at the drive, as offline curves do).
 skl2onnx converts scikit-learn objects; a model folder holds none (and its
 graph would lack the clamping and gains), hence this direct build.
 """
@@ -71,12 +80,31 @@ def to_onnx(model) -> bytes:
     y = node("Mul", [y, gain], "gained")
     y = node("Clip", [y, const("zero", 0.0), const("one", 1.0)], "clipped")
     node("Cast", [y], "channels", to=TensorProto.FLOAT)
+    dyn = model.dynamics
+    tiny = 1e-9                     # a constant of 0: the face takes the drive at once
+    rise = [max(dyn.rise_s.get(ch, 0.0), tiny) for ch in model.channels]
+    fall = [max(dyn.fall_s.get(ch, 0.0), tiny) for ch in model.channels]
+    face = node("Cast", ["face_in"], "face_f64", to=TensorProto.DOUBLE)
+    step = node("Cast", ["dt"], "dt_f64", to=TensorProto.DOUBLE)
+
+    def gain(name, tau):
+        e = node("Exp", [node("Neg", [node("Div", [step, const(f"{name}_s", tau)],
+                                           f"{name}_r")], f"{name}_nr")], f"{name}_e")
+        return node("Sub", [const("one", 1.0), e], f"{name}_g")
+    g = node("Where", [node("Greater", [y, face], "rising"), gain("rise", rise),
+                       gain("fall", fall)], "g")
+    moved = node("Add", [face, node("Mul", [node("Sub", [y, face], "gap"), g], "move")],
+                 "moved")
+    node("Cast", [moved], "face", to=TensorProto.FLOAT)
     c = len(model.channels)
     graph = helper.make_graph(
         nodes, "exertion_expression",
         [helper.make_tensor_value_info("inputs", TensorProto.FLOAT, ["N", d]),
-         helper.make_tensor_value_info("expressivity", TensorProto.FLOAT, [c])],
-        [helper.make_tensor_value_info("channels", TensorProto.FLOAT, ["N", c])], inits)
+         helper.make_tensor_value_info("expressivity", TensorProto.FLOAT, [c]),
+         helper.make_tensor_value_info("face_in", TensorProto.FLOAT, ["N", c]),
+         helper.make_tensor_value_info("dt", TensorProto.FLOAT, [1])],
+        [helper.make_tensor_value_info("channels", TensorProto.FLOAT, ["N", c]),
+         helper.make_tensor_value_info("face", TensorProto.FLOAT, ["N", c])], inits)
     m = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
                           producer_name="exertion")
     # the lowest IR version the opset needs (8 for opset 17), not the newest
@@ -84,6 +112,8 @@ def to_onnx(model) -> bytes:
     # a newer IR ("Unsupported model IR version: 14, max supported IR version: 9")
     m.ir_version = helper.find_min_ir_version_for(list(m.opset_import))
     meta = {"inputs": ",".join(model.inputs), "channels": ",".join(model.channels),
+            "rise_s": ",".join(f"{dyn.rise_s.get(ch, 0.0):g}" for ch in model.channels),
+            "fall_s": ",".join(f"{dyn.fall_s.get(ch, 0.0):g}" for ch in model.channels),
             "provenance": str(model.provenance)}
     for k_, v in meta.items():
         m.metadata_props.append(onnx.StringStringEntryProto(key=k_, value=v))

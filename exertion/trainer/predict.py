@@ -1,10 +1,12 @@
 """Synthesis: a character's motion, body and fitness -> metabolic state ->
-blend-shape curves, per frame.
+blend-shape curves, per frame, continuous.
 
-motion -> between-segment power in 1 s steps (biomechanics) -> rcn by the
-model's metabolic part -> HR, VO2, EPOC, respiration -> the expression
-models' inputs per frame -> each channel times the character's
-expressivity, in [0, 1].
+motion -> between-segment work in 1 s blocks (biomechanics), made a
+continuous power on every frame (each second's mean is its block's power)
+-> rcn by the model's metabolic part, integrated frame by frame -> HR, VO2,
+EPOC, respiration -> the expression models' drive per frame -> each
+channel times the character's expressivity, in [0, 1] -> the face's own
+dynamics (rise and fall time constants, ``dynamics.py``).
 """
 
 from __future__ import annotations
@@ -17,11 +19,12 @@ import numpy as np
 
 from exertion.io.atomic import atomic_write_text
 from exertion.io.bvh import repeat as repeat_motion
+from exertion.io.worklog import block_power
 from exertion.io.jsonsafe import dumps
 from exertion.session import Participant
 from exertion.trainer.biomech import energies, work
 from exertion.trainer.metabolic import (MetabolicConstants, TrendModel, metabolic_outputs,
-                                        rcn_from_power, simulate_rcn)
+                                        rcn_from_power)
 from exertion.trainer.modelfile import Model, ModelError, load_model
 from exertion.trainer.skeleton import map_skeleton
 
@@ -123,25 +126,24 @@ def expression_inputs(model: Model, columns: dict) -> np.ndarray:
     return np.column_stack([columns[k] for k in model.inputs])
 
 
-def metabolic_rcn(model: Model, power_s: np.ndarray, training_level: float,
-                  rcn0: float) -> np.ndarray:
-    """rcn after each 1 s step of power, by the model's metabolic part."""
+def metabolic_rcn(model: Model, power: np.ndarray, training_level: float, rcn0: float,
+                  dt: float = STEP_S) -> np.ndarray:
+    """rcn after each step of ``dt`` s of power (one per frame), by the
+    model's metabolic part: w is the power over the trailing formula step
+    (60 s published; the refit's own step), and each step applies dt / step
+    of the formula's change (the crowd advances the same way, frame by frame)."""
     meta = model.manifest.get("metabolic") or {}
     k = model_constants(model, training_level)
-    if meta.get("model") == "fitted":
-        step = float(meta.get("step_s", 1.0))
-        n = max(1, int(round(step / STEP_S)))
-        # one formula step per `step` seconds, on that step's mean power
-        m = len(power_s) // n * n
-        w = power_s[:m].reshape(-1, n).mean(axis=1) if m else power_s[:0]
-        r = simulate_rcn(w, k, rcn0)
-        out = np.repeat(r, n)
-        if len(out) < len(power_s):
-            out = np.concatenate([out, np.full(len(power_s) - len(out),
-                                               out[-1] if len(out) else rcn0)])
-        return out
-    return rcn_from_power(power_s, k, rcn0=rcn0, step_s=float(meta.get("step_s", 60.0)),
-                          dt=STEP_S)
+    step = float(meta.get("step_s", 60.0 if meta.get("model") != "fitted" else 1.0))
+    return rcn_from_power(power, k, rcn0=rcn0, step_s=step, dt=dt)
+
+
+def frame_power(e, step_s: float = STEP_S) -> np.ndarray:
+    """A motion's power on every frame: between-segment work in ``step_s``
+    blocks, made continuous by ``block_power`` (each block's mean is its
+    power, so the per-second values are today's), not held per block."""
+    t_s, w_s, _, _ = work(e, step_s, "between")
+    return block_power(t_s, w_s, e.time, step_s)
 
 
 def predict_motion(model: Model, motion, participant: Participant, loads=None,
@@ -154,17 +156,16 @@ def predict_motion(model: Model, motion, participant: Participant, loads=None,
     sk = map_skeleton(motion, mapping_file)
     motion = repeat_motion(motion, repeat, sk.horizontal)
     e = energies(motion, p.height_cm / 100, p.weight_kg, p.sex, loads or None, skeleton=sk)
-    t_s, _, power_s, _ = work(e, STEP_S, "between")
-    rcn_s = metabolic_rcn(model, power_s, p.training_level, rcn0)
-    # the state at 0 and at the end of each step; frames in between interpolate
-    outs = metabolic_outputs(np.concatenate([[rcn0], rcn_s]), p, STEP_S)
     t = e.time
-    knots = np.concatenate([[0.0], t_s + STEP_S])
-    step_of = np.minimum((t / STEP_S).astype(int), len(t_s) - 1)
-    state = {k: np.interp(t, knots, v) for k, v in outs.items()}
-    state["power_w"] = power_s[step_of]
+    dt = float(t[1] - t[0]) if len(t) > 1 else STEP_S
+    power = frame_power(e)
+    # the metabolic state integrated frame by frame, from rcn0 at time 0
+    rcn = metabolic_rcn(model, power, p.training_level, rcn0, dt)
+    rcn = np.concatenate([[rcn0], rcn[:-1]])
+    state = metabolic_outputs(rcn, p, dt)
+    state["power_w"] = power
     row_step = float(model.manifest.get("provenance", {}).get("row_step_s", 1.0))
-    columns = {"work_j": state["power_w"] * row_step, "power_w": state["power_w"],
+    columns = {"work_j": power * row_step, "power_w": power,
                "rcn": state["rcn"], "epoc": state["epoc"], "hr": state["hr"],
                "vo2": state["vo2"], "respiration": state["respiration"],
                "energy": state["energy"]}
@@ -174,7 +175,7 @@ def predict_motion(model: Model, motion, participant: Participant, loads=None,
     if clipped:
         notes.append(f"{clipped} of {len(t)} frames had inputs outside the model's training "
                      "span; they were held at its edge")
-    curves = model.predict(X, expressivity)
+    curves = model.dynamics.run(model.predict(X, expressivity), dt)
     bad = [k for k, v in {**curves, **state}.items() if not np.all(np.isfinite(v))]
     if bad:
         raise ModelError(f"{model.folder}: the prediction of {', '.join(bad)} is not a finite "

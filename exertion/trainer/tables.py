@@ -44,10 +44,11 @@ DEFINITIONS = {
     "respiration": "log, else 14 + rcn (45 - 14) breaths/min (thesis; Nicolo 2017 bounds)",
     "ventilation": "log only",
     "energy": "log, else Keytel 2005 (without VO2max)",
-    "work_j": "the session's work log or motion capture (between-segment work, 1 s steps) "
-              "where it has one; else strength exercises with loads: load x g x 0.35 m per "
-              "rep over the set; else NaN",
-    "power_w": "the power of the motion's 1 s step at this time; else work_j / step length",
+    "work_j": "power_w x the row's step where the session has a work log or motion capture "
+              "(between-segment work, 1 s steps); else strength exercises with loads: load x "
+              "g x 0.35 m per rep over the set; else NaN",
+    "power_w": "the motion's power at this time, continuous (each 1 s step's mean is its "
+               "power, as synthesis computes it); else work_j / step length",
     "<channel>": "the annotator's curve at this time (0-1)",
     "<channel>_norm": "the channel divided by the annotator's maximum keyed value in the "
                       "session (expressivity, system.md)",
@@ -150,7 +151,7 @@ def build_table(session: Session, annotation: Annotation, log, fps: float, frame
     sources["work_j"] = "loads" if np.isfinite(work).any() else "absent"
     wl, how = motion_work_log(session)
     if wl is not None:
-        pw = wl.power_at(t - session.motion_offset_s)
+        pw = wl.smooth_power_at(t - session.motion_offset_s)   # as synthesis computes it
         have = np.isfinite(pw)
         power[have], work[have] = pw[have], pw[have] * dt[have]
         sources["work_j"] = how + ("" if have.all() else

@@ -49,6 +49,7 @@ class TrainResult:
     notes: list = field(default_factory=list)
     seconds: float = 0.0
     search: dict = field(default_factory=dict)     # where the C/gamma search ran, how long
+    dynamics: object = None   # the face's fitted rise and fall constants (FaceDynamics)
 
     def winners(self, scheme: str) -> dict:
         return {ch: min(MODELS, key=lambda m: self.cv[ch][m][scheme]) for ch in self.channels}
@@ -174,12 +175,29 @@ def _train(df, inputs, channels, jobs, progress, max_rows, select, place) -> Tra
     res = TrainResult(use, chans, fits, sel, list(schemes), cv, oof, rows, ranges, len(df),
                       usable, mo, notes=notes)
     res.medians = {c: float(np.median(X[:, i])) for i, c in enumerate(use)}
+    res.dynamics = face_dynamics(df[ok], use, targets, fits, ranges)
     res.heart_rate = heart_rate_check(df)
     steps = [np.median(np.diff(g["video_time_s"].to_numpy(float)))
              for _, g in df.groupby("_key") if len(g) > 1]
-    res.row_step_s = float(np.median(steps)) if steps else 1.0
+    res.row_step_s = round(float(np.median(steps)), 6) if steps else 1.0
     res.seconds = time.perf_counter() - started
     return res
+
+
+def face_dynamics(d, use, targets, fits, ranges):
+    """The face's rise and fall constants, fitted on every usable row in time
+    order (not only the thinned ones the search used): the keyed values
+    against the fitted models' drive, as ``Model.predict`` computes it
+    (inputs held inside their training span, weights in [0, 1])."""
+    from exertion.trainer.dynamics import fit_dynamics
+
+    X = d[use].to_numpy(float)
+    lo = np.array([ranges[c][0] for c in use])
+    hi = np.array([ranges[c][1] for c in use])
+    Xc = np.clip(X, lo, hi)
+    drive = {f.channel: np.clip(f.svr.predict(f.scaler.transform(Xc)), 0, 1) for f in fits}
+    target = {f.channel: d[t].to_numpy(float) for f, t in zip(fits, targets)}
+    return fit_dynamics(drive, target, d["video_time_s"].to_numpy(float), d["_key"].to_numpy())
 
 
 def heart_rate_check(df) -> list[dict]:
