@@ -131,7 +131,7 @@ def fit_dynamics(drive: dict[str, np.ndarray], target: dict[str, np.ndarray],
         rise[c], fall[c] = float(up[best]), float(down[best])
         err[c] = {"rmse_0_100": round(100 * float(np.sqrt(sse[best])), 3),
                   "instant_rmse_0_100": round(100 * float(np.sqrt(sse[0])), 3)}
-    step = float(np.nanmedian(dt)) if np.isfinite(dt).any() else float("nan")
+    step = round(float(np.nanmedian(dt)), 6) if np.isfinite(dt).any() else float("nan")
     return FaceDynamics(rise, fall, {"fitted_on": "the training rows' keyed values against "
                                                   "the fitted model's drive",
                                      "row_step_s": step, "grid_s": list(GRID_S),
