@@ -1,5 +1,12 @@
 """Background workers: video frames and avatar images, off the UI thread.
 
+While any worker runs, Python's cyclic garbage collector runs on the UI
+thread only (pyqtgraph's GarbageCollector: automatic collection off, a
+timer collecting): a collection that starts on a worker thread and frees
+widgets of the UI thread deadlocked with the UI thread's own deletions
+(seen in the test suite: ~QObject waiting on a Qt mutex on one thread,
+on the interpreter lock on the other).
+
 Each worker owns its resource on its own thread (a HeadRenderer's GL
 context belongs to the thread that made it) and serves the latest request
 only: while it is busy, newer requests replace older ones, so a burst of
@@ -15,6 +22,7 @@ UI thread needs between its Qt calls.
 
 from __future__ import annotations
 
+import gc
 import threading
 import time
 
@@ -33,6 +41,30 @@ def _say(e: Exception) -> str:
     return str(e) if isinstance(e, ExertionError) else f"{type(e).__name__}: {e}"
 
 
+class _UiThreadGC:
+    """Collection on the UI thread while any worker thread is alive."""
+
+    users = 0
+    collector = None
+
+    @classmethod
+    def hold(cls) -> None:
+        if cls.users == 0:
+            from pyqtgraph.util.garbage_collector import GarbageCollector
+
+            cls.collector = GarbageCollector(interval=1.0)      # disables automatic gc
+        cls.users += 1
+
+    @classmethod
+    def release(cls) -> None:
+        cls.users = max(cls.users - 1, 0)
+        if cls.users == 0 and cls.collector is not None:
+            cls.collector.timer.stop()
+            cls.collector = None
+            gc.enable()
+            gc.collect()
+
+
 class _LatestWorker(QObject):
     """Runs ``self.work(request)`` on a thread for the newest request."""
 
@@ -44,8 +76,11 @@ class _LatestWorker(QObject):
         super().__init__()
         self._box = Latest()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._held = False                  # holding collection on the UI thread
 
     def start(self):
+        _UiThreadGC.hold()
+        self._held = True
         self._thread.start()
 
     def request(self, req) -> None:
@@ -54,6 +89,9 @@ class _LatestWorker(QObject):
     def stop(self) -> None:
         self._box.stop()
         self._thread.join(timeout=5)
+        if self._held:
+            self._held = False
+            _UiThreadGC.release()
 
     def _run(self):
         if self.nice:
