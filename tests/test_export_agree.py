@@ -120,11 +120,15 @@ def test_a_table_row_matches_hand_computed_values(tmp_path, sessions):
     hr_rest = 15.3 * hr_max / vo2max
     assert row["rcn"] == pytest.approx((hr - hr_rest) / (hr_max - hr_rest), rel=1e-4)
     assert row["exercise"] == "biceps curls, set 2" and row["load_kg"] == 10
-    # work from the session's work log: the power of the 1 s step 50 s lies in
+    # work from the session's work log, continuous as synthesis computes it:
+    # over the second from 50 s the rows' power averages that step's power
     from exertion.io.worklog import read_work_log
 
     wl = read_work_log(s.motion_work)
-    assert row["power_w"] == pytest.approx(wl.power_w[wl.times == 50.0][0], rel=1e-4)
+    second = df[(df["frame"] >= 1500) & (df["frame"] < 1530)]["power_w"]
+    assert second.mean() == pytest.approx(wl.power_w[wl.times == 50.0][0], rel=0.01)
+    assert row["power_w"] == pytest.approx(wl.smooth_power_at([50.0])[0], rel=1e-4)
+    assert np.abs(np.diff(df["power_w"].to_numpy())).max() < 0.2 * wl.power_w.max()
     assert row["work_j"] == pytest.approx(row["power_w"] / 30, rel=1e-4)
     a, _, _ = read_annotation(s.annotation_path("keyer"), s.channels, 30.0)
     v = a.tracks["brows"].value_at(50.0)
