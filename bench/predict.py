@@ -47,7 +47,17 @@ def _default_table():
         except SystemExit:
             pass
         df = pd.read_parquet(t)
-    return df.dropna(subset=["work_j", "power_w", "rcn", "epoc"])
+    # the rows the bundled model's fit used: in time order per session and
+    # annotator, thinned evenly to build_default's ROWS (as training does)
+    from exertion.trainer.build_default import ROWS
+
+    df = df.assign(_key=df["session"].astype(str) + "/" + df["annotator"].astype(str))
+    df = df.sort_values(["_key", "video_time_s"], kind="stable")
+    targets = [c for c in df.columns if c.endswith("_norm")]
+    df = df.dropna(subset=["work_j", "power_w", "rcn", "epoc", *targets])
+    if len(df) > ROWS:
+        df = df.iloc[np.unique(np.linspace(0, len(df) - 1, ROWS).round().astype(int))]
+    return df
 
 
 def main():
