@@ -22,7 +22,7 @@ import numpy as np
 
 from exertion.trainer import physiology as phys
 from exertion.trainer.metabolic import d_rcn
-from exertion.trainer.predict import expression_inputs, model_constants
+from exertion.trainer.predict import expression_inputs, formula_step, model_constants
 
 # what a crowd can feed the expression models
 INPUTS = ("work_j", "power_w", "rcn", "epoc", "hr", "vo2", "respiration")
@@ -70,13 +70,11 @@ class Crowd:
         def per(v):
             return np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
         age, male, h, w = per(age), per(male).astype(bool), per(height_cm), per(weight_kg)
-        meta = model.manifest.get("metabolic") or {}
         ks = [model_constants(model, x) for x in tl]
         self.s = np.array([k.s for k in ks])
         self.c_up = np.array([k.c_up for k in ks])
         self.c_down = np.array([k.c_down for k in ks])
-        fitted = meta.get("model") == "fitted"
-        self.formula_step = float(meta.get("step_s", 1.0 if fitted else 60.0))
+        self.formula_step = formula_step(model)
         self.hr_max = phys.hr_max_tanaka(age)
         self.vo2max = phys.vo2max_jackson(age, w / (h / 100.0) ** 2, male, tl)
         self.hr_rest = phys.hr_rest_uth(self.hr_max, self.vo2max)

@@ -126,16 +126,21 @@ def expression_inputs(model: Model, columns: dict) -> np.ndarray:
     return np.column_stack([columns[k] for k in model.inputs])
 
 
+def formula_step(model: Model) -> float:
+    """The metabolic formula's step (s): 60 s published, 1 s for a refit that
+    does not say, else the model's own."""
+    meta = model.manifest.get("metabolic") or {}
+    return float(meta.get("step_s", 1.0 if meta.get("model") == "fitted" else 60.0))
+
+
 def metabolic_rcn(model: Model, power: np.ndarray, training_level: float, rcn0: float,
                   dt: float = STEP_S) -> np.ndarray:
     """rcn after each step of ``dt`` s of power (one per frame), by the
     model's metabolic part: w is the power over the trailing formula step
     (60 s published; the refit's own step), and each step applies dt / step
     of the formula's change (the crowd advances the same way, frame by frame)."""
-    meta = model.manifest.get("metabolic") or {}
     k = model_constants(model, training_level)
-    step = float(meta.get("step_s", 60.0 if meta.get("model") != "fitted" else 1.0))
-    return rcn_from_power(power, k, rcn0=rcn0, step_s=step, dt=dt)
+    return rcn_from_power(power, k, rcn0=rcn0, step_s=formula_step(model), dt=dt)
 
 
 def frame_power(e, step_s: float = STEP_S) -> np.ndarray:
