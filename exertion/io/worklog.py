@@ -63,13 +63,21 @@ class WorkLog:
     power_w: np.ndarray
     source: str = ""
 
+    @property
+    def step_s(self) -> float:
+        """The log's step (its shortest, where steps differ)."""
+        return float(np.diff(self.times).min()) if len(self.times) > 1 else 1.0
+
+    def _inside(self, t: np.ndarray) -> np.ndarray:
+        if not len(self.times):
+            return np.zeros(t.shape, bool)
+        return (t >= self.times[0]) & (t < self.times[-1] + self.step_s)
+
     def power_at(self, t) -> np.ndarray:
         """The power of the step each time falls in; NaN outside the log."""
         t = np.asarray(t, dtype=float)
         i = np.searchsorted(self.times, t, side="right") - 1
-        step = np.diff(self.times).min() if len(self.times) > 1 else 1.0
-        end = self.times[-1] + step
-        ok = (i >= 0) & (t < end)
+        ok = self._inside(t)
         out = np.full(t.shape, np.nan)
         out[ok] = self.power_w[np.clip(i[ok], 0, len(self.times) - 1)]
         return out
@@ -78,11 +86,9 @@ class WorkLog:
         """Power at each time, continuous (``block_power``: each step's mean
         is its power); NaN outside the log."""
         t = np.asarray(t, dtype=float)
-        step = np.diff(self.times).min() if len(self.times) > 1 else 1.0
+        step = self.step_s
         out = block_power(self.times, self.power_w * step, t, step)
-        outside = (t < self.times[0]) | (t >= self.times[-1] + step) if len(self.times) else \
-            np.ones(t.shape, bool)
-        return np.where(outside, np.nan, out)
+        return np.where(self._inside(t), out, np.nan)
 
 
 def read_work_log(path) -> WorkLog:
