@@ -16,6 +16,7 @@ import unicodedata
 from pathlib import Path
 
 from exertion.errors import InputError
+from exertion.io.session_file import MAX_SESSION_S
 from exertion.session import Exercise
 
 
@@ -83,7 +84,7 @@ def _in_time_order(eaf) -> None:
             aligned[aid] = (new[begin], new[end], value, svg)
 
 
-MAX_MS = 24 * 3_600_000      # a session of at most a day
+MAX_MS = int(MAX_SESSION_S * 1000)      # as session.toml's exercises
 
 
 def _shown_ms(t: int) -> str:
