@@ -12,6 +12,7 @@ frame costs a float per shape: 1000 characters fit in a 60 Hz frame.
 
 from __future__ import annotations
 
+import functools
 import socket
 import struct
 import uuid
@@ -121,6 +122,7 @@ class VmcEncoder:
         return out
 
 
+@functools.cache
 def machine_device_id() -> str:
     """This machine's Live Link device id: a UUID as the iPhone app sends (36
     characters; common receivers such as PyLiveLinkFace read it as one, the
