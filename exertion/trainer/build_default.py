@@ -18,6 +18,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from exertion.io.atomic import atomic_write_text
+from exertion.io.jsonsafe import dumps
 from exertion.io.tables import write_table
 from exertion.trainer.build import build_model
 from exertion.trainer.export import export_tables, plan_export
@@ -42,7 +44,7 @@ def build(report_dir: Path | None = None) -> Path:
         target.mkdir(parents=True, exist_ok=True)
         manifest = json.loads((model / "manifest.json").read_text())
         manifest["provenance"]["tables"] = list(TABLES)       # not the temporary file
-        (target / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+        atomic_write_text(target / "manifest.json", dumps(manifest, indent=2) + "\n")
         shutil.copy2(model / "arrays.npz", target / "arrays.npz")
         if report_dir is not None:
             shutil.copytree(model, report_dir, dirs_exist_ok=True)
