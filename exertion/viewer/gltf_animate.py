@@ -88,8 +88,7 @@ def _embed_images(doc: dict, data: GltfData, blob: _Blob) -> None:
         if not mime and uri.startswith("data:"):
             mime = uri[5:].split(";", 1)[0].split(",", 1)[0] or None
         if not mime:
-            mime = mimetypes.guess_type(uri)[0] or \
-                ("image/webp" if uri.lower().endswith(".webp") else "image/png")
+            mime = mimetypes.guess_type(uri)[0] or "image/png"
         del image["uri"]
         image["bufferView"], image["mimeType"] = blob.view(raw), mime
 
@@ -105,19 +104,16 @@ def target_names(doc: dict, mesh: dict) -> list[str]:
     if not names and prims and isinstance(prims[0].get("extras"), dict):
         names = prims[0]["extras"].get("targetNames")
     accessors = doc.get("accessors") or []
+    first = (prims[0].get("targets") or []) if prims else []
     out = []
     for ti in range(count):
         if isinstance(names, list) and ti < len(names) and isinstance(names[ti], str):
             out.append(names[ti])
             continue
-        name = None
-        for p in prims:
-            targets = p.get("targets") or []
-            pos = targets[ti].get("POSITION") if ti < len(targets) and \
-                isinstance(targets[ti], dict) else None
-            if isinstance(pos, int) and 0 <= pos < len(accessors):
-                name = accessors[pos].get("name")
-            break
+        pos = first[ti].get("POSITION") if ti < len(first) and isinstance(first[ti], dict) \
+            else None
+        name = accessors[pos].get("name") if isinstance(pos, int) and \
+            0 <= pos < len(accessors) else None
         out.append(name if isinstance(name, str) and name else f"target_{ti}")
     return out
 
@@ -186,12 +182,12 @@ def animate_asset(head: Head, keys: KeySet, path, name: str = "exertion") -> Pat
     samplers, channels, made = [], [], {}
     for node, w in weights.items():
         raw = np.ascontiguousarray(w, np.float32)
-        if raw.tobytes() not in made:                  # nodes sharing a mesh share it
+        key = raw.tobytes()
+        if key not in made:                            # nodes sharing a mesh share it
             samplers.append({"input": times, "output": blob.accessor(raw.ravel(), "SCALAR"),
                              "interpolation": keys.interpolation})
-            made[raw.tobytes()] = len(samplers) - 1
-        channels.append({"sampler": made[raw.tobytes()],
-                         "target": {"node": node, "path": "weights"}})
+            made[key] = len(samplers) - 1
+        channels.append({"sampler": made[key], "target": {"node": node, "path": "weights"}})
     doc.setdefault("animations", []).append(
         {"name": name, "samplers": samplers, "channels": channels})
     while len(blob.data) % 4:
