@@ -79,7 +79,7 @@ def _khronos(path):
                     "(.ci/run installs it with npm)")
     script = ("const v=require(process.argv[1]);const fs=require('fs');"
               "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[2])),"
-              "{maxIssues:100}).then(r=>console.log(JSON.stringify(r.issues)))"
+              "{maxIssues:0}).then(r=>console.log(JSON.stringify(r.issues)))"
               ".catch(e=>{console.error(String(e));process.exit(2)})")
     r = subprocess.run(["node", "-e", script, str(VALIDATOR), str(path)],
                        capture_output=True, text=True, timeout=120)
@@ -173,8 +173,17 @@ def test_the_users_avatar_comes_back_whole_with_the_animation_on_its_own_meshes(
     import trimesh                  # another reader: every mesh of the rig, by its name
     scene = trimesh.load(out, force="scene")
     assert sorted(scene.geometry) == sorted(m["name"] for m in before["meshes"])
-    issues = _khronos(out)
-    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:5]
+    # The validator's warnings on the user's own asset (its skinned nodes carry
+    # a scale, its normal-mapped materials no tangents) are the user's to keep:
+    # the output adds no error and no warning the source does not have.
+    issues, own = _khronos(out), _khronos(src)
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+    added = _warnings(issues) - _warnings(own)
+    assert not added, sorted(added)[:5]
+
+
+def _warnings(issues):
+    return {(m["code"], m.get("pointer")) for m in issues["messages"] if m["severity"] <= 1}
 
 
 @pytest.mark.parametrize("suffix", [".glb", ".gltf"])
