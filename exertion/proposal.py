@@ -29,6 +29,23 @@ class ProposedChannel:
     values: np.ndarray                     # in [0, 1], before the display range
     lo: float = 0.0
     hi: float = 1.0
+    # spans the program is unsure of (head turned, measures beyond what
+    # calibration saw): drawn fainter, accepted only when asked for
+    unsure: list[tuple[float, float]] = field(default_factory=list)
+
+    def sure_spans(self, t0: float, t1: float) -> list[tuple[float, float]]:
+        """[t0, t1] without the unsure spans (each end of an unsure span
+        belongs to it)."""
+        out, at = [], t0
+        for a, b in sorted(self.unsure):
+            if b < at or a > t1:
+                continue
+            if a > at:
+                out.append((at, a))
+            at = max(at, b)
+        if at < t1:
+            out.append((at, t1))
+        return out
 
     def scaled(self, values=None) -> np.ndarray:
         v = self.values if values is None else np.asarray(values, dtype=np.float64)
@@ -41,7 +58,8 @@ class ProposedChannel:
 
     def rescaled(self, lo: float, hi: float) -> "ProposedChannel":
         lo, hi = float(np.clip(lo, 0.0, 1.0)), float(np.clip(hi, 0.0, 1.0))
-        return ProposedChannel(self.channel, self.times, self.values, lo, max(hi, lo))
+        return ProposedChannel(self.channel, self.times, self.values, lo, max(hi, lo),
+                               self.unsure)
 
 
 @dataclass

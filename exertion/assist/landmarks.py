@@ -32,8 +32,10 @@ INSTALL = (f"pip install 'exertion[assist]' && pip install --no-deps "
 # cheekbones; not the jaw or the lips).
 RIGID = (1, 4, 5, 6, 168, 197, 195, 33, 133, 362, 263, 10, 151, 9, 109, 338, 67, 297, 103,
          332, 54, 284, 21, 251, 127, 356, 234, 454, 93, 323)
-# The points the four measures read (inner lips, mouth corners, lids, brows).
-MEASURED = (13, 14, 61, 291, 159, 145, 386, 374, 105, 334, 66, 296, 107, 336)
+# The points the measures read (lips inner and outer, mouth corners, lids,
+# brows inner to outer, below the nose, the chin).
+MEASURED = (13, 14, 61, 291, 159, 145, 386, 374, 105, 334, 66, 296, 107, 336,
+            0, 17, 2, 152, 55, 285, 46, 276)
 POINTS = RIGID + tuple(p for p in MEASURED if p not in RIGID)
 INDEX = {p: i for i, p in enumerate(POINTS)}
 QUIET_FRAMES = 10     # frames over which the graph's threads log as they start
@@ -174,18 +176,24 @@ class FaceMesh:
         self.close()
 
 
-def track_video(video, progress=None, start: int = 0, stop: int | None = None,
-                min_confidence: float = 0.5) -> FaceTrack:
-    """Landmarks of every frame of ``video`` (an io VideoSource), in order;
-    ``progress(n)`` is called after each frame."""
-    n = video.frame_count
-    stop = n if stop is None else min(stop, n)
-    pts = np.full((n, len(POINTS), 3), np.nan, dtype=np.float32)
+def track_frames(video, start: int, stop: int, progress=None,
+                 min_confidence: float = 0.5) -> np.ndarray:
+    """The kept points of frames [start, stop) of ``video`` (an io
+    VideoSource), tracked from a fresh model: (stop - start, len(POINTS), 3),
+    NaN where no face. ``progress(n)`` is called after each frame."""
+    stop = min(stop, video.frame_count)
+    pts = np.full((max(stop - start, 0), len(POINTS), 3), np.nan, dtype=np.float32)
     with FaceMesh(min_confidence) as mesh:
         for i, rgb in video.iter_frames(start, stop):
             p = mesh.points(rgb)
             if p is not None:
-                pts[i] = p
+                pts[i - start] = p
             if progress is not None:
                 progress(1)
+    return pts
+
+
+def track_video(video, progress=None, min_confidence: float = 0.5) -> FaceTrack:
+    """Landmarks of every frame of ``video``, in one pass."""
+    pts = track_frames(video, 0, video.frame_count, progress, min_confidence)
     return FaceTrack(pts, video.fps, video.info.width, video.info.height)

@@ -14,6 +14,13 @@ a turned or nodding head, or one nearer the camera, measures the same.
   (the brow over the eye, not over the upper lid: a squint lowers the lid
   and would otherwise read as a raised brow)
 
+Calibration (``calibrate``) reads these four and the rest the kept points
+give: the outer lips' gap (0-17), the jaw's drop (chin 152 below the nose
+tip 1), the upper lip below the nose (0-2), the mouth corners' height
+under the eye line, each lid apart from the eye's corner line (a squint
+lowers the upper and raises the lower), the inner and outer brow heights
+and the gap between the inner brows (a frown draws them together).
+
 Frames whose head is turned far from the session's median pose, or whose
 fit is poor, are dropped (``max_turn_deg``): no face there.
 """
@@ -27,7 +34,9 @@ import numpy as np
 from exertion.assist.landmarks import INDEX, RIGID, FaceTrack
 
 MAX_TURN_DEG = 40.0
-MEASURES = ("mouth_aperture", "mouth_width", "eye_aperture", "brow_height")
+MEASURES = ("mouth_aperture", "mouth_width", "eye_aperture", "brow_height",
+            "lip_gap_outer", "jaw_drop", "upper_lip_raise", "corner_height",
+            "upper_lid", "lower_lid", "brow_inner", "brow_outer", "brow_gap")
 
 
 @dataclass
@@ -116,6 +125,15 @@ def measure(track: FaceTrack, max_turn_deg: float = MAX_TURN_DEG) -> FaceMeasure
         "mouth_width": _dist(a, 61, 291) / iod,
         "eye_aperture": (_dist(a, 159, 145) + _dist(a, 386, 374)) / (2 * iod),
         "brow_height": (brow_r + brow_l) / (2 * iod),
+        "lip_gap_outer": _dist(a, 0, 17) / iod,
+        "jaw_drop": _dist(a, 1, 152) / iod,
+        "upper_lip_raise": _dist(a, 0, 2) / iod,
+        "corner_height": (_above_line(a, 61, 33, 263) + _above_line(a, 291, 33, 263)) / (2 * iod),
+        "upper_lid": (_above_line(a, 159, 33, 133) + _above_line(a, 386, 362, 263)) / (2 * iod),
+        "lower_lid": (_above_line(a, 145, 33, 133) + _above_line(a, 374, 362, 263)) / (2 * iod),
+        "brow_inner": (_above_line(a, 55, 33, 133) + _above_line(a, 285, 362, 263)) / (2 * iod),
+        "brow_outer": (_above_line(a, 46, 33, 133) + _above_line(a, 276, 362, 263)) / (2 * iod),
+        "brow_gap": _dist(a, 55, 285) / iod,
     }
     found = np.isfinite(turn) & (turn <= max_turn_deg)
     for v in values.values():

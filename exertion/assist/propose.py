@@ -34,6 +34,7 @@ CHANNEL_MEASURES: dict[str, tuple[str, int]] = {
     "brows": ("brow_height", -1),
 }
 MIN_REST_S = 2.0
+TURN_UNSURE_DEG = 20.0   # a head turned further from its median pose: proposals unsure
 WEAK_SNR = 8.0     # a peak under this many times the frame-to-frame noise is flagged
 
 
@@ -171,6 +172,18 @@ def propose(fm: FaceMeasures, channels: list[str], exercises=(), settings: Setti
     return Proposals(times, out, fm.found, blinks, scaling)
 
 
+def turned(fm: FaceMeasures) -> np.ndarray:
+    """Frames with a face whose head is turned beyond TURN_UNSURE_DEG."""
+    return fm.found & (np.nan_to_num(fm.turn_deg, nan=0.0) > TURN_UNSURE_DEG)
+
+
+def unsure_spans(times: np.ndarray, mask: np.ndarray, fps: float) -> list[tuple[float, float]]:
+    """Runs of unsure frames as spans reaching half a frame beyond them, so
+    that no key sits on a span's end."""
+    return [(max(0.0, float(times[a]) - 0.5 / fps), float(times[b - 1]) + 0.5 / fps)
+            for a, b in runs(mask)]
+
+
 def thin_keys(times: np.ndarray, values: np.ndarray, tolerance: float):
     """The keys a curve with gaps needs: each run thinned on its own."""
     keep = np.zeros(len(values), bool)
@@ -185,15 +198,20 @@ def gaps(times: np.ndarray, found: np.ndarray) -> list[tuple[float, float]]:
 
 
 def to_layer(p: Proposals, name: str, channels: dict[str, Channel], fps: float,
-             settings: Settings, provenance: dict) -> ProposalLayer:
+             settings: Settings, provenance: dict,
+             unsure: dict[str, np.ndarray] | None = None) -> ProposalLayer:
+    """``unsure``: per channel, the frames whose proposal is unsure."""
     chans = {}
     for cid, v in p.values.items():
         t, k = thin_keys(p.times, v, settings.tolerance)
-        chans[cid] = ProposedChannel(channels[cid], t, np.clip(k, 0, 1))
+        spans = unsure_spans(p.times, unsure[cid], fps) if unsure and cid in unsure else []
+        chans[cid] = ProposedChannel(channels[cid], t, np.clip(k, 0, 1), unsure=spans)
     prov = dict(provenance)
     prov["settings"] = asdict(settings)
     prov["scaling"] = p.scaling
     prov["frames"] = int(len(p.found))
     prov["frames_with_face"] = int(p.found.sum())
     prov["blink_frames"] = int(p.blinks.sum())
+    if unsure:
+        prov["unsure_frames"] = {c: int(m.sum()) for c, m in unsure.items()}
     return ProposalLayer(name, chans, fps, gaps(p.times, p.found), prov)

@@ -39,7 +39,8 @@ def layer_to_json(layer: ProposalLayer) -> dict:
         "channels": [
             {"id": pc.channel.id, "label": pc.channel.label, "colour": pc.channel.colour,
              "lo": pc.lo, "hi": pc.hi,
-             "times": np.round(pc.times, 6).tolist(), "values": np.round(pc.values, 5).tolist()}
+             "times": np.round(pc.times, 6).tolist(), "values": np.round(pc.values, 5).tolist(),
+             "unsure": [[round(a, 6), round(b, 6)] for a, b in pc.unsure]}
             for pc in layer.channels.values()
         ],
     }
@@ -85,17 +86,7 @@ def parse_layer(data, label: str, channels=None) -> ProposalLayer:
     if not isinstance(provenance, dict):
         c.problem("provenance", f"expected an object, got {shown(provenance)}")
         provenance = {}
-    gaps = []
-    raw_gaps = data.get("gaps", [])
-    if not isinstance(raw_gaps, list):
-        c.problem("gaps", f"expected a list of [start, end] pairs, got {shown(raw_gaps)}")
-        raw_gaps = []
-    for i, g in enumerate(raw_gaps):
-        if (not isinstance(g, list) or len(g) != 2 or not all(finite_number(x) for x in g)
-                or g[0] > g[1]):
-            c.problem(f"gaps[{i}]", f"expected [start, end] seconds, got {shown(g)}")
-            continue
-        gaps.append((float(g[0]), float(g[1])))
+    gaps = _spans(c, data, "gaps", "gaps")
     known = {ch.id: ch for ch in channels or ()}
     out: dict[str, ProposedChannel] = {}
     for i, f, ch, cid in channel_entries(c, data):
@@ -117,7 +108,24 @@ def parse_layer(data, label: str, channels=None) -> ProposalLayer:
         except ValueError as e:
             c.problem(f, str(e))
             continue
-        out[cid] = ProposedChannel(channel, t, v, float(lo), float(hi))
+        out[cid] = ProposedChannel(channel, t, v, float(lo), float(hi),
+                                   _spans(c, ch, "unsure", f + ".unsure"))
     if c.problems:
         raise SessionError(c.problems)
     return ProposalLayer(name, out, float(rate), gaps, provenance, created, modified)
+
+
+def _spans(c: Checker, data: dict, key: str, field: str) -> list[tuple[float, float]]:
+    """An optional list of [start, end] seconds (start <= end)."""
+    raw = data.get(key, [])
+    if not isinstance(raw, list):
+        c.problem(field, f"expected a list of [start, end] pairs, got {shown(raw)}")
+        return []
+    out = []
+    for i, g in enumerate(raw):
+        if (not isinstance(g, list) or len(g) != 2 or not all(finite_number(x) for x in g)
+                or g[0] > g[1]):
+            c.problem(f"{field}[{i}]", f"expected [start, end] seconds, got {shown(g)}")
+            continue
+        out.append((float(g[0]), float(g[1])))
+    return out

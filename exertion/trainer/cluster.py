@@ -11,7 +11,9 @@ from __future__ import annotations
 import contextlib
 import time
 
-from exertion.errors import ExertionError, InputError
+from exertion.io.cluster import check_scheduler, client_for, workers_of
+
+__all__ = ["SearchPlace", "check_scheduler", "search_on"]
 
 
 class SearchPlace:
@@ -33,31 +35,6 @@ class SearchPlace:
         return {"where": self.where, "seconds": {k: round(v, 3) for k, v in self.seconds.items()}}
 
 
-def _client(scheduler: str):
-    try:
-        from distributed import Client
-    except ImportError:
-        raise InputError("--scheduler needs Dask: pip install 'exertion[cluster]'") from None
-    try:
-        return Client(scheduler, timeout="5s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as e:
-        raise InputError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there "
-                         f"({type(e).__name__}: {str(e)[:80]})") from None
-
-
-def check_scheduler(scheduler: str) -> int:
-    """The cluster's worker count, or one line saying why it cannot be used
-    (before any training starts)."""
-    client = _client(scheduler)
-    try:
-        workers = len(client.scheduler_info().get("workers", {}))
-    finally:
-        client.close()
-    if workers == 0:
-        raise ExertionError(f"--scheduler {scheduler}: the cluster has no workers")
-    return workers
-
-
 @contextlib.contextmanager
 def search_on(scheduler: str | None, jobs: int):
     """(joblib n_jobs to use, SearchPlace) with the backend set up."""
@@ -66,11 +43,9 @@ def search_on(scheduler: str | None, jobs: int):
         return
     from joblib import parallel_config
 
-    client = _client(scheduler)
+    client = client_for(scheduler)
     try:
-        workers = len(client.scheduler_info().get("workers", {}))
-        if workers == 0:
-            raise ExertionError(f"--scheduler {scheduler}: the cluster has no workers")
+        workers = workers_of(client, scheduler)
         with client.as_current(), parallel_config(backend="dask"):
             yield -1, SearchPlace(f"Dask cluster {scheduler} ({workers} workers)")
     finally:
