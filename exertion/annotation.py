@@ -64,6 +64,12 @@ class Annotation:
         if not self.tool_version:
             self.tool_version = __version__
 
+    def copy(self) -> "Annotation":
+        """A copy with tracks of its own (a worker reads it while keying goes on)."""
+        return Annotation(self.annotator, self.channels,
+                          {c: t.copy() for c, t in self.tracks.items()}, self.frame_rate,
+                          self.created, self.modified, self.tool_version)
+
     def channel(self, id: str) -> Channel:
         for c in self.channels:
             if c.id == id:

@@ -33,19 +33,9 @@ class ProposedChannel:
     # calibration saw): drawn fainter, accepted only when asked for
     unsure: list[tuple[float, float]] = field(default_factory=list)
 
-    def sure_spans(self, t0: float, t1: float) -> list[tuple[float, float]]:
-        """[t0, t1] without the unsure spans (each end of an unsure span
-        belongs to it)."""
-        out, at = [], t0
-        for a, b in sorted(self.unsure):
-            if b < at or a > t1:
-                continue
-            if a > at:
-                out.append((at, a))
-            at = max(at, b)
-        if at < t1:
-            out.append((at, t1))
-        return out
+    def unsure_within(self, t0: float, t1: float) -> float:
+        """Seconds of [t0, t1] the program is unsure of."""
+        return float(sum(max(0.0, min(b, t1) - max(a, t0)) for a, b in self.unsure))
 
     def scaled(self, values=None) -> np.ndarray:
         v = self.values if values is None else np.asarray(values, dtype=np.float64)
@@ -55,6 +45,37 @@ class ProposedChannel:
         """The keys with t0 <= time <= t1, in the display range."""
         m = (self.times >= t0 - 1e-9) & (self.times <= t1 + 1e-9)
         return self.times[m], self.scaled(self.values[m])
+
+    def accepted(self, t0: float, t1: float, track, fps: float,
+                 unsure: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """The keys accepting [t0, t1] gives ``track``: the proposals, but
+        (unless ``unsure``) not over an unsure span, where ``track``'s own
+        keys stay and its curve is held at the span's first and last frames."""
+        t, v = self.between(t0, t1)
+        if unsure or not self.unsure:
+            return t, v
+        keep = ~self._in_unsure(t)
+        kt, kv = list(t[keep]), list(v[keep])
+        for a, b in self.unsure:
+            a, b = max(a, t0), min(b, t1)
+            if a > b:
+                continue
+            idx = track.between(a, b)
+            kt += track.times[idx].tolist()
+            kv += track.values[idx].tolist()
+            if len(track):
+                for f in {np.ceil(a * fps - 1e-6) / fps, np.floor(b * fps + 1e-6) / fps}:
+                    if a - 1e-9 <= f <= b + 1e-9:
+                        kt.append(f)
+                        kv.append(float(track.value_at(f)))
+        order = np.argsort(kt, kind="stable")
+        return np.asarray(kt, dtype=np.float64)[order], np.asarray(kv, dtype=np.float64)[order]
+
+    def _in_unsure(self, t: np.ndarray) -> np.ndarray:
+        out = np.zeros(len(t), bool)
+        for a, b in self.unsure:
+            out |= (t >= a - 1e-9) & (t <= b + 1e-9)
+        return out
 
     def rescaled(self, lo: float, hi: float) -> "ProposedChannel":
         lo, hi = float(np.clip(lo, 0.0, 1.0)), float(np.clip(hi, 0.0, 1.0))

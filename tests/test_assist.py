@@ -181,7 +181,7 @@ def test_layers_are_nobodys_keys_in_a_session(tmp_path):
                     lambda c: st.lists(c, max_size=4) | st.dictionaries(
                         st.sampled_from(["schema", "schema_version", "layer", "frame_rate",
                                          "channels", "gaps", "id", "times", "values", "lo",
-                                         "hi", "provenance"]), c, max_size=6),
+                                         "hi", "provenance", "unsure"]), c, max_size=6),
                     max_leaves=30))
 def test_fuzz_layer_parse_raises_only_its_own_errors(data):
     if isinstance(data, dict):

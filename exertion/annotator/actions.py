@@ -30,7 +30,10 @@ class ViewActions:
             "toggle_ghost": self.toggle_ghost,
             "toggle_proposals": self.toggle_proposals,
             "accept_proposal": lambda: self.accept([c.keying.active_channel]),
+            "accept_proposal_unsure": lambda: self.accept([c.keying.active_channel], True),
             "accept_proposals_all": lambda: self.accept(list(c.channel_ids)),
+            "accept_proposals_all_unsure": lambda: self.accept(list(c.channel_ids), True),
+            "refit_proposals": self.refit,
             "help": lambda: self.w.help.setVisible(not self.w.help.isVisible()),
         }.items():
             c.add(name, fn)
@@ -169,8 +172,11 @@ class ViewActions:
 
         QMessageBox.about(self.w, "About exertion", ABOUT)
 
-    def accept(self, channels):
-        self.w.statusBar().showMessage(self.w.accept_proposals(channels), 6000)
+    def accept(self, channels, unsure=False):
+        self.w.statusBar().showMessage(self.w.accept_proposals(channels, unsure), 6000)
+
+    def refit(self):
+        self.w.refit_proposals()
 
     def toggle_proposals(self):
         tl = self.w.timeline

@@ -164,7 +164,7 @@ def build_window(session_dir, annotator: str, poses_name: str | None = None,
     if model:
         messages.append(_attach_model(window, model))
     if poses is None and proposals != "none":
-        note = _attach_proposals(window, session, proposals)
+        note = _attach_proposals(window, session, proposals, annotator)
         if note:
             messages.append(note)
     for m in messages:
@@ -212,16 +212,22 @@ def _attach_model(window, model: str) -> str:
         return f"model prediction not shown: {e}"
 
 
-def _attach_proposals(window, session, name: str | None) -> str | None:
-    """The named proposal layer, or the most recently written one; blind
-    mode never shows any (they would tell the annotator what to key)."""
+def _attach_proposals(window, session, name: str | None, annotator: str) -> str | None:
+    """The named proposal layer; else the one calibrated on this annotator's
+    keys (``assist-<annotator>``), else the most recently written one not
+    calibrated on another's. Blind mode never shows any (they would tell
+    the annotator what to key)."""
     from exertion.io.proposal_file import read_layer
 
     layers = session.proposal_layers()
     if name is None:
-        if not layers:
+        others = {f"assist-{a}" for a in session.annotators() if a != annotator}
+        mine = f"assist-{annotator}"
+        layers_here = [n for n in layers if n not in others]
+        if not layers_here:
             return None
-        name = max(layers, key=lambda n: session.annotation_path(n).stat().st_mtime)
+        name = mine if mine in layers_here else max(
+            layers_here, key=lambda n: session.annotation_path(n).stat().st_mtime)
     elif name not in layers:
         return (f"proposals not shown: no layer {name!r} in annotations/ "
                 f"(layers: {', '.join(layers) or 'none'})")

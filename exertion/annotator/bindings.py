@@ -65,9 +65,16 @@ DEFAULTS: dict[str, tuple[tuple[str, ...], str]] = {
     "pass_mode": (("Ctrl+P",), "guided pass mode on / off"),
     "toggle_ghost": (("G",), "show / hide the model's prediction (dashed)"),
     "toggle_proposals": (("P",), "show / hide the proposals of exertion assist (dash-dotted)"),
-    "accept_proposal": (("T",), "accept the active channel's proposals over the loop (or all)"),
-    "accept_proposals_all": (("Shift+T",), "accept every channel's proposals over the loop "
-                             "(or all)"),
+    "accept_proposal": (("T",), "accept the active channel's proposals over the loop (or "
+                        "all), but where they are unsure"),
+    "accept_proposal_unsure": (("Shift+T",), "accept the active channel's proposals, where "
+                               "they are unsure too"),
+    "accept_proposals_all": (("Ctrl+T",), "accept every channel's proposals over the loop "
+                             "(or all), but where they are unsure"),
+    "accept_proposals_all_unsure": (("Ctrl+Shift+T",), "accept every channel's proposals, "
+                                    "where they are unsure too"),
+    "refit_proposals": (("Ctrl+R",), "refit the proposals to your keys so far (exertion "
+                        "assist --calibrate)"),
     "help": (("F1", "?"), "this help"),
     "devices_status": ((), "the MIDI surface and 3D mouse: what is found"),
     "midi_learn": ((), "MIDI learn: move each channel's fader in turn"),

@@ -500,6 +500,27 @@ class _Proposal(_Curve):
         ev.accept()
 
 
+def split_unsure(t: np.ndarray, v: np.ndarray, spans) -> tuple[tuple, tuple]:
+    """A proposal curve as two: (times, values) outside the unsure spans and
+    inside them, each NaN where the other is drawn; both hold the spans'
+    ends, so the two join."""
+    if not spans or len(t) < 2:
+        return (t, v), (np.array([]), np.array([]))
+    ends = np.array([x for ab in spans for x in ab])
+    mids = np.array([(a + b) / 2 for a, b in spans])
+    extra = np.concatenate([ends, mids])
+    extra = extra[(extra > t[0]) & (extra < t[-1])]
+    tt = np.union1d(t, extra)
+    vv = np.interp(tt, t, v)
+    vv[np.isin(tt, t)] = v[np.searchsorted(t, tt[np.isin(tt, t)])]   # NaN gaps kept
+    inside = np.zeros(len(tt), bool)
+    strictly = np.zeros(len(tt), bool)
+    for a, b in spans:
+        inside |= (tt >= a - 1e-9) & (tt <= b + 1e-9)
+        strictly |= (tt > a + 1e-9) & (tt < b - 1e-9)
+    return (tt, np.where(strictly, np.nan, vv)), (tt, np.where(inside, vv, np.nan))
+
+
 def rescale(lo: float, hi: float, y0: float, y: float, shift: bool) -> tuple[float, float]:
     """The range after dragging a proposal curve from y0 to y: the point
     grabbed follows the hand, up or down (its share of the range kept: the
@@ -677,12 +698,20 @@ class Timeline(pg.PlotWidget):
             self.ghost_curves[ch.id] = item
         self._layer = None          # a ProposalLayer (exertion assist)
         self.proposal_curves = {}
+        self.unsure_curves = {}     # the same, where the proposals are unsure: fainter
         self._proposal_pens = {}
         for ch in channels:
             item = _Proposal(self, ch)
             p.addItem(item)
             self.proposal_curves[ch.id] = item
             c = QColor(ch.colour).lighter(150)
+            unsure = QColor(c)
+            unsure.setAlpha(70)
+            weak = _Curve(duration, pen=pg.mkPen(unsure, width=1.0,
+                                                 style=Qt.PenStyle.DotLine))
+            weak.setZValue(14)
+            p.addItem(weak)
+            self.unsure_curves[ch.id] = weak
             faint = QColor(c)
             faint.setAlpha(110)
             self._proposal_pens[ch.id] = (
@@ -789,6 +818,7 @@ class Timeline(pg.PlotWidget):
             pc = layer.channels.get(cid) if layer is not None else None
             if pc is None:
                 item.setData([], [])
+                self.unsure_curves[cid].setData([], [])
             else:
                 self._draw_proposal(item, pc)
 
@@ -803,7 +833,9 @@ class Timeline(pg.PlotWidget):
             mid = (t[broken] + t[broken + 1]) / 2
             t = np.insert(t, broken + 1, mid)
             v = np.insert(v, broken + 1, np.nan)
-        item.setData(t, v, connect="finite")
+        sure, weak = split_unsure(t, v, pc.unsure)
+        item.setData(*sure, connect="finite")
+        self.unsure_curves[pc.channel.id].setData(*weak, connect="finite")
 
     def proposal_at(self, scene_pos):
         """The proposal curve a press at ``scene_pos`` grabs: the active
@@ -841,7 +873,7 @@ class Timeline(pg.PlotWidget):
         self._draw_proposal(self.proposal_curves[cid], self._layer.channels[cid], lo, hi)
 
     def show_proposals(self, on: bool):
-        for item in self.proposal_curves.values():
+        for item in (*self.proposal_curves.values(), *self.unsure_curves.values()):
             item.setVisible(on)
 
     @property

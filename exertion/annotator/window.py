@@ -26,6 +26,7 @@ from exertion.annotator.device_input import DeviceInput
 from exertion.annotator.images import ImageView
 from exertion.annotator.keyboard import KeyingSurface, close_keys, focus_ring_css
 from exertion.annotator.menus import build_menus
+from exertion.annotator.refit import ProposalRefit
 from exertion.annotator.syncpanel import SyncPanel
 from exertion.annotator.timeline import Timeline, legend_html
 from exertion.annotator.timeline_menu import show_menu
@@ -237,6 +238,7 @@ class AnnotatorWindow(QMainWindow):
         self.avatar.failed.connect(lambda m: self.show_banner(f"avatar: {m}"))
         self.frames.start()
         self.avatar.start()
+        self.refit = ProposalRefit(self)
         store.editor.subscribe(self._edited)
 
         self.controller = Controller(self.transport, self.keying, store.editor, self.history,
@@ -288,7 +290,7 @@ class AnnotatorWindow(QMainWindow):
 
     def set_proposals(self, layer, path) -> str:
         """Show a proposal layer (exertion assist) as dash-dotted curves; its keys
-        enter this annotator's only by accepting (T, Shift+T)."""
+        enter this annotator's only by accepting (T, Ctrl+T; with Shift over unsure spans)."""
         self.proposals, self.proposals_path = layer, path
         self.timeline.set_proposals(layer)
         self.timeline.show_proposals(True)
@@ -296,18 +298,25 @@ class AnnotatorWindow(QMainWindow):
         weak = [labels.get(cid, cid) for cid, info in layer.provenance.get("scaling", {}).items()
                 if isinstance(info, dict) and info.get("note")]
         return (f"dash-dotted curves: proposals of layer {layer.name!r}; T accepts the active "
-                "channel's over the loop (or all of it), Shift+T every channel's, P hides them; "
-                "drag a curve to rescale it"
+                "channel's over the loop (or all of it), Ctrl+T every channel's, each but where "
+                "they are unsure (fainter; with Shift there too), P hides them; drag a curve to "
+                "rescale it"
                 + (f"; weak measure: {', '.join(weak)}" if weak else ""))
 
-    def accept_proposals(self, channels: list[str]) -> str:
+    def accept_proposals(self, channels: list[str], unsure: bool = False) -> str:
         """The proposals of ``channels`` replace their keys over the loop span
-        (or the whole video): one undo step. Returns the status line."""
+        (or the whole video): one undo step. Over a span the proposals are
+        unsure of, the keys stay unless ``unsure`` (Shift). Returns the
+        status line."""
         layer = self.proposals
         if layer is None:
             return "no proposals: run exertion assist on this session first"
         span = self.transport.loop or (0.0, self.transport.duration)
-        keys = {c: layer.channels[c].between(*span) for c in channels if c in layer.channels}
+        fps = self.transport.fps
+        keys = {c: layer.channels[c].accepted(*span, self.store.annotation.track(c), fps, unsure)
+                for c in channels if c in layer.channels}
+        held = 0.0 if unsure else max((layer.channels[c].unsure_within(*span) for c in keys),
+                                      default=0.0)
         if not keys:
             return "the proposal layer has none of these channels"
         if not any(len(t) for t, _ in keys.values()):
@@ -322,8 +331,13 @@ class AnnotatorWindow(QMainWindow):
         added = sum(len(t) for t, _ in keys.values())
         where = "over the loop" if self.transport.loop else "over the whole video"
         names = ", ".join(self.session.channels[self.channel_ids.index(c)].label for c in keys)
-        return (f"accepted {names} {where}: {added} keys (replacing {sum(before.values())}); "
-                "Ctrl+Z undoes")
+        return (f"accepted {names} {where}: {added} keys (replacing {sum(before.values())})"
+                + (f"; {held:.1f} s unsure left as it was (Shift accepts it too)" if held > 0
+                   else "") + "; Ctrl+Z undoes")
+
+    def refit_proposals(self) -> None:
+        """Ctrl+R: the proposals refitted to this annotator's keys (off the UI thread)."""
+        self.say(self.refit.start(), 4000)
 
     def _anchored(self, keys: dict, span):
         """Proposals for a loop, with a key on the frame just outside each of
@@ -491,6 +505,7 @@ class AnnotatorWindow(QMainWindow):
         self.device_input.stop()
         self.frames.stop()
         self.avatar.stop()
+        self.refit.stop()
         self.sync_panel.close_panel()
         self.save_proposals()
         self.store.close()

@@ -31,7 +31,7 @@ from PySide6.QtCore import QObject, Signal
 from exertion.annotator.images import fit, to_qimage
 from exertion.errors import ExertionError
 from exertion.latest import IDLE, Latest
-from exertion.priority import background_thread
+from exertion.priority import NICE, background_thread
 from exertion.viewer.remote import RemoteRenderer
 from exertion.viewer.render import HeadRenderer, RenderError
 
@@ -276,3 +276,38 @@ class AvatarWorker(_LatestWorker):
 
 def now() -> float:
     return time.perf_counter()
+
+
+class TaskWorker(_LatestWorker):
+    """Runs a job given as a function off the UI thread (a refit of the
+    proposals: seconds of numpy), at background priority; ``done`` brings
+    its result back. Started on first use."""
+
+    done = Signal(object)
+    nice = NICE
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.busy = False
+        self.started = False
+
+    def run(self, fn) -> bool:
+        """False while a job runs (one at a time)."""
+        if self.busy:
+            return False
+        if not self.started:
+            self.started = True
+            self.start()
+        self.busy = True
+        self.request(fn)
+        return True
+
+    def work(self, fn):
+        try:
+            self.done.emit(fn())
+        finally:
+            self.busy = False
+
+    def stop(self) -> None:
+        if self.started:
+            super().stop()

@@ -1,0 +1,78 @@
+"""Refitting the proposals to the annotator's keys so far (Ctrl+R).
+
+The face track is the session's (``exertion assist`` measured it once);
+the fit is ``assist --calibrate``'s, on a copy of this annotator's keys as
+they are now, off the UI thread. The layer it makes (``assist-<name>``)
+replaces the one shown and is written to the session folder.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from exertion.annotator.workers import TaskWorker
+
+
+def _settings(layer):
+    from exertion.assist.propose import Settings
+
+    given = (layer.provenance.get("settings") if layer is not None else None) or {}
+    known = {f.name for f in fields(Settings)}
+    try:
+        return Settings(**{k: v for k, v in given.items() if k in known})
+    except TypeError:
+        return Settings()
+
+
+def refit(session, annotation, settings):
+    """(layer, path): the calibrated layer, written (runs on the worker)."""
+    from exertion.assist.pipeline import cached_track, job_for, make_layer
+    from exertion.assist.propose import CHANNEL_MEASURES
+    from exertion.errors import ExertionError
+    from exertion.io.proposal_file import write_layer
+
+    job = job_for(session)
+    track = cached_track(job)
+    if track is None:
+        raise ExertionError("no face track of this video yet: run exertion assist on the "
+                            "session once (it measures the video; a refit then takes seconds)")
+    name = f"assist-{annotation.annotator}"
+    chans = [c.id for c in session.channels if c.id in CHANNEL_MEASURES]
+    made = make_layer(session, track, chans, name, settings, annotation,
+                      video_name=job.video.name)
+    path = session.annotation_path(name)
+    session.annotations_dir.mkdir(exist_ok=True)
+    write_layer(path, made.layer)
+    return made.layer, path
+
+
+class ProposalRefit:
+    """The window's refit: one at a time, said in the status bar."""
+
+    def __init__(self, window):
+        self.w = window
+        self.worker = TaskWorker("refit")
+        self.worker.done.connect(self._done)
+        self.worker.failed.connect(lambda m: self.w.show_banner(f"refit: {m}"))
+
+    def start(self) -> str:
+        w = self.w
+        snapshot = w.store.annotation.copy()
+        settings = _settings(w.proposals)
+        if not self.worker.run(lambda: refit(w.session, snapshot, settings)):
+            return "a refit is running already"
+        n = snapshot.key_count()
+        return f"refitting the proposals to your {n} keys…"
+
+    def _done(self, result):
+        layer, path = result
+        text = self.w.set_proposals(layer, path)
+        cal = layer.provenance.get("calibration", {})
+        errs = [f"{c} {f['rmse_cv']:.2f}" for c, f in cal.get("channels", {}).items()
+                if f.get("rmse_cv") is not None]
+        self.w.say(f"proposals refitted to {cal.get('annotator', 'your')} keys"
+                   + (f" (held-out error {', '.join(errs)})" if errs else "") + "; " + text,
+                   8000)
+
+    def stop(self):
+        self.worker.stop()
