@@ -61,7 +61,7 @@ class ProposalRefit:
         settings = _settings(w.proposals)
         if not self.worker.run(lambda: refit(w.session, snapshot, settings)):
             return "a refit is running already"
-        n = snapshot.key_count()
+        n = snapshot.key_count
         return f"refitting the proposals to your {n} keys…"
 
     def _done(self, result):

@@ -205,6 +205,7 @@ def calibrate(feats: Features, fps: float, annotation, channels: list[str],
     for ch in channels:
         tr = annotation.track(ch)
         kt = np.asarray(tr.times, dtype=np.float64)
+        kt = kt[kt <= (n - 0.5) / fps]          # keys past the video's end: no face to read
         if span is not None:
             kt = kt[(kt >= span[0]) & (kt <= span[1])]
         counts[ch] = int(len(kt))

@@ -77,13 +77,14 @@ def _on_cluster(tasks, progress, scheduler):
     client = client_for(scheduler)
     try:
         workers_of(client, scheduler)
-        futures = {client.submit(track_chunk, str(job.video), a, b, pure=False): (job, a, b)
-                   for job, a, b in tasks}
-        for fut in as_completed(futures):
-            job, a, b = futures[fut]
-            yield job, a, fut.result()
-            if progress is not None:
-                progress(b - a)
+        with client.as_current():
+            futures = {client.submit(track_chunk, str(job.video), a, b, pure=False):
+                       (job, a, b) for job, a, b in tasks}
+            for fut in as_completed(futures):
+                job, a, b = futures[fut]
+                yield job, a, fut.result()
+                if progress is not None:
+                    progress(b - a)
     finally:
         client.close()
 
