@@ -313,7 +313,7 @@ def test_accepting_proposals_is_one_undo_step_and_follows_the_dragged_range(qtbo
     w, msgs = build_window(assisted, "bea", avatar_size=128)
     qtbot.addWidget(w)
     try:
-        assert any("proposals of layer 'assist'" in m for m in msgs)
+        assert any("proposals 'assist'" in m for m in msgs)
         tracks = w.store.annotation.tracks
         assert all(len(tr) == 0 for tr in tracks.values())       # nothing until accepted
         pc = w.proposals.channels["mouth_open"]

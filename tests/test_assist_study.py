@@ -185,7 +185,7 @@ def test_t_leaves_unsure_spans_shift_t_takes_them_and_ctrl_r_refits(qtbot, calib
         w.keying.select("brows")
         w.transport.set_loop(None)
         w.act("accept_proposal")
-        assert "unsure left as it was" in w.statusBar().currentMessage()
+        assert " s unsure (Shift: that too)" in w.statusBar().currentMessage()
         inside = tr.times[(tr.times > 4.0) & (tr.times < 6.0)]
         assert set(np.round(kept[(kept > 4.0) & (kept < 6.0)], 6)) <= set(np.round(inside, 6))
         end = w.transport.duration

@@ -66,13 +66,12 @@ class ProposalRefit:
 
     def _done(self, result):
         layer, path = result
-        text = self.w.set_proposals(layer, path)
+        self.w.set_proposals(layer, path)
         cal = layer.provenance.get("calibration", {})
-        errs = [f"{c} {f['rmse_cv']:.2f}" for c, f in cal.get("channels", {}).items()
+        errs = [f["rmse_cv"] for f in cal.get("channels", {}).values()
                 if f.get("rmse_cv") is not None]
-        self.w.say(f"proposals refitted to {cal.get('annotator', 'your')} keys"
-                   + (f" (held-out error {', '.join(errs)})" if errs else "") + "; " + text,
-                   8000)
+        self.w.say(f"proposals refitted to {cal.get('annotator', 'your')}'s keys"
+                   + (f": held-out error {min(errs):.2f}-{max(errs):.2f}" if errs else ""), 8000)
 
     def stop(self):
         self.worker.stop()

@@ -297,10 +297,9 @@ class AnnotatorWindow(QMainWindow):
         labels = {c.id: c.label for c in self.session.channels}
         weak = [labels.get(cid, cid) for cid, info in layer.provenance.get("scaling", {}).items()
                 if isinstance(info, dict) and info.get("note")]
-        return (f"dash-dotted curves: proposals of layer {layer.name!r}; T accepts the active "
-                "channel's over the loop (or all of it), Ctrl+T every channel's, each but where "
-                "they are unsure (fainter; with Shift there too), P hides them; drag a curve to "
-                "rescale it"
+        return (f"dash-dotted: proposals {layer.name!r}. T accepts the active channel's over "
+                "the loop (or all), Ctrl+T every channel's, not where faint (unsure; Shift: "
+                "there too); drag to rescale; P hides"
                 + (f"; weak measure: {', '.join(weak)}" if weak else ""))
 
     def accept_proposals(self, channels: list[str], unsure: bool = False) -> str:
@@ -331,9 +330,9 @@ class AnnotatorWindow(QMainWindow):
         added = sum(len(t) for t, _ in keys.values())
         where = "over the loop" if self.transport.loop else "over the whole video"
         names = ", ".join(self.session.channels[self.channel_ids.index(c)].label for c in keys)
-        return (f"accepted {names} {where}: {added} keys (replacing {sum(before.values())})"
-                + (f"; {held:.1f} s unsure left as it was (Shift accepts it too)" if held > 0
-                   else "") + "; Ctrl+Z undoes")
+        but = f" but {held:.0f} s unsure (Shift: that too)" if held > 0 else ""
+        return (f"accepted {names}{but} {where}: {added} keys (replacing "
+                f"{sum(before.values())}); Ctrl+Z undoes")
 
     def refit_proposals(self) -> None:
         """Ctrl+R: the proposals refitted to this annotator's keys (off the UI thread)."""
