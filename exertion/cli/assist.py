@@ -42,7 +42,7 @@ def _channels(text: str | None, session) -> list[str]:
               help="Track the videos' chunks on a Dask cluster (workers see the same paths).")
 @click.option("--calibrate", "annotator", default=None, metavar="ANNOTATOR",
               help="Fit the proposals to this annotator's keys (every face measure; refit by "
-                   "running it again, or R in the annotator).")
+                   "running it again, or Ctrl+R in the annotator).")
 @click.option("--calibrate-span", "span", type=(Number(0, None, "s"), Number(0, None, "s")),
               default=None, metavar="START END",
               help="Calibrate on the keys in this span only (seconds; default: all of them).")
