@@ -2,8 +2,11 @@
 
 The face track is the session's (``exertion assist`` measured it once);
 the fit is ``assist --calibrate``'s, on a copy of this annotator's keys as
-they are now, off the UI thread. The layer it makes (``assist-<name>``)
-replaces the one shown and is written to the session folder.
+they are now, in a child process (in a thread of this one, its numpy and
+scikit-learn work held the interpreter lock the UI thread needs: the
+window's 10 ms timer stalled up to 62 ms). The layer it makes
+(``assist-<name>``) replaces the one shown and is written to the session
+folder.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ class ProposalRefit:
     def __init__(self, window):
         self.w = window
         self.worker = TaskWorker("refit")
+        self._pool = None            # the child process, started on the first refit
         self.worker.done.connect(self._done)
         self.worker.failed.connect(lambda m: self.w.show_banner(f"refit: {m}"))
 
@@ -59,7 +63,8 @@ class ProposalRefit:
         w = self.w
         snapshot = w.store.annotation.copy()
         settings = _settings(w.proposals)
-        if not self.worker.run(lambda: refit(w.session, snapshot, settings)):
+        if not self.worker.run(lambda: self._child().submit(refit, w.session, snapshot,
+                                                            settings).result()):
             return "a refit is running already"
         n = snapshot.key_count
         return f"refitting the proposals to your {n} keys…"
@@ -73,5 +78,16 @@ class ProposalRefit:
         self.w.say(f"proposals refitted to {cal.get('annotator', 'your')}'s keys"
                    + (f": held-out error {min(errs):.2f}-{max(errs):.2f}" if errs else ""), 8000)
 
+    def _child(self):
+        """One process for refits, kept for the next (runs on the worker thread)."""
+        if self._pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
     def stop(self):
         self.worker.stop()
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
