@@ -215,6 +215,8 @@ def calibration():
         for label, (ann, span, rest) in runs.items():
             cal = calibrate(feats, fm.frame_rate, ann, CHANNELS, span)
             res[label] = (propose_calibrated(feats, fm, cal, CHANNELS), rest)
+            for note in cal.notes:
+                print(f"   {name}, {label}: {note}")
         for ch in CHANNELS:
             tv = np.asarray(truth[ch], dtype=float)[:n]
             rest60 = runs["first 60 s"][2]

@@ -117,6 +117,19 @@ def test_a_handful_of_poses_calibrates_too():
         assert _rmse(p.values[ch], hidden[ch]) < 0.08, ch
 
 
+def test_keys_in_lockstep_or_over_a_narrow_range_are_said():
+    hidden = _hidden(3600)
+    lock = {c: v.copy() for c, v in hidden.items()}
+    lock["brows"] = 0.1 + 0.8 * lock["mouth_stretch"]           # brows move with stretch
+    lock["mouth_open"] = 0.05 + 0.1 * lock["mouth_open"]        # and mouth open hardly moves
+    feats = features(_measures(lock))
+    notes = calibrate(feats, FPS, _annotation("a", lock, 60.0), CH).notes
+    assert any("mouth_stretch and brows are keyed in lockstep" in n for n in notes), notes
+    assert any(n.startswith("mouth_open is keyed only from 0.0") for n in notes), notes
+    assert len(notes) == 2
+    assert calibrate(feats, FPS, _annotation("b", hidden, 60.0), CH).notes == []
+
+
 def test_too_few_keys_is_one_line_naming_the_annotator():
     hidden = _hidden(900)
     feats = features(_measures(hidden))

@@ -77,6 +77,8 @@ class ProposalRefit:
                 if f.get("rmse_cv") is not None]
         self.w.say(f"proposals refitted to {cal.get('annotator', 'your')}'s keys"
                    + (f": held-out error {min(errs):.2f}-{max(errs):.2f}" if errs else ""), 8000)
+        for note in cal.get("notes", [])[:2]:
+            self.w.show_banner(f"refit: {note}")
 
     def _child(self):
         """One process for refits, kept for the next (runs on the worker thread)."""

@@ -186,11 +186,40 @@ class Calibration:
     fits: dict[str, ChannelFit]
     keys: dict[str, int]             # keys per channel it read
     spans: list[tuple[float, float]]  # the keyed spans (poses: one frame each)
+    notes: list[str] = field(default_factory=list)     # what the keys cannot tell
 
     def to_dict(self, names) -> dict:
         return {"annotator": self.annotator, "keys": self.keys,
                 "keyed_spans_s": [[round(a, 3), round(b, 3)] for a, b in self.spans],
-                "channels": {c: f.to_dict(names) for c, f in self.fits.items()}}
+                "channels": {c: f.to_dict(names) for c, f in self.fits.items()},
+                "notes": self.notes}
+
+
+LOCKSTEP_R = 0.95      # channels keyed this much alike cannot be told apart
+NARROW = 0.15          # keyed values spanning less than this (5th-95th percentile)
+
+
+def limits(values: dict[str, np.ndarray]) -> list[str]:
+    """What keys on the same frames cannot teach a fit: channels that move
+    together (each is read from whatever moves, and parts ways with the
+    truth where they do), and a channel keyed over a narrow range (its
+    slope is a guess beyond it). ``values``: channel -> keyed values."""
+    notes = []
+    chans = [c for c, v in values.items() if len(v) >= MIN_FRAMES and np.std(v) > 1e-6]
+    for i, a in enumerate(chans):
+        for b in chans[i + 1:]:
+            if len(values[a]) == len(values[b]):
+                r = float(np.corrcoef(values[a], values[b])[0, 1])
+                if abs(r) >= LOCKSTEP_R:
+                    notes.append(f"{a} and {b} are keyed in lockstep (r = {r:.2f}): the fit "
+                                 "cannot tell them apart; key a few poses where they differ")
+    for c, v in values.items():
+        if len(v) >= MIN_FRAMES:
+            lo, hi = np.percentile(v, [5, 95])
+            if hi - lo < NARROW:
+                notes.append(f"{c} is keyed only from {lo:.2f} to {hi:.2f}: beyond that the "
+                             "proposals are extrapolated (marked unsure where they go far)")
+    return notes
 
 
 def calibrate(feats: Features, fps: float, annotation, channels: list[str],
@@ -201,7 +230,7 @@ def calibrate(feats: Features, fps: float, annotation, channels: list[str],
     times = np.arange(n) / fps
     face = np.all(np.isfinite(feats.x), axis=1)
     fits, counts, union = {}, {}, np.zeros(n, bool)
-    short = []
+    short, masks = [], {}
     for ch in channels:
         tr = annotation.track(ch)
         kt = np.asarray(tr.times, dtype=np.float64)
@@ -217,12 +246,15 @@ def calibrate(feats: Features, fps: float, annotation, channels: list[str],
         own = np.array([OWN_WEIGHT if m in OWN.get(ch, ()) else 1.0 for m in feats.names])
         fits[ch] = fit_channel(feats.x[mask], y, times[mask], own)
         union |= mask
+        masks[ch] = mask
     if not fits:
         raise CalibrationError(
             f"annotator {annotation.annotator!r} has too few keyed frames with a face to "
             f"calibrate on (at least {MIN_FRAMES} per channel; have {', '.join(short)})")
     spans = [(float(times[a]), float(times[b - 1])) for a, b in runs(union)]
-    return Calibration(annotation.annotator, fits, counts, spans)
+    common = np.logical_and.reduce(list(masks.values()))
+    keyed = {c: np.clip(annotation.track(c).sample(times[common]), 0, 1) for c in fits}
+    return Calibration(annotation.annotator, fits, counts, spans, limits(keyed))
 
 
 def propose_calibrated(feats: Features, fm: FaceMeasures, cal: Calibration,

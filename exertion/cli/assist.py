@@ -218,6 +218,8 @@ def _report(path, made, n):
         if info.get("note"):
             click.echo(f"  {cid}: {info['note']}", err=True)
     if cal is not None:
+        for note in cal.notes:
+            click.echo(f"  note: {note}", err=True)
         missing = [c for c in cal.keys if c not in cal.fits]
         if missing:
             click.echo(f"  not calibrated (too few keyed frames with a face): "
