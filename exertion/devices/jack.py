@@ -33,20 +33,40 @@ def _stop(proc: subprocess.Popen) -> None:
         proc.wait()
 
 
+def xruns(log) -> int | None:
+    """The cycles the server started here has reported a client late for
+    (``JackEngine::XRun``: that cycle's MIDI for the client is lost), or
+    None for a server not started here (its log is not ours to read)."""
+    if log is None:
+        return None
+    try:
+        return log.read_text(errors="replace").count("JackEngine::XRun")
+    except OSError:
+        return None
+
+
 @contextlib.contextmanager
 def jack_midi(period: int = 256, rate: int = 48000):
     """A mido backend on a JACK server: the running one, or one started here
     (``period`` frames: JACK hands MIDI over once per period) and stopped on
-    exit. Waits until the server takes clients."""
+    exit. Waits until the server takes clients. The backend's ``server_log``
+    is the started server's log (None for a running one): without realtime
+    scheduling, on busy cores, the server misses cycles and says so there."""
+    import tempfile
+    from pathlib import Path
+
     import mido
 
-    proc = None
+    proc, log = None, None
     if not running():
-        proc = subprocess.Popen(["jackd", "--no-realtime", "-d", "dummy", "-r", str(rate),
-                                 "-p", str(period)], stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
+        fd, name = tempfile.mkstemp(prefix="jackd-", suffix=".log")
+        log = Path(name)
+        with open(fd, "wb") as out:
+            proc = subprocess.Popen(["jackd", "--no-realtime", "-d", "dummy", "-r", str(rate),
+                                     "-p", str(period)], stdout=out, stderr=subprocess.STDOUT)
     try:
         backend = mido.Backend(BACKEND, load=True)
+        backend.server_log = log
         end = time.monotonic() + READY_TIMEOUT_S
         while True:
             try:
@@ -61,3 +81,5 @@ def jack_midi(period: int = 256, rate: int = 48000):
     finally:
         if proc is not None:
             _stop(proc)
+        if log is not None:
+            log.unlink(missing_ok=True)
