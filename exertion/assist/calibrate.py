@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exertion.assist.measures import MEASURES, FaceMeasures
-from exertion.assist.propose import (Proposals, Settings, _smooth, reject_blinks, runs,
+from exertion.assist.propose import (Proposals, Settings, reject_blinks, runs, smooth_runs,
                                      turned)
 from exertion.errors import ExertionError
 
@@ -80,7 +80,7 @@ def features(fm: FaceMeasures, settings: Settings | None = None) -> Features:
             m, blinks = reject_blinks(m, fps, s.blink_ratio, s.blink_max_s)
         elif name in ("upper_lid", "lower_lid"):
             m = _bridge(m, blinks)
-        cols.append(_smooth(m, s.smooth_s * fps, int(round(s.median_s * fps)) | 1))
+        cols.append(smooth_runs(m, s.smooth_s * fps, int(round(s.median_s * fps)) | 1))
     x = np.column_stack(cols)
     ok = np.all(np.isfinite(x), axis=1)
     if ok.any():

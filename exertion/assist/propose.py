@@ -75,7 +75,7 @@ def runs(ok: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
-def _smooth(v: np.ndarray, sigma: float, median: int) -> np.ndarray:
+def smooth_runs(v: np.ndarray, sigma: float, median: int) -> np.ndarray:
     """A running median first (a landmark that jumps for a frame or a few is
     an outlier, not a movement), then a Gaussian; each run on its own."""
     out = v.copy()
@@ -165,7 +165,7 @@ def propose(fm: FaceMeasures, channels: list[str], exercises=(), settings: Setti
         if name == "eye_aperture":
             m, blinks = reject_blinks(m, fps, s.blink_ratio, s.blink_max_s)
         noise = _noise(m)
-        m = _smooth(m, s.smooth_s * fps, int(round(s.median_s * fps)) | 1)
+        m = smooth_runs(m, s.smooth_s * fps, int(round(s.median_s * fps)) | 1)
         v, info = scale(m, direction, rest, fps, s.peak_percentile, noise)
         info["measure"] = name
         out[ch], scaling[ch] = v, info
