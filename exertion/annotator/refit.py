@@ -11,42 +11,8 @@ folder.
 
 from __future__ import annotations
 
-from dataclasses import fields
-
 from exertion.annotator.workers import TaskWorker
-
-
-def _settings(layer):
-    from exertion.assist.propose import Settings
-
-    given = (layer.provenance.get("settings") if layer is not None else None) or {}
-    known = {f.name for f in fields(Settings)}
-    try:
-        return Settings(**{k: v for k, v in given.items() if k in known})
-    except TypeError:
-        return Settings()
-
-
-def refit(session, annotation, settings):
-    """(layer, path): the calibrated layer, written (runs on the worker)."""
-    from exertion.assist.pipeline import cached_track, job_for, make_layer
-    from exertion.assist.propose import CHANNEL_MEASURES
-    from exertion.errors import ExertionError
-    from exertion.io.proposal_file import write_layer
-
-    job = job_for(session)
-    track = cached_track(job)
-    if track is None:
-        raise ExertionError("no face track of this video yet: run exertion assist on the "
-                            "session once (it measures the video; a refit then takes seconds)")
-    name = f"assist-{annotation.annotator}"
-    chans = [c.id for c in session.channels if c.id in CHANNEL_MEASURES]
-    made = make_layer(session, track, chans, name, settings, annotation,
-                      video_name=job.video.name)
-    path = session.annotation_path(name)
-    session.annotations_dir.mkdir(exist_ok=True)
-    write_layer(path, made.layer)
-    return made.layer, path
+from exertion.assist.pipeline import refit, settings_of
 
 
 class ProposalRefit:
@@ -62,7 +28,7 @@ class ProposalRefit:
     def start(self) -> str:
         w = self.w
         snapshot = w.store.annotation.copy()
-        settings = _settings(w.proposals)
+        settings = settings_of(w.proposals)
         if not self.worker.run(lambda: self._child().submit(refit, w.session, snapshot,
                                                             settings).result()):
             return "a refit is running already"

@@ -154,3 +154,39 @@ def make_layer(session, track: FaceTrack, channels: list[str], name: str, settin
         prov["calibration"] = cal.to_dict(feats.names)
     layer = to_layer(props, name, by_id, fm.frame_rate, settings, prov, unsure)
     return Made(layer, props, cal)
+
+
+def settings_of(layer):
+    """The proposal settings a layer was made with (its provenance), or the defaults."""
+    from dataclasses import fields
+
+    from exertion.assist.propose import Settings
+
+    given = (layer.provenance.get("settings") if layer is not None else None) or {}
+    known = {f.name for f in fields(Settings)}
+    try:
+        return Settings(**{k: v for k, v in given.items() if k in known})
+    except TypeError:
+        return Settings()
+
+
+def refit(session, annotation, settings):
+    """(layer, path): ``annotation``'s calibrated layer ``assist-<annotator>``
+    from the session's kept face track, written. What the annotator's Ctrl+R
+    runs, in a child process."""
+    from exertion.assist.propose import CHANNEL_MEASURES
+    from exertion.io.proposal_file import write_layer
+
+    job = job_for(session)
+    track = cached_track(job)
+    if track is None:
+        raise ExertionError("no face track of this video yet: run exertion assist on the "
+                            "session once (it measures the video; a refit then takes seconds)")
+    name = f"assist-{annotation.annotator}"
+    chans = [c.id for c in session.channels if c.id in CHANNEL_MEASURES]
+    made = make_layer(session, track, chans, name, settings, annotation,
+                      video_name=job.video.name)
+    path = session.annotation_path(name)
+    session.annotations_dir.mkdir(exist_ok=True)
+    write_layer(path, made.layer)
+    return made.layer, path
