@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exertion.assist.measures import MEASURES, FaceMeasures
-from exertion.assist.propose import (Proposals, Settings, reject_blinks, runs, smooth_runs,
-                                     turned)
+from exertion.assist.propose import (Proposals, Settings, bridge, reject_blinks, runs,
+                                     smooth_runs, turned)
 from exertion.errors import ExertionError
 
 MAX_KEY_GAP_S = 2.0
@@ -79,7 +79,7 @@ def features(fm: FaceMeasures, settings: Settings | None = None) -> Features:
         if name == "eye_aperture":                  # before the lids: they bridge its blinks
             m, blinks = reject_blinks(m, fps, s.blink_ratio, s.blink_max_s)
         elif name in ("upper_lid", "lower_lid"):
-            m = _bridge(m, blinks)
+            m = bridge(m, blinks)
         cols.append(smooth_runs(m, s.smooth_s * fps, int(round(s.median_s * fps)) | 1))
     x = np.column_stack(cols)
     ok = np.all(np.isfinite(x), axis=1)
@@ -92,18 +92,6 @@ def features(fm: FaceMeasures, settings: Settings | None = None) -> Features:
     z = (x - centre) / spread
     z[~ok] = np.nan
     return Features(MEASURES, z, centre, spread, blinks)
-
-
-def _bridge(m: np.ndarray, blinks: np.ndarray) -> np.ndarray:
-    """A lid measure across the blinks the eye aperture found: interpolated."""
-    out = m.copy()
-    for s, e in runs(blinks):
-        lo, hi = s - 1, e
-        if lo >= 0 and hi < len(m) and np.isfinite(m[lo]) and np.isfinite(m[hi]):
-            out[s:e] = np.interp(np.arange(s, e), [lo, hi], [m[lo], m[hi]])
-        else:
-            out[s:e] = np.nan
-    return out
 
 
 def keyed_frames(times: np.ndarray, keys: np.ndarray, fps: float, n: int) -> np.ndarray:

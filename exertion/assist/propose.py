@@ -93,7 +93,6 @@ def reject_blinks(eye: np.ndarray, fps: float, ratio: float, max_s: float):
     """(eye with blinks bridged, blink mask): a blink is a dip below ``ratio``
     of the eye's running median (1 s), at most ``max_s`` long."""
     blink = np.zeros(len(eye), bool)
-    out = eye.copy()
     w = max(3, int(round(fps)) | 1)
     for a, b in runs(np.isfinite(eye)):
         seg = eye[a:b]
@@ -103,13 +102,20 @@ def reject_blinks(eye: np.ndarray, fps: float, ratio: float, max_s: float):
             if (e - s) / fps <= max_s:
                 s0, e0 = max(s - 1, 0), min(e + 1, len(seg))     # the lids' way down and up
                 blink[a + s0:a + e0] = True
-    for s, e in runs(blink):
+    return bridge(eye, blink), blink
+
+
+def bridge(m: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``m`` across each run of ``mask`` (blinks): interpolated from the frames
+    on either side, or NaN where a run reaches an end or a gap."""
+    out = m.copy()
+    for s, e in runs(mask):
         lo, hi = s - 1, e
-        if lo >= 0 and hi < len(eye) and np.isfinite(eye[lo]) and np.isfinite(eye[hi]):
-            out[s:e] = np.interp(np.arange(s, e), [lo, hi], [eye[lo], eye[hi]])
+        if lo >= 0 and hi < len(m) and np.isfinite(m[lo]) and np.isfinite(m[hi]):
+            out[s:e] = np.interp(np.arange(s, e), [lo, hi], [m[lo], m[hi]])
         else:
             out[s:e] = np.nan
-    return out, blink
+    return out
 
 
 def rest_mask(times: np.ndarray, exercises) -> np.ndarray:
