@@ -123,10 +123,20 @@ def samples(quick):
     return rows
 
 
-def grid():
-    print("2. a real talking face (GRID bbaf2n): mouth aperture against the speech envelope")
+def speech_db(clip, fps, n):
+    """The clip's sound level per video frame (dB RMS), on the video's clock."""
     from exertion.io.audio import read_audio
 
+    a = read_audio(clip)
+    hop, start, x = a.rate / fps, int(round(-a.start_s * a.rate)), a.samples
+    env = np.array([np.sqrt(np.mean(x[max(0, start + int(i * hop)):
+                                      max(1, start + int((i + 1) * hop))] ** 2) + 1e-12)
+                    for i in range(n)])
+    return 20 * np.log10(env)
+
+
+def grid():
+    print("2. a real talking face (GRID bbaf2n): mouth aperture against the speech envelope")
     clip = ROOT.parent / "shared" / "data" / "video" / "grid-bbaf2n.mpg"
     if not clip.exists():
         print("   ../shared/data is not here: skipped")
@@ -135,12 +145,7 @@ def grid():
         track = track_video(v)
         fps, n = v.fps, v.frame_count
     ap = measure(track).values["mouth_aperture"]
-    a = read_audio(clip)
-    hop, start, x = a.rate / fps, int(round(-a.start_s * a.rate)), a.samples
-    env = np.array([np.sqrt(np.mean(x[max(0, start + int(i * hop)):
-                                      max(1, start + int((i + 1) * hop))] ** 2) + 1e-12)
-                    for i in range(n)])
-    db = 20 * np.log10(env)
+    db = speech_db(clip, fps, n)
     rs = {}
     for lag in range(-6, 7):
         a_, e_ = (ap[lag:], db[:n - lag]) if lag >= 0 else (ap[:n + lag], db[-lag:])
@@ -245,7 +250,6 @@ def grid_calibrated():
     from exertion.assist.calibrate import calibrate, features, propose_calibrated
     from exertion.assist.propose import Settings as S, propose as prop
     from exertion.channels import DEFAULT_CHANNELS
-    from exertion.io.audio import read_audio
     from exertion.track import Track
 
     clip = ROOT.parent / "shared" / "data" / "video" / "grid-bbaf2n.mpg"
@@ -266,12 +270,7 @@ def grid_calibrated():
     feats = features(fm)
     cal = calibrate(feats, fps, ann, ["mouth_open"])
     v_cal = propose_calibrated(feats, fm, cal, ["mouth_open"])[0].values["mouth_open"]
-    a = read_audio(clip)
-    hop, start, x = a.rate / fps, int(round(-a.start_s * a.rate)), a.samples
-    env = np.array([np.sqrt(np.mean(x[max(0, start + int(i * hop)):
-                                      max(1, start + int((i + 1) * hop))] ** 2) + 1e-12)
-                    for i in range(n)])
-    db = 20 * np.log10(env)
+    db = speech_db(clip, fps, n)
     for label, series in (("uncalibrated", raw), ("calibrated", v_cal)):
         best = -1.0
         for lag in range(-6, 7):
