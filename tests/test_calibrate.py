@@ -231,6 +231,8 @@ def test_a_track_round_trips_and_another_videos_is_not_used(tmp_path):
     back = store.read_track(tmp_path, _key())
     assert np.array_equal(back.points, pts, equal_nan=True) and back.width == 640
     assert store.read_track(tmp_path, {**_key(), "bytes": 999}) is None    # replaced video
+    assert store.has_track(tmp_path, _key()) and not store.has_track(tmp_path,
+                                                                      {**_key(), "bytes": 999})
     assert store.read_track(tmp_path / "nowhere", _key()) is None
 
 
@@ -259,9 +261,10 @@ def test_a_damaged_track_is_one_line(tmp_path):
     path = store.track_file(tmp_path)
     path.parent.mkdir()
     path.write_bytes(b"PK\x03\x04 not really")
-    with pytest.raises(SessionError) as e:
-        store.read_track(tmp_path, _key())
-    assert "assist/landmarks.npz" in str(e.value) and "\n" not in str(e.value)
+    for read in (store.read_track, store.has_track):
+        with pytest.raises(SessionError) as e:
+            read(tmp_path, _key())
+        assert "assist/landmarks.npz" in str(e.value) and "\n" not in str(e.value)
 
 
 def _npz(arrays):
@@ -289,7 +292,8 @@ def test_fuzz_track_reader_raises_only_its_own_errors(tmp_path, data):
     path = store.track_file(tmp_path)
     path.parent.mkdir(exist_ok=True)
     path.write_bytes(data)
-    try:
-        store.read_track(tmp_path, _key(3))
-    except SessionError as e:
-        assert "\n" not in str(e)
+    for read in (store.read_track, store.has_track):
+        try:
+            read(tmp_path, _key(3))
+        except SessionError as e:
+            assert "\n" not in str(e)

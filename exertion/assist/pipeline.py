@@ -92,7 +92,7 @@ def _on_cluster(tasks, progress, scheduler):
 def track_jobs(jobs: list[Job], progress=None, scheduler: str | None = None) -> None:
     """Track every chunk not yet on disk (``progress(n)`` per frame here,
     per chunk on a cluster), then merge each video's chunks into its track."""
-    todo = [j for j in jobs if cached_track(j) is None]
+    todo = [j for j in jobs if not store.has_track(j.folder, j.key)]
     tasks = [(j, a, b) for j in todo for a, b in j.partial.missing()]
     run = _here(tasks, progress) if scheduler is None else _on_cluster(tasks, progress,
                                                                         scheduler)
@@ -110,7 +110,7 @@ def pending_frames(jobs: list[Job]) -> int:
     """Frames still to track over these jobs (for one progress bar)."""
     n = 0
     for j in jobs:
-        if cached_track(j) is None:
+        if not store.has_track(j.folder, j.key):
             n += sum(b - a for a, b in j.partial.missing())
     return n
 

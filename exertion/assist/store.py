@@ -47,6 +47,16 @@ def chunks(frames: int) -> list[tuple[int, int]]:
     return [(a, min(a + CHUNK_FRAMES, frames)) for a in range(0, frames, CHUNK_FRAMES)]
 
 
+# what numpy, zipfile and json raise on a file that is not one of ours
+UNREADABLE = (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, TypeError,
+              json.JSONDecodeError, UnicodeDecodeError, NotImplementedError, RuntimeError)
+
+
+def _unreadable(label: str, e: Exception) -> SessionError:
+    return SessionError(f"{label}: not a readable face track ({type(e).__name__}: "
+                        f"{str(e)[:80]})")
+
+
 def _npz_bytes(header: dict, points: np.ndarray) -> bytes:
     buf = io.BytesIO()
     np.savez_compressed(buf, header=np.array(json.dumps(header)), points=points)
@@ -63,10 +73,8 @@ def _read_npz(path: Path, label: str) -> tuple[dict, np.ndarray]:
             points = z["points"]
     except SessionError:
         raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, TypeError,
-            json.JSONDecodeError, UnicodeDecodeError, NotImplementedError, RuntimeError) as e:
-        raise SessionError(f"{label}: not a readable face track ({type(e).__name__}: "
-                           f"{str(e)[:80]})") from None
+    except UNREADABLE as e:
+        raise _unreadable(label, e) from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         raise SessionError(f"{label}: not a face track (no {FORMAT!r} header)")
     if (points.dtype != np.float32 or points.ndim != 3
@@ -82,6 +90,21 @@ def _same_video(header: dict, key: dict) -> bool:
 
 def track_file(folder: Path) -> Path:
     return Path(folder) / FOLDER / TRACK
+
+
+def has_track(folder: Path, key: dict) -> bool:
+    """A track of this video is kept (its header read, not its points)."""
+    path = track_file(folder)
+    if not path.is_file():
+        return False
+    label = f"{FOLDER}/{TRACK}"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(str(z["header"][()]))
+    except UNREADABLE as e:
+        raise _unreadable(label, e) from None
+    return isinstance(header, dict) and header.get("format") == FORMAT \
+        and _same_video(header, key)
 
 
 def read_track(folder: Path, key: dict) -> FaceTrack | None:
